@@ -1,0 +1,69 @@
+# Preset "paper": every value of ../shared/SPEC.md's scenario table, SI units (unit in each key's name).
+# Source after each value: "paper §V", "Table II", or "chosen" (SPEC's choice where the paper is silent).
+# Override any key from the command line:  python train.py --set channel.absorption_per_m=0.01
+
+scenario:
+  num_uavs: 3                 # V [-]                       paper §V
+  num_mus: 50                 # U [-]                       paper §V
+  max_mus_per_uav: 32         # M [-], padded maximum       chosen (covers U up to 96 with V = 3)
+  num_slots: 100              # N [-]                       Table II
+  slot_s: 1.0                 # τ [s], also t_fly           chosen
+  area_side_m: 500.0          # square side [m]             paper §V ("500 m²" read as 500 m × 500 m)
+  altitude_m: 50.0            # H [m]                       paper §V
+  placement: clusters         # V Gaussian clusters         SPEC (paper's figures speak of clusters)
+  cluster_std_m: 60.0         # σ_c per axis [m]            chosen
+  association: cluster        # one UAV per cluster, random SPEC
+  mobility: static            # MUs static in an episode    SPEC
+  mu_speed_mps: 1.0           # random-walk speed [m/s]     chosen (only with mobility: random_walk)
+  task_bits_min: 1.0e+9       # D_pre ~ U[1, 3] Gbit [bit]  chosen
+  task_bits_max: 3.0e+9       #                             chosen
+
+channel:
+  bandwidth_ul_hz: 2.0e+11    # B_ul = 0.2 THz [Hz]         Table II
+  bandwidth_dl_hz: 2.0e+11    # B_dl = 0.2 THz [Hz]         Table II
+  noise_dbm_per_hz: -175.0    # σ² [dBm/Hz]                 Table II
+  gain_ref_db: -40.0          # g0 at 1 m [dB]              Table II ("h0 = −40 dBm")
+  absorption_per_m: 0.005     # a [1/m]                     Table II
+  power_ul_w: 0.5             # p_ul [W]                    Table II
+  power_dl_max_w: 5.0         # P_max [W]                   Table II
+  rate_min_bps: 5.0e+10       # R_min = 0.05 Tbps [bit/s]   Table II
+  rate_floor_bps: 1.0e+9      # rate used for delays of a zero allocation [bit/s]  chosen (ours)
+
+compute:
+  cycles_per_bit_mu: 0.2      # β_u [cycle/bit]             chosen
+  cycles_per_bit_uav: 0.2     # β_v [cycle/bit]             chosen
+  cpu_min_hz: 1.0e+8          # C_u^min = 0.1 GHz [Hz]      chosen
+  cpu_mu_max_hz: 1.0e+9       # C_u^max = 1 GHz [Hz]        chosen
+  cpu_uav_max_hz: 2.0e+10     # C_v^max = 20 GHz [Hz]       chosen
+  capacitance_mu: 1.0e-28     # q_u [-]                     common in the cited MEC works
+  capacitance_uav: 1.0e-28    # q_v [-]                     common in the cited MEC works
+  result_ratio: 0.2           # δ [-]                       chosen
+  delay_model: sequential     # T = t_loc + t_ul + t_mec + t_dl   paper
+  p11_solver: exact           # closed form + KKT (cvxpy: reference)   ours
+
+uav:
+  speed_max_mps: 20.0         # V_max [m/s]                 chosen
+  separation_min_m: 20.0      # L_min [m]                   chosen
+  flight_model: rotary        # Zeng, Xu & Zhang 2019       SPEC (paper prints the fixed-wing model)
+  blade_power_w: 79.86        # P0 [W]                      Zeng, Xu & Zhang 2019
+  induced_power_w: 88.63      # P_i [W]                     Zeng, Xu & Zhang 2019
+  tip_speed_mps: 120.0        # U_tip [m/s]                 Zeng, Xu & Zhang 2019
+  induced_velocity_mps: 4.03  # v0 [m/s]                    Zeng, Xu & Zhang 2019
+  fuselage_drag_ratio: 0.6    # d0 [-]                      Zeng, Xu & Zhang 2019
+  air_density_kg_per_m3: 1.225  # ρ [kg/m³]                 Zeng, Xu & Zhang 2019
+  rotor_solidity: 0.05        # s [-]                       Zeng, Xu & Zhang 2019
+  rotor_area_m2: 0.503        # A [m²]                      Zeng, Xu & Zhang 2019
+  fixed_wing_c1: 9.26e-4      # c1 [kg/m]                   Zeng & Zhang 2017 (flight_model: paper)
+  fixed_wing_c2: 2250.0       # c2 [kg m³/s⁴]               Zeng & Zhang 2017 (flight_model: paper)
+  speed_floor_mps: 1.0        # speed floor of the printed model [m/s]   chosen (ours)
+
+objective:
+  eta: 0.05                   # η [-]: energy (J) vs delay (s) weight    chosen
+
+reward:
+  basis: delta                # c_v(n-1) - c_v(n), the paper's; or utility: -c_v(n)/cost_scale
+  cost_scale: 10.0            # [-]                         chosen
+  zeta_ul: 1.0                # ζ_ul per unit share over 1  chosen
+  zeta_dl: 1.0                # ζ_dl per unit share over 1  chosen
+  nu_per_w: 1.0               # ν per watt over P_max       chosen
+  xi: 1.0                     # ξ for a UAV closer than L_min   chosen

@@ -1,0 +1,218 @@
+"""Tests for agents.attention.MuAttentionExtractor."""
+
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+
+
+from agents.attention import MuAttentionExtractor
+
+torch.set_num_threads(1)
+
+M, F_MU, F_UAV = 5, 6, 7
+E, U = 16, 8
+
+
+def make_space(m=M, f_mu=F_MU, f_uav=F_UAV):
+    return spaces.Dict(
+        {
+            "uav": spaces.Box(-np.inf, np.inf, shape=(f_uav,), dtype=np.float32),
+            "mus": spaces.Box(-np.inf, np.inf, shape=(m, f_mu), dtype=np.float32),
+            "mu_mask": spaces.Box(0.0, 1.0, shape=(m,), dtype=np.float32),
+        }
+    )
+
+
+def make_ext(pooling, **kw):
+    torch.manual_seed(0)
+    kw = {"embed_dim": E, "num_heads": 4, "uav_embed_dim": U, **kw}
+    return MuAttentionExtractor(make_space(), pooling=pooling, **kw)
+
+
+def make_obs(b=4, counts=(3, 5, 1, 2), seed=0):
+    g = torch.Generator().manual_seed(seed)
+    mask = torch.zeros(b, M)
+    for i, c in enumerate(counts):
+        mask[i, :c] = 1.0
+    mus = torch.randn(b, M, F_MU, generator=g) * mask.unsqueeze(-1)
+    uav = torch.randn(b, F_UAV, generator=g)
+    return {"uav": uav, "mus": mus, "mu_mask": mask}
+
+
+@pytest.mark.parametrize("pooling,dim", [("concat", M * E + U), ("mean", E + U)])
+def test_shape_and_features_dim(pooling, dim):
+    ext = make_ext(pooling)
+    assert ext.features_dim == dim
+    out = ext(make_obs())
+    assert out.shape == (4, dim)
+    assert torch.isfinite(out).all()
+
+
+@pytest.mark.parametrize("pooling", ["concat", "mean"])
+@pytest.mark.parametrize("train", [True, False])
+def test_padded_garbage_ignored(pooling, train):
+    ext = make_ext(pooling).train(train)
+    obs = make_obs()
+    garbage = dict(obs)
+    pad = (obs["mu_mask"] < 0.5).unsqueeze(-1)
+    junk = torch.randn(obs["mus"].shape) * 1e3
+    garbage["mus"] = torch.where(pad, junk, obs["mus"])
+    garbage["mus"][1:, -1] = torch.where(pad[1:, -1], torch.tensor(float("nan")), garbage["mus"][1:, -1])
+    with torch.no_grad():
+        a, b = ext(obs), ext(garbage)
+    assert torch.isfinite(b).all()
+    torch.testing.assert_close(a, b, atol=1e-6, rtol=0)
+    if pooling == "concat":  # padded slots exactly zero
+        slots = b[:, : M * E].reshape(4, M, E)
+        assert (slots[pad.expand(-1, -1, E)] == 0).all()
+
+
+@pytest.mark.parametrize("pooling", ["concat", "mean"])
+@pytest.mark.parametrize("train", [True, False])
+def test_permutation(pooling, train):
+    ext = make_ext(pooling).train(train)
+    # scattered mask so that the permutation mixes present and padded slots
+    mask = torch.tensor([[1, 0, 1, 1, 0], [1, 1, 1, 1, 1], [0, 0, 0, 1, 0]], dtype=torch.float32)
+    g = torch.Generator().manual_seed(1)
+    obs = {"uav": torch.randn(3, F_UAV, generator=g), "mus": torch.randn(3, M, F_MU, generator=g), "mu_mask": mask}
+    perm = torch.tensor([3, 0, 4, 2, 1])
+    pobs = {"uav": obs["uav"], "mus": obs["mus"][:, perm], "mu_mask": mask[:, perm]}
+    with torch.no_grad():
+        a, b = ext(obs), ext(pobs)
+    if pooling == "mean":
+        torch.testing.assert_close(a, b, atol=1e-5, rtol=0)
+    else:
+        sa, sb = a[:, : M * E].reshape(3, M, E), b[:, : M * E].reshape(3, M, E)
+        torch.testing.assert_close(sa[:, perm], sb, atol=1e-5, rtol=0)
+        torch.testing.assert_close(a[:, M * E :], b[:, M * E :], atol=1e-6, rtol=0)
+
+
+@pytest.mark.parametrize("pooling", ["concat", "mean"])
+@pytest.mark.parametrize("num_layers", [1, 2])
+def test_empty_set_finite(pooling, num_layers):
+    ext = make_ext(pooling, num_layers=num_layers)
+    obs = make_obs(counts=(0, 3, 0, 5))
+    obs["mus"][0] = torch.randn(M, F_MU)  # garbage in an all-padded row
+    ext.eval()
+    with torch.no_grad():
+        out = ext(obs)
+    assert torch.isfinite(out).all()
+    assert (out[0, :-U] == 0).all() and (out[2, :-U] == 0).all()
+    all_empty = make_obs(counts=(0, 0, 0, 0))
+    with torch.no_grad():
+        assert torch.isfinite(ext(all_empty)).all()
+    assert torch.isfinite(ext(all_empty)).all()  # eval, grad enabled
+    ext.train()
+    out = ext(obs)
+    assert torch.isfinite(out).all()
+    out.sum().backward()
+    for name, p in ext.named_parameters():
+        assert p.grad is not None and torch.isfinite(p.grad).all(), name
+    ext.zero_grad()
+    ext(all_empty).sum().backward()
+    for name, p in ext.named_parameters():
+        assert p.grad is None or torch.isfinite(p.grad).all(), name
+
+
+@pytest.mark.parametrize("pooling", ["concat", "mean"])
+@pytest.mark.parametrize("num_layers", [1, 2])
+def test_gradients_reach_every_parameter(pooling, num_layers):
+    ext = make_ext(pooling, num_layers=num_layers).train()
+    obs = make_obs()
+    mus = obs["mus"].clone().requires_grad_(True)
+    obs["mus"] = mus
+    out = ext(obs)
+    (out * torch.randn_like(out)).sum().backward()
+    for name, p in ext.named_parameters():
+        assert p.grad is not None, name
+        assert torch.isfinite(p.grad).all(), name
+        assert p.grad.abs().sum() > 0, name
+    present = (obs["mu_mask"] > 0.5).unsqueeze(-1)
+    assert mus.grad[present.expand_as(mus)].abs().sum() > 0
+    assert (mus.grad[~present.expand_as(mus)] == 0).all()
+
+
+@pytest.mark.parametrize(
+    "space,match",
+    [
+        (spaces.Box(0, 1, shape=(3,)), "Dict"),
+        (spaces.Dict({"uav": spaces.Box(0, 1, (3,)), "mus": spaces.Box(0, 1, (M, F_MU))}), "mu_mask"),
+        (spaces.Dict({**make_space().spaces, "extra": spaces.Box(0, 1, (1,))}), "extra"),
+        (spaces.Dict({**make_space().spaces, "mus": spaces.Box(0, 1, (M * F_MU,))}), r"'mus' of shape \(M, F\)"),
+        (spaces.Dict({**make_space().spaces, "mu_mask": spaces.Box(0, 1, (M + 1,))}), r"'mu_mask' of shape \(5,\)"),
+        (spaces.Dict({**make_space().spaces, "uav": spaces.Box(0, 1, (2, 2))}), r"'uav' of shape"),
+        (spaces.Dict({**make_space().spaces, "mu_mask": spaces.MultiBinary(M)}), "Box"),
+    ],
+)
+def test_invalid_space(space, match):
+    with pytest.raises(ValueError, match=match) as ei:
+        MuAttentionExtractor(space)
+    assert "thz_uav" in str(ei.value) or "MultiInputPolicy" in str(ei.value)
+
+
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        ({"embed_dim": 10, "num_heads": 4}, "divisible by num_heads"),
+        ({"pooling": "max"}, "unknown pooling"),
+        ({"embed_dim": 0}, "embed_dim must be a positive int"),
+        ({"num_layers": 0}, "num_layers"),
+        ({"uav_embed_dim": 2.5}, "uav_embed_dim"),
+    ],
+)
+def test_bad_kwargs(kw, match):
+    with pytest.raises(ValueError, match=match):
+        MuAttentionExtractor(make_space(), **kw)
+
+
+class ToyMuEnv(gym.Env):
+    """Minimal env with the UAV Dict observation space and a variable MU count."""
+
+    def __init__(self):
+        self.observation_space = make_space()
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self._t = 0
+
+    def _obs(self):
+        n = int(self.np_random.integers(0, M + 1))  # includes the empty set
+        mask = np.zeros(M, dtype=np.float32)
+        mask[:n] = 1.0
+        mus = self.np_random.normal(size=(M, F_MU)).astype(np.float32) * mask[:, None]
+        uav = self.np_random.normal(size=F_UAV).astype(np.float32)
+        return {"uav": uav, "mus": mus, "mu_mask": mask}
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self._t = 0
+        return self._obs(), {}
+
+    def step(self, action):
+        self._t += 1
+        return self._obs(), float(-np.sum(np.square(action))), self._t >= 10, False, {}
+
+
+@pytest.mark.parametrize("pooling", ["concat", "mean"])
+def test_ppo_end_to_end(pooling):
+    from stable_baselines3 import PPO
+
+    model = PPO(
+        "MultiInputPolicy",
+        ToyMuEnv(),
+        n_steps=32,
+        batch_size=16,
+        n_epochs=2,
+        seed=0,
+        device="cpu",
+        policy_kwargs=dict(
+            features_extractor_class=MuAttentionExtractor,
+            features_extractor_kwargs=dict(pooling=pooling, embed_dim=16, num_heads=2, uav_embed_dim=8),
+        ),
+    )
+    assert isinstance(model.policy.features_extractor, MuAttentionExtractor)
+    model.learn(64)
+    obs, _ = ToyMuEnv().reset(seed=3)
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (2,) and np.isfinite(action).all()

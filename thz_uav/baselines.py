@@ -1,0 +1,99 @@
+"""Fixed (non-learning) policies in the agents' action interface.
+
+Each policy controls a tuple of resources and answers ``predict(obs_rows) -> (actions, None)`` like an
+SB3 model, from the raw (un-normalised) observation rows of :func:`thz_uav.views.observe`; its actions
+are Box(−1, 1) blocks that :func:`thz_uav.views.to_physical` maps to physics. So a baseline can stand
+in for any learned agent, and Fairness_All is the five of them together.
+
+- ``fair``: equal shares ω = 1 / U_v and equal power P_max / U_v to the UAV's MUs.
+- ``random``: shares and powers drawn uniformly on the simplex (Dirichlet(1)) over the UAV's MUs, so
+  budgets are met exactly; α uniform in [0, 1]; moves uniform in the V_max disc's square.
+- α fixed to a value (``alpha=0.5`` for Fairness_All, 0.3 / 0.5 / 0.7 for the paper's fixed-α runs).
+- ``centroid`` trajectory: fly straight to the centroid of the UAV's MUs at V_max and hover there;
+  ``hover``: stay put.
+"""
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from thz_uav.params import Params
+from thz_uav.views import RESOURCES, check_resources
+
+
+class BaselinePolicy:
+    """A fixed policy over ``resources``.
+
+    Args:
+        params: the simulator parameters (for the normalisation of observations and actions).
+        resources: the resources it controls (any of :data:`thz_uav.views.RESOURCES`).
+        allocation: ``fair`` or ``random`` for ``w_ul``, ``w_dl``, ``power``.
+        alpha: the fixed offloaded fraction, or ``None`` for uniform random α.
+        trajectory: ``centroid``, ``hover`` or ``random``.
+        seed: seed of the generator used by the random choices.
+    """
+
+    def __init__(self, params: Params, resources: Sequence[str] = RESOURCES, allocation: str = "fair",
+                 alpha: float | None = 0.5, trajectory: str = "centroid", seed: int | None = 0):
+        if allocation not in ("fair", "random"):
+            raise ValueError(f"allocation '{allocation}' is not 'fair' or 'random'")
+        if trajectory not in ("centroid", "hover", "random"):
+            raise ValueError(f"trajectory '{trajectory}' is not 'centroid', 'hover' or 'random'")
+        if alpha is not None and not 0.0 <= alpha <= 1.0:
+            raise ValueError(f"alpha = {alpha} must lie in [0, 1] (or None for random α)")
+        self.params = params
+        self.resources = check_resources(resources)
+        self.allocation, self.alpha, self.trajectory = allocation, alpha, trajectory
+        self.rng = np.random.default_rng(seed)
+
+    def seed(self, seed: int | None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def _shares(self, mask: np.ndarray) -> np.ndarray:
+        """Fractions of a budget per MU slot ``[B, M]`` summing to 1 over present MUs (0 if none)."""
+        count = mask.sum(axis=-1, keepdims=True)
+        if self.allocation == "fair":
+            return np.where(mask, 1.0 / np.maximum(count, 1), 0.0)
+        draws = np.where(mask, self.rng.exponential(size=mask.shape), 0.0)  # Dirichlet(1) via exponentials
+        total = draws.sum(axis=-1, keepdims=True)
+        return draws / np.where(total > 0, total, 1.0)
+
+    def _move(self, obs: Mapping[str, np.ndarray], mask: np.ndarray) -> np.ndarray:
+        """Normalised move ``[B, 2]``: displacement / (V_max τ), norm ≤ 1."""
+        s, u = self.params.scenario, self.params.uav
+        if self.trajectory == "hover":
+            return np.zeros((mask.shape[0], 2))
+        if self.trajectory == "random":
+            return self.rng.uniform(-1.0, 1.0, size=(mask.shape[0], 2))
+        rel_m = np.asarray(obs["mus"], dtype=np.float64)[..., :2] * s.area_side_m
+        count = mask.sum(axis=-1)
+        centroid_m = np.where(mask[..., None], rel_m, 0.0).sum(axis=1) / np.maximum(count, 1)[:, None]
+        step_m = u.speed_max_mps * s.slot_s
+        dist_m = np.linalg.norm(centroid_m, axis=-1, keepdims=True)
+        scale = np.minimum(1.0, step_m / np.where(dist_m > 0, dist_m, 1.0))
+        return np.where(count[:, None] > 0, centroid_m * scale / step_m, 0.0)
+
+    def predict(self, obs: Mapping[str, np.ndarray], state=None, episode_start=None, deterministic: bool = True):
+        """Actions ``[B, D]`` in Box(−1, 1) for observation rows ``{key: [B, ...]}``; SB3-compatible signature."""
+        mask = np.asarray(obs["mu_mask"]) > 0.5
+        blocks = []
+        for r in self.resources:
+            if r in ("w_ul", "w_dl", "power"):
+                blocks.append(2.0 * self._shares(mask) - 1.0)
+            elif r == "alpha":
+                x = self.rng.uniform(size=mask.shape) if self.alpha is None else np.full(mask.shape, self.alpha)
+                blocks.append(2.0 * x - 1.0)
+            else:
+                blocks.append(self._move(obs, mask))
+        return np.concatenate(blocks, axis=-1).astype(np.float32), None
+
+
+def fairness_all(params: Params, resources: Sequence[str] = RESOURCES) -> BaselinePolicy:
+    """Fairness_All: equal shares and power, α = 0.5, straight to the cluster centroid at V_max."""
+    return BaselinePolicy(params, resources, allocation="fair", alpha=0.5, trajectory="centroid")
+
+
+def random_allocation(params: Params, resources: Sequence[str] = RESOURCES, seed: int | None = 0) -> BaselinePolicy:
+    """Random allocation (the paper's rate comparison): random shares, powers and α; centroid trajectory."""
+    return BaselinePolicy(params, resources, allocation="random", alpha=None, trajectory="centroid", seed=seed)

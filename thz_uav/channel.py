@@ -1,0 +1,43 @@
+"""Sub-THz link geometry and rate (paper §III-B, eqs. for R_ul and R_dl)."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def distance_m(uav_xy_m, mu_xy_m, altitude_m):
+    r"""UAV-MU distance :math:`d = \sqrt{H^2 + \lVert l_v - l_u \rVert^2}`.
+
+    uav_xy_m, mu_xy_m: [..., 2] horizontal positions in m (broadcast against each other).
+    altitude_m: scalar H in m. Returns [...] in m, always ≥ H.
+    """
+    delta = np.asarray(uav_xy_m, dtype=np.float64) - np.asarray(mu_xy_m, dtype=np.float64)
+    return np.sqrt(altitude_m**2 + np.sum(delta**2, axis=-1))
+
+
+def path_gain_lin(distance_m_, gain_ref_lin, absorption_per_m):
+    r"""Sub-THz channel power gain :math:`g_0 / (d^2 e^{a d})` (spreading and molecular absorption).
+
+    distance_m_: [...] in m; gain_ref_lin: g0 at 1 m (linear); absorption_per_m: a in 1/m.
+    """
+    d = np.asarray(distance_m_, dtype=np.float64)
+    return gain_ref_lin / (d**2 * np.exp(absorption_per_m * d))
+
+
+def thz_rate_bps(share, bandwidth_hz, power_w, distance_m_, gain_ref_lin, absorption_per_m, noise_w_per_hz):
+    r"""Achievable rate :math:`R = \omega B \log_2\!\left(1 + \frac{p\, g_0}{\omega B\, d^2 e^{a d} \sigma^2}\right)`.
+
+    The same formula serves the uplink (p = p_ul) and the downlink (p = p_{u,v}); paper eq. for R_ul, R_dl.
+    share: [...] ω ≥ 0 (dimensionless fraction of B); bandwidth_hz: B in Hz; power_w: [...] p ≥ 0 in W;
+    distance_m_: [...] in m; noise_w_per_hz: σ² in W/Hz. Returns [...] in bit/s.
+    Limits: ω = 0 or p = 0 gives 0 (the limit ω log(1 + c/ω) → 0); never NaN for finite inputs.
+    """
+    share = np.maximum(np.asarray(share, dtype=np.float64), 0.0)
+    power_w = np.maximum(np.asarray(power_w, dtype=np.float64), 0.0)
+    band_hz = share * bandwidth_hz
+    received_w = power_w * path_gain_lin(distance_m_, gain_ref_lin, absorption_per_m)
+    active = (band_hz > 0) & (received_w > 0)
+    safe_band_hz = np.where(active, band_hz, 1.0)
+    # log2(1 + snr) via logaddexp on log(snr): received / (band σ²) overflows to inf (and gives inf rate)
+    # when ω B σ² underflows, e.g. for subnormal shares; the log form stays finite and → 0 as ω → 0.
+    log_snr = np.log(np.where(active, received_w, 1.0)) - np.log(safe_band_hz) - np.log(noise_w_per_hz)
+    return np.where(active, safe_band_hz * np.logaddexp(0.0, log_snr) / np.log(2.0), 0.0)

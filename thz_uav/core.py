@@ -1,0 +1,345 @@
+"""The simulator core: a batch of K independent scenarios advanced one slot at a time.
+
+Arrays are shaped ``[K, V, M]`` per (scenario, UAV, padded MU slot) and ``[K, V]`` per UAV. MUs live in
+global arrays ``[K, U]``; ``slot_mu`` ``[K, V, M]`` maps each UAV's padded slots to MU indices (−1 = padding).
+No learning library is imported here. Actions arrive in physical units (:class:`PhysicalActions`);
+the views in :mod:`thz_uav.views` map agents' Box(−1, 1) actions to them.
+
+One step (one slot n):
+1. sanitise the actions (NaN → 0, negatives → 0, padded slots → 0, α clipped to [0, 1]);
+2. scale each budget back when exceeded (Σω ≤ 1 per direction, Σp ≤ P_max, C5, C7, C9), recording the
+   excess for the penalties;
+3. move the UAVs (speed limit C15, area bounds) and flag pairs closer than L_min (C14);
+4. rates at the new positions, transmission delays (with the rate floor), P1.1 for the CPU frequencies;
+5. per-MU delays and energies, per-UAV flight energy, energy, delay sum and cost;
+6. draw the next slot's tasks (and move MUs under random-walk mobility); truncate after N slots.
+
+Randomness: episode e of scenario k draws everything (layout, association, UAV starts, every slot's
+tasks, MU walks) at reset from ``SeedSequence(seed, spawn_key=(e, k))``, and the actions never consume
+randomness. Two methods evaluated with one seed therefore see identical MU layouts and tasks (common
+random numbers), and scenario k is the same whatever K is.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from thz_uav import channel, computation, energy, mobility
+from thz_uav.p11 import make_p11_solver
+from thz_uav.params import Params, validate
+
+BOUND_SHARE = 1e6
+"""Largest share accepted per MU before budget scaling (keeps sums finite for absurd inputs)."""
+
+
+@dataclass
+class PhysicalActions:
+    """One slot's decisions in physical units, every array ``[K, V, M]`` except ``move_m``."""
+
+    w_ul: np.ndarray
+    """Uplink share ω_ul of B_ul per MU (dimensionless, ≥ 0; Σ over a UAV's MUs should be ≤ 1)."""
+    w_dl: np.ndarray
+    """Downlink share ω_dl of B_dl per MU."""
+    p_dl_w: np.ndarray
+    """Downlink power per MU in W (Σ should be ≤ P_max)."""
+    alpha: np.ndarray
+    """Offloaded fraction α ∈ [0, 1] per MU."""
+    move_m: np.ndarray
+    """Requested UAV displacement (Δx, Δy) in m, ``[K, V, 2]``."""
+
+
+@dataclass
+class SlotResult:
+    """Everything computed in one slot. Per MU ``[K, V, M]`` (0 in padded slots), per UAV ``[K, V]``."""
+
+    slot: int
+    """Index n of the slot just simulated (0-based)."""
+    mu_mask: np.ndarray
+    mu_index: np.ndarray
+    mu_xy_m: np.ndarray
+    distance_m: np.ndarray
+    task_bits: np.ndarray
+    alpha: np.ndarray
+    w_ul: np.ndarray
+    w_dl: np.ndarray
+    p_dl_w: np.ndarray
+    c_local_hz: np.ndarray
+    c_mec_hz: np.ndarray
+    rate_ul_bps: np.ndarray
+    rate_dl_bps: np.ndarray
+    t_local_s: np.ndarray
+    t_ul_s: np.ndarray
+    t_mec_s: np.ndarray
+    t_dl_s: np.ndarray
+    delay_s: np.ndarray
+    e_local_j: np.ndarray
+    e_ul_j: np.ndarray
+    e_mec_j: np.ndarray
+    e_dl_j: np.ndarray
+    uav_xy_m: np.ndarray
+    speed_mps: np.ndarray
+    e_fly_j: np.ndarray
+    energy_j: np.ndarray
+    delay_sum_s: np.ndarray
+    cost: np.ndarray
+    excess_w_ul: np.ndarray
+    excess_w_dl: np.ndarray
+    excess_power_w: np.ndarray
+    too_close: np.ndarray
+    truncated: bool
+
+    @property
+    def utility(self) -> np.ndarray:
+        """Network utility per scenario, −Σ_v c_v ``[K]`` (larger is better)."""
+        return -self.cost.sum(axis=-1)
+
+
+def _scale_to_budget(amount: np.ndarray, budget: float) -> tuple[np.ndarray, np.ndarray]:
+    """Scale ``[..., M]`` amounts so their sum is ≤ budget; return (scaled, excess ``[...]`` ≥ 0)."""
+    total = amount.sum(axis=-1)
+    excess = np.maximum(total - budget, 0.0)
+    factor = np.where(total > budget, budget / np.where(total > 0, total, 1.0), 1.0)
+    return amount * factor[..., None], excess
+
+
+class SimCore:
+    """K independent scenarios of the paper's network, stepped together.
+
+    Args:
+        params: validated :class:`~thz_uav.params.Params`.
+        num_scenarios: K, the batch of independent scenarios (each an episode of N slots).
+    """
+
+    def __init__(self, params: Params, num_scenarios: int = 1):
+        if num_scenarios < 1:
+            raise ValueError(f"num_scenarios must be ≥ 1, got {num_scenarios}")
+        self.params = validate(params)
+        self.num_scenarios = int(num_scenarios)
+        self._p11 = make_p11_solver(self.params)
+        self._seed_entropy: int | None = None
+        self._episode = -1
+        self.slot = 0
+        self._reset_done = False
+
+    # ------------------------------------------------------------------ shapes and constants
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        s = self.params.scenario
+        return self.num_scenarios, s.num_uavs, s.max_mus_per_uav
+
+    @property
+    def episode(self) -> int:
+        """Index of the current episode in the seeded sequence (0 after ``reset(seed=...)``)."""
+        return self._episode
+
+    @property
+    def p11_stats(self) -> dict[str, int]:
+        """Counters of the P1.1 solver (CVXPY solves, fallbacks) where it keeps them."""
+        return {k: getattr(self._p11, k) for k in ("n_solves", "n_fallbacks", "n_inaccurate_accepted") if hasattr(self._p11, k)}
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, seed: int | None = None, episode: int | None = None) -> None:
+        """Start a new episode in every scenario.
+
+        ``seed`` restarts the episode sequence at 0 (``episode`` picks another index of it); no seed
+        continues with the next episode of the current sequence (fresh OS entropy if never seeded).
+        """
+        if seed is not None:
+            self._seed_entropy = int(seed)
+            self._episode = 0 if episode is None else int(episode)
+        else:
+            if self._seed_entropy is None:
+                self._seed_entropy = int(np.random.SeedSequence().entropy % (2**63))
+            self._episode = self._episode + 1 if episode is None else int(episode)
+        s = self.params.scenario
+        K, V, M = self.shape
+        U, N = s.num_mus, s.num_slots
+        self.uav_xy_m = np.empty((K, V, 2))
+        self.mu_xy_m = np.empty((K, U, 2))
+        self.mu_uav = np.empty((K, U), dtype=np.int64)
+        self._tasks_bits = np.empty((K, N + 1, U))
+        self._mu_walk_m = np.zeros((K, N + 1, U, 2))
+        self.cluster_centre_m = np.full((K, V, 2), np.nan)
+        for k in range(K):
+            rng = np.random.default_rng(np.random.SeedSequence(self._seed_entropy, spawn_key=(self._episode, k)))
+            self._draw_scenario(k, rng)
+        self.slot_mu = np.full((K, V, M), -1, dtype=np.int64)
+        for k in range(K):
+            for v in range(V):
+                members = np.flatnonzero(self.mu_uav[k] == v)
+                self.slot_mu[k, v, : members.size] = members
+        self.mu_mask = self.slot_mu >= 0
+        self.slot = 0
+        self._reset_done = True
+
+    def _draw_scenario(self, k: int, rng: np.random.Generator) -> None:
+        """Draw scenario k's layout, association, UAV starts and the whole episode's tasks."""
+        s, u = self.params.scenario, self.params.uav
+        V, U, N, area = s.num_uavs, s.num_mus, s.num_slots, s.area_side_m
+        if s.placement == "clusters":
+            centres = rng.uniform(0.0, area, size=(V, 2))
+            sizes = np.full(V, U // V) + (np.arange(V) < U % V)
+            cluster = np.repeat(np.arange(V), sizes)
+            mu_xy = np.clip(centres[cluster] + rng.normal(0.0, s.cluster_std_m, size=(U, 2)), 0.0, area)
+        else:
+            centres = None
+            cluster = None
+            mu_xy = rng.uniform(0.0, area, size=(U, 2))
+        uav_xy = rng.uniform(0.0, area, size=(V, 2))
+        for _ in range(10_000):  # rejection sampling of starts that respect L_min (C14)
+            if not mobility.too_close(uav_xy, u.separation_min_m).any():
+                break
+            uav_xy = rng.uniform(0.0, area, size=(V, 2))
+        if s.association == "cluster":
+            perm = rng.permutation(V)
+            assoc = perm[cluster]
+            self.cluster_centre_m[k, perm] = centres
+        else:
+            assoc = np.argmin(np.linalg.norm(mu_xy[:, None, :] - uav_xy[None, :, :], axis=-1), axis=1)
+            if centres is not None:
+                self.cluster_centre_m[k, : len(centres)] = centres
+        self.uav_xy_m[k] = uav_xy
+        self.mu_xy_m[k] = mu_xy
+        self.mu_uav[k] = assoc
+        self._tasks_bits[k] = rng.uniform(s.task_bits_min, s.task_bits_max, size=(N + 1, U))
+        if s.mobility == "random_walk":
+            self._mu_walk_m[k] = rng.normal(0.0, s.mu_speed_mps * s.slot_s, size=(N + 1, U, 2))
+
+    # ------------------------------------------------------------------ padded views of the MUs
+    def _gather(self, per_mu: np.ndarray) -> np.ndarray:
+        """``[K, U, ...]`` -> ``[K, V, M, ...]`` along ``slot_mu`` (padded slots get MU 0's value; mask them)."""
+        K = self.num_scenarios
+        idx = np.where(self.mu_mask, self.slot_mu, 0)
+        return per_mu[np.arange(K)[:, None, None], idx]
+
+    @property
+    def task_bits(self) -> np.ndarray:
+        """Current slot's task sizes D_pre ``[K, V, M]`` in bits (0 in padded slots)."""
+        return np.where(self.mu_mask, self._gather(self._tasks_bits[:, self.slot]), 0.0)
+
+    @property
+    def padded_mu_xy_m(self) -> np.ndarray:
+        """MU positions ``[K, V, M, 2]`` in m (padded slots hold their UAV's position)."""
+        return np.where(self.mu_mask[..., None], self._gather(self.mu_xy_m), self.uav_xy_m[:, :, None, :])
+
+    @property
+    def truncated(self) -> bool:
+        return self.slot >= self.params.scenario.num_slots
+
+    # ------------------------------------------------------------------ step
+    def _sanitise(self, actions: PhysicalActions) -> PhysicalActions:
+        K, V, M = self.shape
+        p = self.params
+        mask = self.mu_mask
+
+        def clean(x, hi, shape):
+            x = np.broadcast_to(np.asarray(x, dtype=np.float64), shape)
+            x = np.nan_to_num(x, nan=0.0, posinf=hi, neginf=0.0)
+            return np.clip(x, 0.0, hi)
+
+        move = np.broadcast_to(np.asarray(actions.move_m, dtype=np.float64), (K, V, 2))
+        big_m = 1e3 * p.scenario.area_side_m
+        move = np.clip(np.nan_to_num(move, nan=0.0, posinf=big_m, neginf=-big_m), -big_m, big_m)
+        return PhysicalActions(
+            w_ul=np.where(mask, clean(actions.w_ul, BOUND_SHARE, (K, V, M)), 0.0),
+            w_dl=np.where(mask, clean(actions.w_dl, BOUND_SHARE, (K, V, M)), 0.0),
+            p_dl_w=np.where(mask, clean(actions.p_dl_w, BOUND_SHARE * p.channel.power_dl_max_w, (K, V, M)), 0.0),
+            alpha=np.where(mask, clean(actions.alpha, 1.0, (K, V, M)), 0.0),
+            move_m=move,
+        )
+
+    def step(self, actions: PhysicalActions) -> SlotResult:
+        """Advance every scenario by one slot under ``actions``; see the module docstring for the order."""
+        if not self._reset_done:
+            raise RuntimeError("call reset() before step()")
+        if self.truncated:
+            raise RuntimeError("the episode is over (N slots simulated); call reset()")
+        p = self.params
+        s, ch, c, u = p.scenario, p.channel, p.compute, p.uav
+        mask = self.mu_mask
+        a = self._sanitise(actions)
+
+        # 2. budgets (C5, C7, C9): scale back, record the excess
+        w_ul, excess_ul = _scale_to_budget(a.w_ul, 1.0)
+        w_dl, excess_dl = _scale_to_budget(a.w_dl, 1.0)
+        p_dl_w, excess_p = _scale_to_budget(a.p_dl_w, ch.power_dl_max_w)
+
+        # 3. UAV moves (C15, area) and separation (C14)
+        self.uav_xy_m, travelled_m = mobility.move_uavs_m(self.uav_xy_m, a.move_m, u.speed_max_mps * s.slot_s, s.area_side_m)
+        speed_mps = travelled_m / s.slot_s
+        close = mobility.too_close(self.uav_xy_m, u.separation_min_m)
+
+        # 4. links at the new positions
+        mu_xy_m = self.padded_mu_xy_m
+        dist_m = channel.distance_m(self.uav_xy_m[:, :, None, :], mu_xy_m, s.altitude_m)
+        link = dict(distance_m_=dist_m, gain_ref_lin=ch.gain_ref_lin, absorption_per_m=ch.absorption_per_m,
+                    noise_w_per_hz=ch.noise_w_per_hz)
+        rate_ul = channel.thz_rate_bps(w_ul, ch.bandwidth_ul_hz, np.where(mask, ch.power_ul_w, 0.0), **link)
+        rate_dl = channel.thz_rate_bps(w_dl, ch.bandwidth_dl_hz, p_dl_w, **link)
+        task_bits = self.task_bits
+        bits_local = computation.local_bits(task_bits, a.alpha)
+        bits_mec = computation.offloaded_bits(task_bits, a.alpha)
+        t_ul = computation.transmit_delay_s(bits_mec, rate_ul, ch.rate_floor_bps)
+        t_dl = computation.transmit_delay_s(computation.result_bits(bits_mec, c.result_ratio), rate_dl, ch.rate_floor_bps)
+
+        # P1.1: CPU frequencies for this slot's split
+        c_local, c_mec = self._p11.solve(bits_local, bits_mec, mask, t_ul + t_dl)
+
+        # 5. delays and energies
+        t_local = computation.compute_delay_s(bits_local, c.cycles_per_bit_mu, c_local)
+        t_mec = computation.compute_delay_s(bits_mec, c.cycles_per_bit_uav, c_mec)
+        delay = np.where(mask, computation.task_delay_s(t_local, t_ul, t_mec, t_dl, c.delay_model), 0.0)
+        e_local = computation.compute_energy_j(bits_local, c.cycles_per_bit_mu, c_local, c.capacitance_mu)
+        e_mec = computation.compute_energy_j(bits_mec, c.cycles_per_bit_uav, c_mec, c.capacitance_uav)
+        e_ul = computation.transmit_energy_j(t_ul, ch.power_ul_w)
+        e_dl = computation.transmit_energy_j(t_dl, p_dl_w)
+        e_fly = energy.flight_energy_j(speed_mps, u, s.slot_s)
+        energy_j = e_fly + np.sum(e_local + e_ul + e_mec + e_dl, axis=-1)
+        delay_sum = delay.sum(axis=-1)
+        cost = computation.uav_cost(p.objective.eta, energy_j, delay_sum)
+
+        result = SlotResult(
+            slot=self.slot, mu_mask=mask, mu_index=self.slot_mu, mu_xy_m=mu_xy_m, distance_m=dist_m,
+            task_bits=task_bits, alpha=a.alpha, w_ul=w_ul, w_dl=w_dl, p_dl_w=p_dl_w,
+            c_local_hz=c_local, c_mec_hz=c_mec, rate_ul_bps=rate_ul, rate_dl_bps=rate_dl,
+            t_local_s=t_local, t_ul_s=t_ul, t_mec_s=t_mec, t_dl_s=t_dl, delay_s=delay,
+            e_local_j=e_local, e_ul_j=e_ul, e_mec_j=e_mec, e_dl_j=e_dl,
+            uav_xy_m=self.uav_xy_m.copy(), speed_mps=speed_mps, e_fly_j=e_fly, energy_j=energy_j,
+            delay_sum_s=delay_sum, cost=cost, excess_w_ul=excess_ul, excess_w_dl=excess_dl,
+            excess_power_w=excess_p, too_close=close, truncated=False,
+        )
+
+        # 6. next slot
+        self.slot += 1
+        if s.mobility == "random_walk":
+            self.mu_xy_m = np.clip(self.mu_xy_m + self._mu_walk_m[:, self.slot], 0.0, s.area_side_m)
+        result.truncated = self.truncated
+        return result
+
+    # ------------------------------------------------------------------ checkpointing
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue bit-identically (arrays copied)."""
+        keys = ("uav_xy_m", "mu_xy_m", "mu_uav", "_tasks_bits", "_mu_walk_m", "cluster_centre_m", "slot_mu", "mu_mask")
+        state = {k: getattr(self, k).copy() for k in keys if hasattr(self, k)}
+        state.update(seed_entropy=self._seed_entropy, episode=self._episode, slot=self.slot, reset_done=self._reset_done,
+                     params=dataclasses.asdict(self.params), num_scenarios=self.num_scenarios)
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if state["num_scenarios"] != self.num_scenarios or state["params"] != dataclasses.asdict(self.params):
+            raise ValueError("checkpoint was written for other parameters or another number of scenarios")
+        for k, v in state.items():
+            if isinstance(v, np.ndarray):
+                setattr(self, k, v.copy())
+        self._seed_entropy, self._episode = state["seed_entropy"], state["episode"]
+        self.slot, self._reset_done = state["slot"], state["reset_done"]
+
+
+def zero_actions(core: SimCore) -> PhysicalActions:
+    """All-zero actions for ``core`` (no share, no power, α = 0, hover)."""
+    K, V, M = core.shape
+    zeros = np.zeros((K, V, M))
+    return PhysicalActions(w_ul=zeros, w_dl=zeros, p_dl_w=zeros, alpha=zeros, move_m=np.zeros((K, V, 2)))

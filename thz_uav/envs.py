@@ -1,0 +1,201 @@
+"""Gymnasium and PettingZoo environments over one scenario of the simulator core (K = 1).
+
+- :class:`MecUavEnv` (registered as ``thz_uav/MecUav-v0``): a single agent controls every resource of
+  every UAV, so any SB3 algorithm runs on it out of the box.
+- :class:`MecUavParallelEnv`: a PettingZoo ``ParallelEnv`` with one agent per (UAV, resource), named
+  ``uav{v}_{resource}``, for users of other MARL libraries.
+
+The lockstep coordinator of ``agents/`` does not use these wrappers: it steps the core directly with
+K scenarios at once. They share its views (:mod:`thz_uav.views`), so observations, actions and
+rewards are the same.
+"""
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from thz_uav import views
+from thz_uav.core import SimCore, SlotResult
+from thz_uav.metrics import slot_metrics
+from thz_uav.params import Params, load_params
+
+
+def slot_info(result: SlotResult, params: Params, k: int = 0) -> dict[str, Any]:
+    """Scalar metrics of scenario ``k`` in one slot (:func:`thz_uav.metrics.slot_metrics`), for ``info``."""
+    return {name: float(value[k]) for name, value in slot_metrics(result, params).items()}
+
+
+def _resolve_params(params: Params | None, overrides) -> Params:
+    if params is None:
+        return load_params("paper", overrides or {})
+    return params.replace(**dict(overrides)) if overrides else params
+
+
+class MecUavEnv(gym.Env):
+    """MEC-UAV network, one agent controlling everything.
+
+    **Description.** V UAVs at altitude H serve U static MUs over sub-THz links (SPEC.md). Each step is
+    one slot of τ s: the agent sets every UAV's uplink and downlink shares, downlink powers, offloading
+    ratios and move; the CPU frequencies come from P1.1; the step returns the network's reward.
+
+    **Action space.** ``Box(−1, 1, (V · (4M + 2),))``: per UAV, in order, the blocks ``w_ul`` (M),
+    ``w_dl`` (M), ``power`` (M), ``alpha`` (M), ``move`` (2), mapped as in :mod:`thz_uav.views`.
+
+    **Observation space.** ``Dict`` of the per-UAV views stacked over UAVs:
+
+    ==========  ============  ==========================================================
+    key         shape         content (all normalised to O(1))
+    ==========  ============  ==========================================================
+    ``uav``     (V, 2V + 1)   own position, others' relative positions, slot index n / N
+    ``mus``     (V, M, 5)     per MU slot: relative position, distance, task size, C_min
+    ``mu_mask`` (V, M)        1 for a present MU, 0 for padding
+    ==========  ============  ==========================================================
+
+    **Reward.** Σ_v of the base reward (``reward.basis``: Δ cost or −cost / scale) minus every penalty
+    (budget excesses and the separation indicator).
+
+    **Starting state.** MUs in V Gaussian clusters, each cluster served by a random UAV; UAVs uniform in
+    the area at least L_min apart; task sizes U[D_min, D_max] per MU and slot. All from ``reset(seed)``.
+
+    **Episode end.** Never terminated; truncated after N slots.
+
+    **Arguments.** ``params`` (a :class:`~thz_uav.params.Params`, default the ``paper`` preset) and
+    ``overrides`` (dotted keys, e.g. ``{"scenario.num_mus": 20}``).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, params: Params | None = None, overrides: dict | None = None):
+        self.params = _resolve_params(params, overrides)
+        self.core = SimCore(self.params, num_scenarios=1)
+        s = self.params.scenario
+        per_uav = views.observation_space(self.params)
+        self.observation_space = spaces.Dict({
+            key: spaces.Box(np.broadcast_to(box.low, (s.num_uavs,) + box.shape).copy(),
+                            np.broadcast_to(box.high, (s.num_uavs,) + box.shape).copy(), dtype=np.float32)
+            for key, box in per_uav.spaces.items()})
+        self._per_uav_actions = views.action_space(self.params, views.RESOURCES).shape[0]
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(s.num_uavs * self._per_uav_actions,), dtype=np.float32)
+        self._prev_cost = None
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        return {k: v[0] for k, v in views.observe(self.core).items()}
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is None and self.core.episode < 0:
+            seed = int(self.np_random.integers(2**63 - 1))
+        self.core.reset(seed=seed)
+        self._prev_cost = None
+        return self._obs(), {}
+
+    def step(self, action):
+        V = self.params.scenario.num_uavs
+        action = np.asarray(action, dtype=np.float64).reshape(1, V, self._per_uav_actions)
+        blocks = views.split_action(action, views.RESOURCES, self.params)
+        result = self.core.step(views.to_physical(blocks, self.params))
+        reward = views.reward(result, self._prev_cost, views.RESOURCES, self.params)
+        self._prev_cost = result.cost
+        return self._obs(), float(reward.sum()), False, bool(result.truncated), slot_info(result, self.params)
+
+
+def _agent_name(v: int, resource: str) -> str:
+    return f"uav{v}_{resource}"
+
+
+class MecUavParallelEnv:
+    """PettingZoo ``ParallelEnv``: one agent per (UAV, resource), ``uav{v}_{resource}``.
+
+    Every agent of UAV v observes UAV v's view (:func:`thz_uav.views.observation_space`); its action is
+    its resource's block (Box(−1, 1), M entries, or 2 for ``move``); its reward is the base reward of
+    UAV v minus the penalty of its own resource (paper §IV-B). All agents are truncated after N slots.
+    """
+
+    metadata = {"render_modes": [], "name": "thz_uav_mec_uav_v0", "is_parallelizable": True}
+
+    def __init__(self, params: Params | None = None, overrides: dict | None = None, render_mode=None):
+        self.params = _resolve_params(params, overrides)
+        self.core = SimCore(self.params, num_scenarios=1)
+        self.render_mode = render_mode
+        V = self.params.scenario.num_uavs
+        self.possible_agents = [_agent_name(v, r) for v in range(V) for r in views.RESOURCES]
+        self.agents: list[str] = []
+        self._obs_space = views.observation_space(self.params)
+        self._act_spaces = {r: views.action_space(self.params, (r,)) for r in views.RESOURCES}
+        self._prev_cost = None
+        self._np_random = None
+
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self._obs_space
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent: str) -> spaces.Space:
+        return self._act_spaces[agent.split("_", 1)[1]]
+
+    def _observations(self) -> dict[str, dict[str, np.ndarray]]:
+        obs = views.observe(self.core)
+        out = {}
+        for agent in self.agents:
+            v = int(agent[3:].split("_", 1)[0])
+            out[agent] = {k: x[0, v].copy() for k, x in obs.items()}
+        return out
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is None and self.core.episode < 0:
+            seed = int(np.random.SeedSequence().entropy % (2**63))
+        self.core.reset(seed=seed)
+        self.agents = list(self.possible_agents)
+        self._prev_cost = None
+        return self._observations(), {a: {} for a in self.agents}
+
+    def step(self, actions: dict[str, np.ndarray]):
+        p = self.params
+        V = p.scenario.num_uavs
+        blocks = {}
+        for r in views.RESOURCES:
+            size = views.resource_size(r, p)
+            block = np.zeros((1, V, size))
+            for v in range(V):
+                name = _agent_name(v, r)
+                if name in actions:
+                    block[0, v] = np.asarray(actions[name], dtype=np.float64).reshape(size)
+                else:
+                    block[0, v] = -1.0 if r != "move" else 0.0  # an absent agent allocates nothing, hovers
+            blocks[r] = block
+        result = self.core.step(views.to_physical(blocks, p))
+        base = views.base_reward(result, self._prev_cost, p)
+        self._prev_cost = result.cost
+        rewards, infos = {}, {}
+        info = slot_info(result, p)
+        for agent in self.agents:
+            v_str, r = agent[3:].split("_", 1)
+            v = int(v_str)
+            rewards[agent] = float(base[0, v] - views.penalty(result, (r,), p)[0, v])
+            infos[agent] = info
+        truncated = bool(result.truncated)
+        terminations = {a: False for a in self.agents}
+        truncations = {a: truncated for a in self.agents}
+        observations = self._observations()
+        if truncated:
+            self.agents = []
+        return observations, rewards, terminations, truncations, infos
+
+    def render(self):
+        return None
+
+    def close(self):
+        pass
+
+    def state(self) -> np.ndarray:
+        obs = views.observe(self.core)
+        return np.concatenate([x.reshape(-1) for x in obs.values()])
+
+
+def parallel_env(**kwargs) -> MecUavParallelEnv:
+    """PettingZoo-style constructor: ``thz_uav.envs.parallel_env(overrides={...})``."""
+    return MecUavParallelEnv(**kwargs)

@@ -1,0 +1,41 @@
+"""Network-level metrics of a slot, per scenario (``[K]`` arrays), for logs, infos and evaluation."""
+from __future__ import annotations
+
+import numpy as np
+
+from thz_uav.core import SlotResult
+from thz_uav.params import Params
+
+METRICS = ("utility", "cost", "energy_j", "delay_s", "mean_rate_ul_bps", "mean_rate_dl_bps", "qos_ul", "qos_dl",
+           "violation_w_ul", "violation_w_dl", "violation_power", "violation_separation")
+"""Names returned by :func:`slot_metrics`."""
+
+
+def slot_metrics(result: SlotResult, params: Params) -> dict[str, np.ndarray]:
+    """Per-scenario metrics of one slot.
+
+    utility = −Σ_v c_v; cost = Σ_v c_v; energy_j = Σ_v E_v; delay_s = Σ_v Σ_u T_u; mean rates over present
+    MUs; qos_ul / qos_dl = share of present MUs with R ≥ R_min (C3 / C4); violation_* = share of UAVs whose
+    requested uplink shares, downlink shares, powers exceeded the budget, or that were closer than L_min.
+    """
+    mask = result.mu_mask
+    count = np.maximum(mask.sum(axis=(1, 2)), 1)
+    rate_min = params.channel.rate_min_bps
+
+    def mu_mean(x):
+        return np.where(mask, x, 0.0).sum(axis=(1, 2)) / count
+
+    return {
+        "utility": result.utility,
+        "cost": result.cost.sum(axis=-1),
+        "energy_j": result.energy_j.sum(axis=-1),
+        "delay_s": result.delay_sum_s.sum(axis=-1),
+        "mean_rate_ul_bps": mu_mean(result.rate_ul_bps),
+        "mean_rate_dl_bps": mu_mean(result.rate_dl_bps),
+        "qos_ul": mu_mean(result.rate_ul_bps >= rate_min),
+        "qos_dl": mu_mean(result.rate_dl_bps >= rate_min),
+        "violation_w_ul": (result.excess_w_ul > 0).mean(axis=-1),
+        "violation_w_dl": (result.excess_w_dl > 0).mean(axis=-1),
+        "violation_power": (result.excess_power_w > 0).mean(axis=-1),
+        "violation_separation": result.too_close.mean(axis=-1),
+    }

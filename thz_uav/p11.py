@@ -1,0 +1,496 @@
+r"""P1.1, the computation allocation of one UAV for fixed offloading and association (SPEC "P1.1").
+
+For each UAV v with its active MUs u ∈ U_v, minimise over the local frequencies c_in and the MEC
+frequencies c_mec (Hz)
+
+.. math::
+    \sum_u \eta\,(q_u c_{in,u}^2 \beta_u D_{in,u} + q_v c_{mec,u}^2 \beta_v D_{mec,u})
+         + (1-\eta)\,(\beta_u D_{in,u} / c_{in,u} + \beta_v D_{mec,u} / c_{mec,u})
+
+    \text{s.t.}\quad C^{min} \le c_{in,u} \le C_u^{max},\quad C^{min} \le c_{mec,u},
+    \quad \sum_u c_{mec,u} \le C_v^{max}\quad (C11\text{–}C13).
+
+(``sequential`` delay model; the transmission delays are constants here and are left out.) The
+``parallel`` delay model replaces the delay term by (1 − η) max(β_u D_in / c_in, t_comm + β_v D_mec / c_mec)
+with t_comm = t_ul + t_dl; only the CVXPY reference implements it.
+
+Conventions of every solver here: inputs are arrays shaped [..., M] (typically [K, V, M]: scenarios,
+UAVs, padded MU slots) with ``bits_local`` = D_in ≥ 0 and ``bits_offload`` = D_mec ≥ 0 in bits, and
+``mask`` (bool, True = an MU is present). Outputs ``c_in_hz``, ``c_mec_hz`` are [..., M] float64 in Hz;
+padded slots get 0 and do not count in the budget; an active MU with D_mec = 0 gets c_mec = C_min; an
+active MU with D_in = 0 gets the closed-form c_in (every value is optimal for it).
+
+* :func:`solve_p11_exact`: the local part in closed form, the UAV part by its one-multiplier KKT
+  system, vectorised over all leading dimensions (the simulator's hot path).
+* :class:`CvxpyP11Solver`: the CVXPY/CLARABEL reference (one DPP problem, solved per UAV).
+* :func:`make_p11_solver`: the one the configuration selects (``compute.p11_solver``).
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import numpy as np
+
+from thz_uav.params import ComputeParams, Params
+
+DELAY_MODELS = ("sequential", "parallel")
+
+_BUDGET_RTOL = 1e-12
+"""Relative budget excess the exact solver tolerates before projecting (it projects whenever Σ > C_max)."""
+
+_SMOOTH_MIN_P = 2.45
+"""Exponent of the smooth-min start of the cubic's Newton iterations (exact at ρ = 1 to 3 digits)."""
+
+_CUBIC_NEWTON_STEPS = 3
+"""Newton steps of the per-user cubic; from the smooth-min start 3 reach ~1e-16 for any ρ."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Closed forms
+# ---------------------------------------------------------------------------------------------
+
+def _free_cpu_hz(eta: float, capacitance: float) -> float:
+    r"""Unconstrained minimiser of :math:`\eta q c^2 + (1-\eta)/c`: :math:`((1-\eta)/(2\eta q))^{1/3}` in Hz.
+
+    ``inf`` for η = 0 (energy ignored), 0 for η = 1 (delay ignored); no warnings.
+    """
+    eta = float(eta)
+    if not (0.0 <= eta <= 1.0):
+        raise ValueError(f"eta = {eta} must lie in [0, 1]")
+    if eta == 0.0:
+        return math.inf
+    if eta == 1.0:
+        return 0.0
+    return ((1.0 - eta) / (2.0 * eta * capacitance)) ** (1.0 / 3.0)
+
+
+def local_cpu_hz(eta: float, compute: ComputeParams) -> float:
+    r"""Optimal local CPU frequency of an MU, independent of D_in:
+
+    .. math:: c_{in}^* = \mathrm{clip}\left(\left(\frac{1-\eta}{2 \eta q_u}\right)^{1/3},\ C^{min},\ C_u^{max}\right)
+
+    (stationary point of β_u D_in (η q_u c² + (1 − η)/c)). η = 0 gives C_u^max, η = 1 gives C^min.
+    Returns a float in Hz.
+    """
+    c = _free_cpu_hz(eta, compute.capacitance_mu)
+    return float(min(max(c, compute.cpu_min_hz), compute.cpu_mu_max_hz))
+
+
+# ---------------------------------------------------------------------------------------------
+# Objective
+# ---------------------------------------------------------------------------------------------
+
+def _as_inputs(bits_local, bits_offload, mask, t_comm_s=None):
+    """Broadcast to one shape [..., M], float64 bits ≥ 0 (finite) and a bool mask."""
+    d_in = np.asarray(bits_local, dtype=np.float64)
+    d_mec = np.asarray(bits_offload, dtype=np.float64)
+    m = np.asarray(mask, dtype=bool)
+    arrays = [d_in, d_mec, m]
+    if t_comm_s is not None:
+        arrays.append(np.asarray(t_comm_s, dtype=np.float64))
+    arrays = np.broadcast_arrays(*arrays)
+    if arrays[0].ndim == 0:
+        raise ValueError("P1.1 inputs must have at least one axis (the MU slots, last)")
+    names = ("bits_local", "bits_offload", "mask", "t_comm_s")
+    for name, a in zip(names, arrays):
+        if name == "mask":
+            continue
+        if not np.all(np.isfinite(a)) or np.any(a < 0):
+            raise ValueError(f"{name} must be finite and ≥ 0")
+    return tuple(np.array(a) for a in arrays)  # writable copies, not broadcast views
+
+
+def p11_objective(c_in_hz, c_mec_hz, bits_local, bits_offload, mask, compute: ComputeParams, eta: float,
+                  t_comm_s=None, delay_model: str = "sequential"):
+    r"""P1.1 objective per UAV, summed over the active MUs of the last axis.
+
+    ``sequential``: :math:`\sum_u \eta(q_u c_{in}^2 \beta_u D_{in} + q_v c_{mec}^2 \beta_v D_{mec})
+    + (1-\eta)(\beta_u D_{in}/c_{in} + \beta_v D_{mec}/c_{mec})` (t_comm_s, a constant, is ignored);
+    ``parallel``: the delay term is :math:`(1-\eta)\max(\beta_u D_{in}/c_{in},\ t_{comm} + \beta_v D_{mec}/c_{mec})`
+    with t_comm_s [..., M] in s (0 if None).
+
+    c_in_hz, c_mec_hz, bits_*, mask: [..., M] (Hz, bits, bool). Returns [...] float64 (J and s mixed by η).
+    A zero frequency with bits to compute gives inf. Padded slots count nothing.
+    """
+    if delay_model not in DELAY_MODELS:
+        raise ValueError(f"delay model '{delay_model}' is not one of {', '.join(DELAY_MODELS)}")
+    c_in = np.asarray(c_in_hz, dtype=np.float64)
+    c_mec = np.asarray(c_mec_hz, dtype=np.float64)
+    d_in = np.asarray(bits_local, dtype=np.float64)
+    d_mec = np.asarray(bits_offload, dtype=np.float64)
+    m = np.asarray(mask, dtype=bool)
+    c = compute
+    w_in = c.cycles_per_bit_mu * d_in
+    w_mec = c.cycles_per_bit_uav * d_mec
+    energy = c.capacitance_mu * c_in**2 * w_in + c.capacitance_uav * c_mec**2 * w_mec
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_loc = np.where(w_in > 0, w_in / c_in, 0.0)
+        t_mec = np.where(w_mec > 0, w_mec / c_mec, 0.0)
+    t_loc = np.where(np.isnan(t_loc), np.inf, t_loc)
+    t_mec = np.where(np.isnan(t_mec), np.inf, t_mec)
+    if delay_model == "sequential":
+        delay = t_loc + t_mec
+    else:
+        t_comm = 0.0 if t_comm_s is None else np.asarray(t_comm_s, dtype=np.float64)
+        delay = np.maximum(t_loc, t_comm + t_mec)
+    per_mu = eta * energy + (1.0 - eta) * delay
+    return np.sum(np.where(m, per_mu, 0.0), axis=-1)
+
+
+# ---------------------------------------------------------------------------------------------
+# Exact solver
+# ---------------------------------------------------------------------------------------------
+
+def _project_budget(c_mec, mask, cpu_min_hz: float, cpu_max_hz: float):
+    r"""Scale the part above C_min down where :math:`\sum_u c_{mec,u} > C_v^{max}` (in place, [B, M]).
+
+    Keeps every active c ≥ C_min; rows within the budget are untouched.
+    """
+    c_act = np.where(mask, c_mec, 0.0)
+    total = c_act.sum(axis=-1)
+    over = total > cpu_max_hz
+    if np.any(over):
+        n = mask.sum(axis=-1)
+        base = n * cpu_min_hz
+        excess = np.where(mask, c_act - cpu_min_hz, 0.0)
+        room = np.maximum(cpu_max_hz - base, 0.0)
+        denom = np.maximum(total - base, np.finfo(float).tiny)
+        factor = np.where(over, room / denom, 1.0)[..., None]
+        scaled = cpu_min_hz + excess * factor
+        c_mec[...] = np.where(mask & over[..., None], scaled, c_mec)
+    return c_mec
+
+
+def _cubic_root(t, eta: float, c_free: float):
+    r"""Positive root r of :math:`2\eta q r^3 + r^2 / t^2 = 1 - \eta` and :math:`s\,dr/ds = r / (1.5 x \rho^2 + 1)`.
+
+    t = s σ_u [Hz] (s = λ^{-1/2}, σ_u = (β_v D_mec)^{1/2}) > 0, any shape. In x = r / c_free,
+    ρ = (1 − η)^{1/2} t / c_free the equation is x³ + x²/ρ² = 1 (unique positive root, below min(1, ρ));
+    Newton from a smooth-min start, a fixed number of vectorised steps. η = 0: r = t exactly.
+    """
+    if eta == 0.0:
+        return t, t
+    rho = math.sqrt(1.0 - eta) * t / c_free
+    inv = 1.0 / rho
+    small = np.minimum(rho, inv)
+    x = np.minimum(rho, 1.0) * (1.0 + small**_SMOOTH_MIN_P) ** (-1.0 / _SMOOTH_MIN_P)
+    for _ in range(_CUBIC_NEWTON_STEPS):
+        xi = x * inv
+        h = x * x * x + xi * xi - 1.0
+        dh = 3.0 * x * x + 2.0 * xi * inv
+        x = x - h / dh
+    r = c_free * x
+    with np.errstate(over="ignore"):
+        sdr = r / (1.5 * x * rho * rho + 1.0)
+    return r, sdr
+
+
+def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max_iter: int):
+    r"""UAV part of P1.1 for rows [B, M]; returns c_mec [B, M] in Hz (0 on padded slots).
+
+    KKT: for multiplier λ ≥ 0 of :math:`\sum_u c_u \le C_v^{max}`, each active MU with D_mec > 0 takes
+    c_u(λ) = max(C_min, r_u(λ)), r_u the positive root of :math:`2\eta q_v c^3 + (λ / (\beta_v D_{mec})) c^2 = 1-\eta`.
+    λ = 0 if Σ c_u(0) ≤ budget (slack); otherwise Σ c_u(λ) = budget is solved in s = λ^{-1/2}, where
+    c_u is nearly linear, by safeguarded Newton (bisection bracket), all rows at once, from the exact
+    solution of the linear model r_u ≈ s ((1−η) β_v D_mec)^{1/2} (water-filling, a lower bound of s).
+    """
+    cmin, cmax = compute.cpu_min_hz, compute.cpu_uav_max_hz
+    n_mask = mask.sum(axis=-1)
+    if np.any(n_mask * cmin > cmax * (1.0 + _BUDGET_RTOL)):
+        worst = int(n_mask.max())
+        raise ValueError(f"infeasible P1.1: a UAV has {worst} active MUs, {worst} × C_min = {worst * cmin:.4g} Hz "
+                         f"> compute.cpu_uav_max_hz = {cmax:.4g} Hz")
+    act = mask & (d_mec > 0)
+    n_act = act.sum(axis=-1)
+    c = np.where(mask, cmin, 0.0)
+    c_free = _free_cpu_hz(eta, compute.capacitance_uav)
+    if c_free <= cmin or not act.any():  # η large (or 1): every MU at C_min, feasible by validation
+        return c
+    c_rem = cmax - (n_mask - n_act) * cmin  # budget left for the MUs that offload
+    slack = n_act * c_free <= c_rem  # c_free = inf (η = 0): slack only without offloaders
+    if math.isfinite(c_free):
+        c = np.where(act & slack[:, None], c_free, c)
+    rows = np.flatnonzero(~slack)
+    if rows.size == 0:
+        return c
+
+    a = act[rows]
+    cr = c_rem[rows]
+    na = n_act[rows]
+    sigma = np.sqrt(np.where(a, compute.cycles_per_bit_uav * d_mec[rows], 1.0))  # (cycles)^{1/2}; 1 on unused
+    # Initial s: exact for the linear model Σ max(C_min, s k_u) = c_rem, k_u = ((1−η) w_u)^{1/2} (a lower bound).
+    k = np.where(a, math.sqrt(1.0 - eta) * sigma, 0.0)
+    cum = np.cumsum(-np.sort(-k, axis=-1), axis=-1)
+    j = np.arange(1, k.shape[-1] + 1)
+    num = cr[:, None] - (na[:, None] - j) * cmin
+    with np.errstate(divide="ignore"):
+        s = np.where(cum > 0, num / np.where(cum > 0, cum, 1.0), np.inf).min(axis=-1)
+    lo = s.copy()
+    hi = np.full_like(s, np.inf)
+    target_tol = tol * cmax
+
+    def evaluate(s_):
+        r, sdr = _cubic_root(s_[:, None] * sigma, eta, c_free)
+        cu = np.where(a, np.maximum(r, cmin), 0.0)
+        return cu, np.where(a & (r > cmin), sdr, 0.0).sum(axis=-1), cu.sum(axis=-1) - cr
+
+    for _ in range(max_iter):
+        cu, deriv, f = evaluate(s)
+        done = np.abs(f) <= target_tol
+        if done.all():
+            break
+        lo = np.where(f < 0, s, lo)
+        hi = np.where(f > 0, s, hi)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s_newton = s * (1.0 - f / deriv)  # Newton in s: S'(s) = deriv / s
+        ok = (deriv > 0) & (s_newton > lo) & (s_newton < hi)
+        s_bisect = np.where(np.isfinite(hi), 0.5 * (lo + hi), 2.0 * lo)
+        s = np.where(done, s, np.where(ok, s_newton, s_bisect))
+    else:
+        cu, _, _ = evaluate(s)
+    c[rows] = np.where(a, cu, c[rows])
+    sub = c[rows]
+    _project_budget(sub, mask[rows], cmin, cmax)
+    c[rows] = sub
+    return c
+
+
+def solve_p11_exact(bits_local, bits_offload, mask, compute: ComputeParams, eta: float,
+                    tol: float = 1e-12, max_iter: int = 100):
+    r"""Exact P1.1 (sequential delay model), vectorised over every leading dimension.
+
+    Local part: :math:`c_{in}^*` = :func:`local_cpu_hz` for every active MU. UAV part: the one-multiplier
+    KKT system (see :func:`_uav_cpu_hz`), solved to :math:`|\sum_u c_{mec,u} - C_v^{max}| \le` tol·C_v^max
+    for the UAVs whose budget binds; the result never exceeds the budget (projected if rounding would).
+
+    bits_local, bits_offload: [..., M] D_in, D_mec ≥ 0 in bits; mask: [..., M] bool.
+    Returns (c_in_hz, c_mec_hz), both [..., M] float64 in Hz, 0 on padded slots.
+    Raises ValueError if a UAV has more active MUs than its budget can give C_min each.
+    """
+    d_in, d_mec, m = _as_inputs(bits_local, bits_offload, mask)
+    shape = m.shape
+    M = shape[-1]
+    c_in = np.where(m, local_cpu_hz(eta, compute), 0.0)
+    c_mec = _uav_cpu_hz(d_mec.reshape(-1, M), m.reshape(-1, M), compute, float(eta), tol, max_iter)
+    return c_in, c_mec.reshape(shape)
+
+
+# ---------------------------------------------------------------------------------------------
+# CVXPY reference
+# ---------------------------------------------------------------------------------------------
+
+_GHZ = 1e9
+
+
+class CvxpyP11Solver:
+    r"""CVXPY reference of P1.1: one parametrised (DPP) problem for M slots, solved per UAV with CLARABEL.
+
+    Variables are in GHz (x = c / 1e9) and the weights are divided by their sum (a per-UAV scale, which
+    leaves the minimiser unchanged) so that the objective is O(1) whatever the task sizes:
+    :math:`\sum_u e_{in} x_{in}^2 + e_{mec} x_{mec}^2 + \text{delay}`, with e = η q β D 1e18 and
+    d = (1 − η) β D 1e-9; delay = d_in / x_in + d_mec / x_mec (``sequential``) or
+    max(d_in / x_in, (1 − η) t_comm + d_mec / x_mec) (``parallel``). Constraints: C_min ≤ x_in ≤ C_u^max,
+    C_min ≤ x_mec ≤ C_v^max, Σ mask·x_mec ≤ C_v^max (all in GHz); padded slots have zero weights.
+
+    Status ``optimal`` is accepted; ``optimal_inaccurate`` only if feasible within 1e-6 relative
+    (counted in ``n_inaccurate_accepted``); anything else, or a solver exception, falls back to
+    :func:`solve_p11_exact` for that UAV (the sequential-model solution, also under ``parallel``) and is
+    counted in ``n_fallbacks``. ``n_solves`` counts CVXPY solve attempts (UAVs with no active MU are
+    not solved). The accepted solution is projected onto the exact bounds and budget.
+    """
+
+    def __init__(self, max_mus: int, compute: ComputeParams, eta: float, delay_model: str = "sequential"):
+        if delay_model not in DELAY_MODELS:
+            raise ValueError(f"delay model '{delay_model}' is not one of {', '.join(DELAY_MODELS)}")
+        if not (0.0 <= float(eta) <= 1.0):
+            raise ValueError(f"eta = {eta} must lie in [0, 1]")
+        self.max_mus = int(max_mus)
+        self.compute = compute
+        self.eta = float(eta)
+        self.delay_model = delay_model
+        self.n_solves = 0
+        self.n_fallbacks = 0
+        self.n_inaccurate_accepted = 0
+        self.last_fallback_reason: Optional[str] = None
+        self._build()
+
+    def _build(self) -> None:
+        import cvxpy as cp
+
+        M, c = self.max_mus, self.compute
+        self._x_in = cp.Variable(M, name="c_in_ghz")
+        self._x_mec = cp.Variable(M, name="c_mec_ghz")
+        self._e_in = cp.Parameter(M, nonneg=True, name="energy_in")
+        self._e_mec = cp.Parameter(M, nonneg=True, name="energy_mec")
+        self._d_in = cp.Parameter(M, nonneg=True, name="delay_in")
+        self._d_mec = cp.Parameter(M, nonneg=True, name="delay_mec")
+        self._mask = cp.Parameter(M, nonneg=True, name="mask")
+        energy = cp.sum(cp.multiply(self._e_in, cp.square(self._x_in))
+                        + cp.multiply(self._e_mec, cp.square(self._x_mec)))
+        t_in = cp.multiply(self._d_in, cp.inv_pos(self._x_in))
+        t_mec = cp.multiply(self._d_mec, cp.inv_pos(self._x_mec))
+        if self.delay_model == "sequential":
+            self._t_comm = None
+            delay = cp.sum(t_in + t_mec)
+        else:
+            self._t_comm = cp.Parameter(M, nonneg=True, name="delay_comm")
+            delay = cp.sum(cp.maximum(t_in, self._t_comm + t_mec))
+        cmin, cmu, cuav = c.cpu_min_hz / _GHZ, c.cpu_mu_max_hz / _GHZ, c.cpu_uav_max_hz / _GHZ
+        constraints = [self._x_in >= cmin, self._x_in <= cmu, self._x_mec >= cmin, self._x_mec <= cuav,
+                       cp.sum(cp.multiply(self._mask, self._x_mec)) <= cuav]
+        self.problem = cp.Problem(cp.Minimize(energy + delay), constraints)
+        assert self.problem.is_dcp(dpp=True)
+
+    def __getstate__(self):
+        state = {k: v for k, v in self.__dict__.items()
+                 if k not in ("problem", "_x_in", "_x_mec", "_e_in", "_e_mec", "_d_in", "_d_mec", "_mask", "_t_comm")}
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._build()
+
+    def _feasible(self, x_in, x_mec, mask, rtol: float) -> bool:
+        c = self.compute
+        if x_in is None or x_mec is None or not (np.all(np.isfinite(x_in)) and np.all(np.isfinite(x_mec))):
+            return False
+        cmin, cmu, cuav = c.cpu_min_hz / _GHZ, c.cpu_mu_max_hz / _GHZ, c.cpu_uav_max_hz / _GHZ
+        x_in, x_mec = x_in[mask], x_mec[mask]
+        return bool(np.all(x_in >= cmin * (1 - rtol)) and np.all(x_in <= cmu * (1 + rtol))
+                    and np.all(x_mec >= cmin * (1 - rtol)) and x_mec.sum() <= cuav * (1 + rtol))
+
+    def _solve_one(self, d_in, d_mec, m, t_comm):
+        """One UAV: [M] inputs -> (c_in, c_mec) [M] in Hz, or None if it must fall back."""
+        import cvxpy as cp
+
+        c, eta = self.compute, self.eta
+        w_in = np.where(m, c.cycles_per_bit_mu * d_in, 0.0)
+        w_mec = np.where(m, c.cycles_per_bit_uav * d_mec, 0.0)
+        e_in = eta * c.capacitance_mu * w_in * _GHZ**2
+        e_mec = eta * c.capacitance_uav * w_mec * _GHZ**2
+        d_in_w = (1.0 - eta) * w_in / _GHZ
+        d_mec_w = (1.0 - eta) * w_mec / _GHZ
+        t_w = np.where(m, (1.0 - eta) * t_comm, 0.0)
+        # Normalise the objective (the minimiser is unchanged) so that it is O(1) at x = 1 GHz,
+        # whatever the task sizes: CLARABEL's absolute gap tolerance then acts as a relative one.
+        scale = e_in.sum() + e_mec.sum() + d_in_w.sum() + d_mec_w.sum()
+        if self._t_comm is not None:
+            scale += t_w.sum()
+        scale = scale if scale > 0 else 1.0
+        self._e_in.value = e_in / scale
+        self._e_mec.value = e_mec / scale
+        self._d_in.value = d_in_w / scale
+        self._d_mec.value = d_mec_w / scale
+        self._mask.value = m.astype(np.float64)
+        if self._t_comm is not None:
+            self._t_comm.value = t_w / scale
+        self.n_solves += 1
+        try:
+            self.problem.solve(solver=cp.CLARABEL, warm_start=False)
+        except Exception as exc:  # cp.error.SolverError and anything else the solver raises
+            self.last_fallback_reason = f"{type(exc).__name__}: {exc}"
+            return None
+        status = self.problem.status
+        x_in, x_mec = self._x_in.value, self._x_mec.value
+        if status == cp.OPTIMAL and self._feasible(x_in, x_mec, m, 1e-6):
+            pass
+        elif status == cp.OPTIMAL_INACCURATE and self._feasible(x_in, x_mec, m, 1e-6):
+            self.n_inaccurate_accepted += 1
+        else:
+            self.last_fallback_reason = f"status {status}"
+            return None
+        c_in = np.clip(x_in * _GHZ, c.cpu_min_hz, c.cpu_mu_max_hz)
+        c_mec = np.maximum(x_mec * _GHZ, c.cpu_min_hz)
+        c_in = np.where(d_in > 0, c_in, local_cpu_hz(eta, c))
+        c_mec = np.where(d_mec > 0, c_mec, c.cpu_min_hz)
+        c_in, c_mec = np.where(m, c_in, 0.0), np.where(m, c_mec, 0.0)
+        _project_budget(c_mec[None], m[None], c.cpu_min_hz, c.cpu_uav_max_hz)
+        return c_in, c_mec
+
+    def solve(self, bits_local, bits_offload, mask, t_comm_s=None):
+        """Solve every UAV of [..., M] inputs (a Python loop over the leading dims; see the class doc).
+
+        t_comm_s: [..., M] t_ul + t_dl in s, used by the ``parallel`` model only (0 if None).
+        Returns (c_in_hz, c_mec_hz), [..., M] float64 in Hz, conventions of :func:`solve_p11_exact`.
+        """
+        d_in, d_mec, m, t_comm = _as_inputs(bits_local, bits_offload, mask,
+                                            0.0 if t_comm_s is None else t_comm_s)
+        shape = m.shape
+        M = shape[-1]
+        if M != self.max_mus:
+            raise ValueError(f"inputs have {M} MU slots but this solver was built for max_mus = {self.max_mus}")
+        c = self.compute
+        if np.any(m.sum(axis=-1) * c.cpu_min_hz > c.cpu_uav_max_hz * (1.0 + _BUDGET_RTOL)):
+            raise ValueError("infeasible P1.1: a UAV has more active MUs than compute.cpu_uav_max_hz / cpu_min_hz")
+        d_in, d_mec, m, t_comm = (a.reshape(-1, M) for a in (d_in, d_mec, m, t_comm))
+        c_in = np.zeros(d_in.shape)
+        c_mec = np.zeros(d_in.shape)
+        for b in range(d_in.shape[0]):
+            if not m[b].any():
+                continue
+            out = self._solve_one(d_in[b], d_mec[b], m[b], t_comm[b])
+            if out is None:
+                self.n_fallbacks += 1
+                out = solve_p11_exact(d_in[b], d_mec[b], m[b], c, self.eta)
+            c_in[b], c_mec[b] = out
+        return c_in.reshape(shape), c_mec.reshape(shape)
+
+
+# ---------------------------------------------------------------------------------------------
+# The configured solver
+# ---------------------------------------------------------------------------------------------
+
+class P11Solver:
+    """The P1.1 solver that ``params.compute.p11_solver`` selects (``exact`` or ``cvxpy``).
+
+    ``exact`` implements the ``sequential`` delay model only (and ignores t_comm_s); ``cvxpy`` builds
+    one :class:`CvxpyP11Solver` per number of MU slots M, on first use, for ``params.compute.delay_model``.
+    """
+
+    def __init__(self, params: Params):
+        c = params.compute
+        if c.p11_solver not in ("exact", "cvxpy"):
+            raise ValueError(f"compute.p11_solver '{c.p11_solver}' is not 'exact' or 'cvxpy'")
+        if c.delay_model not in DELAY_MODELS:
+            raise ValueError(f"compute.delay_model '{c.delay_model}' is not one of {', '.join(DELAY_MODELS)}")
+        if c.p11_solver == "exact" and c.delay_model != "sequential":
+            raise ValueError("the exact P1.1 solver implements the sequential delay model only; "
+                             "with compute.delay_model=parallel set compute.p11_solver=cvxpy")
+        self.compute = c
+        self.eta = float(params.objective.eta)
+        self.method = c.p11_solver
+        self.delay_model = c.delay_model
+        self.max_mus = params.scenario.max_mus_per_uav
+        self._cvxpy: dict[int, CvxpyP11Solver] = {}
+
+    def cvxpy_solver(self, max_mus: Optional[int] = None) -> CvxpyP11Solver:
+        """The CVXPY solver for M = max_mus slots (built once, then cached)."""
+        M = self.max_mus if max_mus is None else int(max_mus)
+        if M not in self._cvxpy:
+            self._cvxpy[M] = CvxpyP11Solver(M, self.compute, self.eta, self.delay_model)
+        return self._cvxpy[M]
+
+    def solve(self, bits_local, bits_offload, mask, t_comm_s=None):
+        """(c_in_hz, c_mec_hz) [..., M] in Hz for [..., M] inputs; see :func:`solve_p11_exact`."""
+        if self.method == "exact":
+            return solve_p11_exact(bits_local, bits_offload, mask, self.compute, self.eta)
+        M = np.shape(mask)[-1]
+        return self.cvxpy_solver(M).solve(bits_local, bits_offload, mask, t_comm_s)
+
+    @property
+    def n_solves(self) -> int:
+        return sum(s.n_solves for s in self._cvxpy.values())
+
+    @property
+    def n_fallbacks(self) -> int:
+        return sum(s.n_fallbacks for s in self._cvxpy.values())
+
+    @property
+    def n_inaccurate_accepted(self) -> int:
+        return sum(s.n_inaccurate_accepted for s in self._cvxpy.values())
+
+
+def make_p11_solver(params: Params) -> P11Solver:
+    """The P1.1 solver of a configuration: ``P11Solver(params)``."""
+    return P11Solver(params)

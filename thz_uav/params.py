@@ -1,0 +1,460 @@
+"""Frozen, documented parameters of the model, presets and ``key=value`` overrides.
+
+Every physical value is in SI units and its unit is in its name (``_m``, ``_hz``, ``_w``, ``_bps``,
+``_s``, ``_j``...). Dimensionless values say so in their docstring. Derived quantities are properties,
+never stored, so they cannot go stale when a field is overridden.
+
+A preset is a YAML file with one section per dataclass below (``configs/paper.yaml``). Load it with
+:func:`load_params`, which applies dotted overrides such as ``channel.absorption_per_m=0.01`` and
+validates the result before anything runs. Every error names the field and the fix.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import yaml
+
+from thz_uav.units import db_to_lin, dbm_per_hz_to_w_per_hz
+
+
+class ConfigError(ValueError):
+    """A configuration value is invalid; the message names the field and the fix."""
+
+
+@dataclass(frozen=True)
+class ScenarioParams:
+    """Geometry, population and episode of the scenario."""
+
+    num_uavs: int = 3
+    """V, number of MEC-UAVs (paper §V)."""
+    num_mus: int = 50
+    """U, number of mobile users (paper §V)."""
+    max_mus_per_uav: int = 32
+    """M, padded maximum of MUs per UAV in observations and actions."""
+    num_slots: int = 100
+    """N, slots per episode (Table II)."""
+    slot_s: float = 1.0
+    """τ, slot length in seconds, also the flight time per slot."""
+    area_side_m: float = 500.0
+    """Side of the square service area (the paper's "500 m²" read as 500 m × 500 m)."""
+    altitude_m: float = 50.0
+    """H, fixed UAV altitude."""
+    placement: str = "clusters"
+    """MU placement: ``clusters`` (V Gaussian clusters) or ``uniform``."""
+    cluster_std_m: float = 60.0
+    """σ_c, per-axis standard deviation of a Gaussian MU cluster."""
+    association: str = "cluster"
+    """``cluster``: each cluster served by one UAV chosen at random; ``nearest``: nearest UAV at reset."""
+    mobility: str = "static"
+    """MU mobility within an episode: ``static`` or ``random_walk``."""
+    mu_speed_mps: float = 1.0
+    """Per-axis standard deviation of the random-walk MU speed (``mobility=random_walk``)."""
+    task_bits_min: float = 1e9
+    """Lower end of the per-slot task size D_pre ~ U[min, max], in bits."""
+    task_bits_max: float = 3e9
+    """Upper end of the per-slot task size D_pre, in bits."""
+
+
+@dataclass(frozen=True)
+class ChannelParams:
+    """Sub-THz links (Table II)."""
+
+    bandwidth_ul_hz: float = 0.2e12
+    """B_ul, uplink bandwidth of each UAV (orthogonal across UAVs)."""
+    bandwidth_dl_hz: float = 0.2e12
+    """B_dl, downlink bandwidth of each UAV."""
+    noise_dbm_per_hz: float = -175.0
+    """σ², noise power spectral density; noise power is ω B σ²."""
+    gain_ref_db: float = -40.0
+    """g0, channel gain at the 1 m reference distance (Table II's "h0 = −40 dBm")."""
+    absorption_per_m: float = 0.005
+    """a, molecular absorption coefficient."""
+    power_ul_w: float = 0.5
+    """p_ul, MU uplink transmit power."""
+    power_dl_max_w: float = 5.0
+    """P_max, UAV downlink power budget shared by its MUs (C9)."""
+    rate_min_bps: float = 0.05e12
+    """R_min, uplink and downlink rate floor for QoS (C3, C4)."""
+    rate_floor_bps: float = 1e9
+    """Delays and energies use max(R, rate_floor): a zero share or power with data to send costs
+    D / rate_floor seconds (large, finite) instead of an infinite delay."""
+
+    @property
+    def noise_w_per_hz(self) -> float:
+        return float(dbm_per_hz_to_w_per_hz(self.noise_dbm_per_hz))
+
+    @property
+    def gain_ref_lin(self) -> float:
+        return float(db_to_lin(self.gain_ref_db))
+
+
+@dataclass(frozen=True)
+class ComputeParams:
+    """Local and MEC computation, and the P1.1 solver."""
+
+    cycles_per_bit_mu: float = 0.2
+    """β_u, CPU cycles per bit at an MU."""
+    cycles_per_bit_uav: float = 0.2
+    """β_v, CPU cycles per bit at a UAV."""
+    cpu_min_hz: float = 0.1e9
+    """C_u^min, minimum CPU frequency for a task, local and at the UAV (C12, C13)."""
+    cpu_mu_max_hz: float = 1e9
+    """C_u^max, MU CPU maximum (C13)."""
+    cpu_uav_max_hz: float = 20e9
+    """C_v^max, UAV CPU budget shared by its MUs (C11)."""
+    capacitance_mu: float = 1e-28
+    """q_u, effective switched capacitance of an MU (J s² / cycle³ convention: E = q c² cycles)."""
+    capacitance_uav: float = 1e-28
+    """q_v, effective switched capacitance of a UAV."""
+    result_ratio: float = 0.2
+    """δ, size of the result over the size of the offloaded data (dimensionless, in (0, 1])."""
+    delay_model: str = "sequential"
+    """``sequential`` (paper: T = t_loc + t_ul + t_mec + t_dl) or ``parallel`` (T = max(t_loc, t_ul + t_mec + t_dl))."""
+    p11_solver: str = "exact"
+    """P1.1 solver: ``exact`` (closed form + KKT) or ``cvxpy`` (reference, slow)."""
+
+
+@dataclass(frozen=True)
+class UavParams:
+    """UAV kinematics and flight energy."""
+
+    speed_max_mps: float = 20.0
+    """V_max, speed limit (C15)."""
+    separation_min_m: float = 20.0
+    """L_min, minimum UAV separation (C14)."""
+    flight_model: str = "rotary"
+    """``rotary`` (Zeng, Xu & Zhang 2019, default) or ``paper`` (the printed fixed-wing formula)."""
+    blade_power_w: float = 79.86
+    """P0, rotary-wing blade profile power in hover."""
+    induced_power_w: float = 88.63
+    """P_i, rotary-wing induced power in hover."""
+    tip_speed_mps: float = 120.0
+    """U_tip, rotor blade tip speed."""
+    induced_velocity_mps: float = 4.03
+    """v0, mean rotor induced velocity in hover."""
+    fuselage_drag_ratio: float = 0.6
+    """d0, fuselage drag ratio (dimensionless)."""
+    air_density_kg_per_m3: float = 1.225
+    """ρ, air density."""
+    rotor_solidity: float = 0.05
+    """s, rotor solidity (dimensionless)."""
+    rotor_area_m2: float = 0.503
+    """A, rotor disc area."""
+    fixed_wing_c1: float = 9.26e-4
+    """c1 of the printed model E = τ v (c1 v² + c2 / v²), in kg/m."""
+    fixed_wing_c2: float = 2250.0
+    """c2 of the printed model, in kg m³/s⁴."""
+    speed_floor_mps: float = 1.0
+    """Speed floor of the printed model, which is infinite at v = 0."""
+
+
+@dataclass(frozen=True)
+class ObjectiveParams:
+    """The objective of P1: c_v = η E_v + (1 − η) Σ_u T_u."""
+
+    eta: float = 0.05
+    """η ∈ [0, 1], weight of energy (J) against delay (s)."""
+
+
+@dataclass(frozen=True)
+class RewardParams:
+    """Per-agent rewards (paper §IV-B, sign fixed so that lower cost is rewarded)."""
+
+    basis: str = "delta"
+    """``delta``: c_v(n−1) − c_v(n) (the paper's; 0 at the first slot); ``utility``: −c_v(n) / cost_scale."""
+    cost_scale: float = 10.0
+    """Divisor of the cost in the ``utility`` basis."""
+    zeta_ul: float = 1.0
+    """ζ_ul, penalty per unit of uplink share in excess of 1."""
+    zeta_dl: float = 1.0
+    """ζ_dl, penalty per unit of downlink share in excess of 1."""
+    nu_per_w: float = 1.0
+    """ν, penalty per watt of downlink power in excess of P_max."""
+    xi: float = 1.0
+    """ξ, penalty of the trajectory agent when its UAV is closer than L_min to another (C14)."""
+
+
+@dataclass(frozen=True)
+class Params:
+    """Everything the simulator needs; one section per group."""
+
+    scenario: ScenarioParams = field(default_factory=ScenarioParams)
+    channel: ChannelParams = field(default_factory=ChannelParams)
+    compute: ComputeParams = field(default_factory=ComputeParams)
+    uav: UavParams = field(default_factory=UavParams)
+    objective: ObjectiveParams = field(default_factory=ObjectiveParams)
+    reward: RewardParams = field(default_factory=RewardParams)
+
+    def replace(self, **overrides: Any) -> "Params":
+        """Copy with dotted overrides, validated: ``p.replace(**{"scenario.num_mus": 20})``."""
+        return validate(apply_overrides(self, overrides))
+
+    def to_dict(self) -> dict:
+        return to_dict(self)
+
+
+# ---------------------------------------------------------------------------------------------
+# Generic dataclass <-> dict with dotted overrides (also used by the training config).
+# ---------------------------------------------------------------------------------------------
+
+def to_dict(obj: Any) -> dict:
+    """Nested plain dict of a (nested) frozen dataclass."""
+    return dataclasses.asdict(obj)
+
+
+def _field_types(cls: type) -> dict[str, Any]:
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
+
+
+def dotted_keys(cls: type, prefix: str = "") -> list[str]:
+    """All leaf keys of a nested dataclass type, dotted: ``channel.absorption_per_m``."""
+    keys = []
+    for name, tp in _field_types(cls).items():
+        if dataclasses.is_dataclass(tp):
+            keys += dotted_keys(tp, prefix + name + ".")
+        else:
+            keys.append(prefix + name)
+    return keys
+
+
+def _unknown_key(key: str, cls: type) -> ConfigError:
+    valid = dotted_keys(cls)
+    close = difflib.get_close_matches(key, valid, n=1, cutoff=0.5)
+    if not close:  # also try matching the last component alone
+        leaf = key.rsplit(".", 1)[-1]
+        by_leaf = {k.rsplit(".", 1)[-1]: k for k in valid}
+        close = [by_leaf[m] for m in difflib.get_close_matches(leaf, list(by_leaf), n=1, cutoff=0.6)]
+    hint = f"; did you mean '{close[0]}'?" if close else f"; valid keys: {', '.join(valid)}"
+    return ConfigError(f"unknown configuration key '{key}'{hint}")
+
+
+def _coerce(value: Any, tp: Any, key: str) -> Any:
+    """Convert a YAML or command-line value to the field's type, or say what is wrong."""
+    origin = typing.get_origin(tp)
+    if origin is typing.Union:  # Optional[X]
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if value is None or (isinstance(value, str) and value.lower() in ("none", "null")):
+            return None
+        tp = args[0]
+        origin = typing.get_origin(tp)
+    if isinstance(value, str) and tp is not str:
+        try:
+            value = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{key}: cannot parse '{value}': {exc}") from None
+    try:
+        if tp is bool:
+            if not isinstance(value, bool):
+                raise TypeError
+            return value
+        if tp is int:
+            if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
+                raise TypeError
+            return int(value)
+        if tp is float:
+            if isinstance(value, bool):
+                raise TypeError
+            return float(value)
+        if tp is str:
+            return str(value)
+        if origin in (tuple, Sequence, list) or tp in (tuple, list):
+            inner = (typing.get_args(tp) or (Any,))[0]
+            if isinstance(value, (int, float, str)):
+                value = [value]
+            return tuple(value if inner is Any else _coerce(v, inner, key) for v in value)
+    except (TypeError, ValueError):
+        name = getattr(tp, "__name__", str(tp))
+        raise ConfigError(f"{key}: expected {name}, got {value!r}") from None
+    return value
+
+
+def from_dict(cls: type, data: Mapping[str, Any] | None, prefix: str = "", root: type | None = None) -> Any:
+    """Build a nested dataclass from a nested dict; unknown keys are refused with a suggestion."""
+    root = root or cls
+    data = dict(data or {})
+    types = _field_types(cls)
+    kwargs = {}
+    for key, value in data.items():
+        if key not in types:
+            raise _unknown_key(prefix + key, root)
+        tp = types[key]
+        if dataclasses.is_dataclass(tp):
+            if not isinstance(value, Mapping):
+                raise ConfigError(f"{prefix + key}: expected a section (mapping), got {value!r}")
+            kwargs[key] = from_dict(tp, value, prefix + key + ".", root)
+        else:
+            kwargs[key] = _coerce(value, tp, prefix + key)
+    return cls(**kwargs)
+
+
+def parse_overrides(items: Sequence[str]) -> dict[str, str]:
+    """``["a.b=1", "c=x"]`` -> ``{"a.b": "1", "c": "x"}``; a malformed item is refused."""
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"override '{item}' is not of the form key=value (e.g. channel.absorption_per_m=0.01)")
+        key, value = item.split("=", 1)
+        out[key.strip()] = value.strip()
+    return out
+
+
+def apply_overrides(obj: Any, overrides: Mapping[str, Any], prefix: str = "", root: type | None = None) -> Any:
+    """Copy of a nested frozen dataclass with dotted-key overrides applied (values coerced)."""
+    root = root or type(obj)
+    nested: dict[str, dict[str, Any]] = {}
+    direct: dict[str, Any] = {}
+    types = _field_types(type(obj))
+    for key, value in overrides.items():
+        head, _, rest = key.partition(".")
+        if head not in types:
+            raise _unknown_key(prefix + key, root)
+        if dataclasses.is_dataclass(types[head]):
+            if not rest:
+                raise ConfigError(f"'{prefix + key}' is a section; set one of its keys, e.g. {dotted_keys(types[head], prefix + head + '.')[0]}=...")
+            nested.setdefault(head, {})[rest] = value
+        else:
+            if rest:
+                raise _unknown_key(prefix + key, root)
+            direct[head] = _coerce(value, types[head], prefix + key)
+    for head, sub in nested.items():
+        direct[head] = apply_overrides(getattr(obj, head), sub, prefix + head + ".", root)
+    return dataclasses.replace(obj, **direct)
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation
+# ---------------------------------------------------------------------------------------------
+
+def _require(ok: bool, key: str, message: str) -> None:
+    if not ok:
+        raise ConfigError(f"{key}: {message}")
+
+
+def max_mus_any_uav(scenario: ScenarioParams) -> int:
+    """Most MUs one UAV can be given under the configured placement and association."""
+    if scenario.association == "cluster" and scenario.placement == "clusters":
+        return math.ceil(scenario.num_mus / scenario.num_uavs)
+    return scenario.num_mus
+
+
+def validate(params: Params) -> Params:
+    """Check a :class:`Params` before anything runs; return it unchanged or raise :class:`ConfigError`."""
+    s, ch, c, u, o, r = params.scenario, params.channel, params.compute, params.uav, params.objective, params.reward
+    positive = {
+        "scenario.num_uavs": s.num_uavs, "scenario.num_mus": s.num_mus,
+        "scenario.max_mus_per_uav": s.max_mus_per_uav, "scenario.num_slots": s.num_slots,
+        "scenario.slot_s": s.slot_s, "scenario.area_side_m": s.area_side_m,
+        "scenario.altitude_m": s.altitude_m, "scenario.task_bits_min": s.task_bits_min,
+        "scenario.task_bits_max": s.task_bits_max,
+        "channel.bandwidth_ul_hz": ch.bandwidth_ul_hz, "channel.bandwidth_dl_hz": ch.bandwidth_dl_hz,
+        "channel.power_ul_w": ch.power_ul_w, "channel.power_dl_max_w": ch.power_dl_max_w,
+        "channel.rate_min_bps": ch.rate_min_bps, "channel.rate_floor_bps": ch.rate_floor_bps,
+        "compute.cycles_per_bit_mu": c.cycles_per_bit_mu, "compute.cycles_per_bit_uav": c.cycles_per_bit_uav,
+        "compute.cpu_min_hz": c.cpu_min_hz, "compute.cpu_mu_max_hz": c.cpu_mu_max_hz,
+        "compute.cpu_uav_max_hz": c.cpu_uav_max_hz, "compute.capacitance_mu": c.capacitance_mu,
+        "compute.capacitance_uav": c.capacitance_uav, "compute.result_ratio": c.result_ratio,
+        "uav.speed_max_mps": u.speed_max_mps, "uav.blade_power_w": u.blade_power_w,
+        "uav.induced_power_w": u.induced_power_w, "uav.tip_speed_mps": u.tip_speed_mps,
+        "uav.induced_velocity_mps": u.induced_velocity_mps, "uav.air_density_kg_per_m3": u.air_density_kg_per_m3,
+        "uav.rotor_solidity": u.rotor_solidity, "uav.rotor_area_m2": u.rotor_area_m2,
+        "uav.fixed_wing_c1": u.fixed_wing_c1, "uav.fixed_wing_c2": u.fixed_wing_c2,
+        "uav.speed_floor_mps": u.speed_floor_mps, "reward.cost_scale": r.cost_scale,
+    }
+    for key, value in positive.items():
+        _require(math.isfinite(value) and value > 0, key, f"must be positive and finite, got {value}; set {key}=<positive value>")
+    non_negative = {
+        "scenario.cluster_std_m": s.cluster_std_m, "scenario.mu_speed_mps": s.mu_speed_mps,
+        "channel.absorption_per_m": ch.absorption_per_m, "uav.separation_min_m": u.separation_min_m,
+        "uav.fuselage_drag_ratio": u.fuselage_drag_ratio, "reward.zeta_ul": r.zeta_ul,
+        "reward.zeta_dl": r.zeta_dl, "reward.nu_per_w": r.nu_per_w, "reward.xi": r.xi,
+    }
+    for key, value in non_negative.items():
+        _require(math.isfinite(value) and value >= 0, key, f"must be ≥ 0 and finite, got {value}")
+    for key, value in {"channel.noise_dbm_per_hz": ch.noise_dbm_per_hz, "channel.gain_ref_db": ch.gain_ref_db}.items():
+        _require(math.isfinite(value), key, f"must be finite, got {value}")
+    choices = {
+        "scenario.placement": (s.placement, ("clusters", "uniform")),
+        "scenario.association": (s.association, ("cluster", "nearest")),
+        "scenario.mobility": (s.mobility, ("static", "random_walk")),
+        "compute.delay_model": (c.delay_model, ("sequential", "parallel")),
+        "compute.p11_solver": (c.p11_solver, ("exact", "cvxpy")),
+        "uav.flight_model": (u.flight_model, ("rotary", "paper")),
+        "reward.basis": (r.basis, ("delta", "utility")),
+    }
+    for key, (value, allowed) in choices.items():
+        _require(value in allowed, key, f"'{value}' is not one of {', '.join(allowed)}")
+    _require(s.num_mus >= s.num_uavs, "scenario.num_mus",
+             f"U = {s.num_mus} < V = {s.num_uavs}: every UAV needs at least one MU; raise scenario.num_mus or lower scenario.num_uavs")
+    _require(s.association != "cluster" or s.placement == "clusters", "scenario.association",
+             "'cluster' association needs scenario.placement=clusters; use scenario.association=nearest with uniform placement")
+    need = max_mus_any_uav(s)
+    _require(s.max_mus_per_uav >= need, "scenario.max_mus_per_uav",
+             f"M = {s.max_mus_per_uav} is smaller than the {need} MUs one UAV can get "
+             f"(U = {s.num_mus}, V = {s.num_uavs}, association '{s.association}'); set scenario.max_mus_per_uav={need} or more")
+    _require(s.task_bits_min <= s.task_bits_max, "scenario.task_bits_min",
+             f"{s.task_bits_min} > scenario.task_bits_max = {s.task_bits_max}; swap them")
+    _require(c.cpu_min_hz <= c.cpu_mu_max_hz, "compute.cpu_min_hz",
+             f"C_min = {c.cpu_min_hz} Hz exceeds compute.cpu_mu_max_hz = {c.cpu_mu_max_hz} Hz; lower it or raise the maximum")
+    _require(need * c.cpu_min_hz <= c.cpu_uav_max_hz, "compute.cpu_uav_max_hz",
+             f"a UAV may serve {need} MUs, which need {need} × C_min = {need * c.cpu_min_hz:.4g} Hz > C_v^max = "
+             f"{c.cpu_uav_max_hz:.4g} Hz; raise compute.cpu_uav_max_hz to at least {need * c.cpu_min_hz:.4g} or lower compute.cpu_min_hz")
+    _require(c.result_ratio <= 1, "compute.result_ratio", f"δ = {c.result_ratio} must lie in (0, 1]")
+    _require(math.isfinite(o.eta) and 0.0 <= o.eta <= 1.0, "objective.eta", f"η = {o.eta} must lie in [0, 1]")
+    _require(not (c.delay_model == "parallel" and c.p11_solver == "exact"), "compute.p11_solver",
+             "the exact P1.1 solver implements the sequential delay model only; with compute.delay_model=parallel set compute.p11_solver=cvxpy")
+    _require(u.separation_min_m * 2 < s.area_side_m, "uav.separation_min_m",
+             f"L_min = {u.separation_min_m} m does not fit the {s.area_side_m} m area; lower it")
+    return params
+
+
+# ---------------------------------------------------------------------------------------------
+# Presets
+# ---------------------------------------------------------------------------------------------
+
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+"""Where the shipped presets live (``configs/`` beside the package)."""
+
+
+RUN_SECTIONS = ("seed", "train", "eval")
+"""Top-level preset sections that belong to the training run, not the simulator (read by ``agents``)."""
+
+
+def preset_path(name_or_path: str | Path) -> Path:
+    """``"paper"`` -> ``configs/paper.yaml``; a path is returned as is (it must exist)."""
+    path = Path(name_or_path)
+    if path.suffix in (".yaml", ".yml"):
+        if not path.exists():
+            raise ConfigError(f"config file '{path}' does not exist")
+        return path
+    candidate = CONFIG_DIR / f"{name_or_path}.yaml"
+    if not candidate.exists():
+        names = sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
+        raise ConfigError(f"no preset named '{name_or_path}'; available: {', '.join(names)} (or give a .yaml path)")
+    return candidate
+
+
+def read_yaml(path: str | Path) -> dict:
+    with open(path, encoding="utf-8") as fh:
+        data = yaml.safe_load(fh) or {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of sections at the top level")
+    return data
+
+
+def load_params(preset: str | Path = "paper", overrides: Mapping[str, Any] | Sequence[str] = ()) -> Params:
+    """Load a preset (name or path), apply overrides (dict or ``key=value`` strings), validate."""
+    data = read_yaml(preset_path(preset))
+    params = from_dict(Params, {k: v for k, v in data.items() if k in _field_types(Params)})
+    unknown = [k for k in data if k not in _field_types(Params) and k not in RUN_SECTIONS]
+    if unknown:
+        raise _unknown_key(unknown[0], Params)
+    if not isinstance(overrides, Mapping):
+        overrides = parse_overrides(list(overrides))
+    return validate(apply_overrides(params, overrides))

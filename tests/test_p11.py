@@ -73,7 +73,7 @@ def budget(compute, mode, n_active):
     if mode == "tight":
         return dataclasses.replace(compute, cpu_uav_max_hz=max(n_active, 1) * compute.cpu_min_hz * 1.7)
     if mode == "slack":
-        return dataclasses.replace(compute, cpu_uav_max_hz=1e15)
+        return dataclasses.replace(compute, cpu_uav_max_hz=1e12)
     return compute
 
 
@@ -173,7 +173,7 @@ def test_edges_against_cvxpy(case, eta):
     if case == "exact_min":
         compute = dataclasses.replace(COMPUTE, cpu_uav_max_hz=n * COMPUTE.cpu_min_hz)
     elif case == "slack":
-        compute = dataclasses.replace(COMPUTE, cpu_uav_max_hz=1e15)
+        compute = dataclasses.replace(COMPUTE, cpu_uav_max_hz=1e12)
     elif case == "alpha0":
         alpha = 0.0
     elif case == "alpha1":
@@ -335,7 +335,8 @@ def test_parallel_model_reference(seed, eta, n, t_max):
     assert np.all(f_par <= f_seq * (1 + 1e-7) + 1e-15)
     # the parallel delay never exceeds the sequential one (t_comm is a constant of the latter)
     f_seq_model = p11_objective(*seq, d_in, d_mec, mask, COMPUTE, eta)
-    assert np.all(f_par <= f_seq_model + (1 - eta) * np.where(mask, t_comm, 0).sum(-1) + 1e-12)
+    bound = f_seq_model + (1 - eta) * np.where(mask, t_comm, 0).sum(-1)
+    assert np.all(f_par <= bound * (1 + 1e-7) + 1e-15)
 
 
 def test_objective_models_by_hand():

@@ -36,8 +36,8 @@ def thz_rate_bps(share, bandwidth_hz, power_w, distance_m_, gain_ref_lin, absorp
     band_hz = share * bandwidth_hz
     received_w = power_w * path_gain_lin(distance_m_, gain_ref_lin, absorption_per_m)
     active = (band_hz > 0) & (received_w > 0)
-    safe_band_hz = np.where(active, band_hz, 1.0)
-    # log2(1 + snr) via logaddexp on log(snr): received / (band σ²) overflows to inf (and gives inf rate)
-    # when ω B σ² underflows, e.g. for subnormal shares; the log form stays finite and → 0 as ω → 0.
-    log_snr = np.log(np.where(active, received_w, 1.0)) - np.log(safe_band_hz) - np.log(noise_w_per_hz)
-    return np.where(active, safe_band_hz * np.logaddexp(0.0, log_snr) / np.log(2.0), 0.0)
+    # ω B σ² underflows for subnormal shares: floor the noise and cap the SNR so the rate stays finite
+    # (and → 0 as ω → 0); for any physical input neither bound is reached.
+    noise_w = np.maximum(band_hz * noise_w_per_hz, 1e-300)
+    snr = np.minimum(received_w / noise_w, 1e300)
+    return np.where(active, band_hz * np.log2(1.0 + snr), 0.0)

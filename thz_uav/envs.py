@@ -17,6 +17,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from pettingzoo import ParallelEnv
 
 from thz_uav import views
 from thz_uav.core import SimCore, SlotResult
@@ -45,14 +46,15 @@ class MecUavEnv(gym.Env):
     **Action space.** ``Box(−1, 1, (V · (4M + 2),))``: per UAV, in order, the blocks ``w_ul`` (M),
     ``w_dl`` (M), ``power`` (M), ``alpha`` (M), ``move`` (2), mapped as in :mod:`thz_uav.views`.
 
-    **Observation space.** ``Dict`` of the per-UAV views stacked over UAVs:
+    **Observation space.** ``Dict`` of the per-UAV views (:mod:`thz_uav.views`) stacked over UAVs and
+    flattened to 1-D, so SB3's ``MultiInputPolicy`` takes it as is (reshape to recover the structure):
 
     ==========  ============  ==========================================================
-    key         shape         content (all normalised to O(1))
+    key         shape         content (all normalised to O(1)), UAV-major
     ==========  ============  ==========================================================
-    ``uav``     (V, 2V + 1)   own position, others' relative positions, slot index n / N
-    ``mus``     (V, M, 5)     per MU slot: relative position, distance, task size, C_min
-    ``mu_mask`` (V, M)        1 for a present MU, 0 for padding
+    ``uav``     (V·(2V+1),)   own position, others' relative positions, slot index n / N
+    ``mus``     (V·M·5,)      per MU slot: relative position, distance, task size, C_min
+    ``mu_mask`` (V·M,)        1 for a present MU, 0 for padding
     ==========  ============  ==========================================================
 
     **Reward.** Σ_v of the base reward (``reward.basis``: Δ cost or −cost / scale) minus every penalty
@@ -75,15 +77,15 @@ class MecUavEnv(gym.Env):
         s = self.params.scenario
         per_uav = views.observation_space(self.params)
         self.observation_space = spaces.Dict({
-            key: spaces.Box(np.broadcast_to(box.low, (s.num_uavs,) + box.shape).copy(),
-                            np.broadcast_to(box.high, (s.num_uavs,) + box.shape).copy(), dtype=np.float32)
+            key: spaces.Box(np.tile(box.low.reshape(-1), s.num_uavs), np.tile(box.high.reshape(-1), s.num_uavs),
+                            dtype=np.float32)
             for key, box in per_uav.spaces.items()})
         self._per_uav_actions = views.action_space(self.params, views.RESOURCES).shape[0]
         self.action_space = spaces.Box(-1.0, 1.0, shape=(s.num_uavs * self._per_uav_actions,), dtype=np.float32)
         self._prev_cost = None
 
     def _obs(self) -> dict[str, np.ndarray]:
-        return {k: v[0] for k, v in views.observe(self.core).items()}
+        return {k: v[0].reshape(-1) for k, v in views.observe(self.core).items()}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -107,7 +109,7 @@ def _agent_name(v: int, resource: str) -> str:
     return f"uav{v}_{resource}"
 
 
-class MecUavParallelEnv:
+class MecUavParallelEnv(ParallelEnv):
     """PettingZoo ``ParallelEnv``: one agent per (UAV, resource), ``uav{v}_{resource}``.
 
     Every agent of UAV v observes UAV v's view (:func:`thz_uav.views.observation_space`); its action is

@@ -28,6 +28,7 @@ active MU with D_in = 0 gets the closed-form c_in (every value is optimal for it
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Optional
 
 import numpy as np
@@ -62,7 +63,8 @@ def _free_cpu_hz(eta: float, capacitance: float) -> float:
         return math.inf
     if eta == 1.0:
         return 0.0
-    return ((1.0 - eta) / (2.0 * eta * capacitance)) ** (1.0 / 3.0)
+    # cube roots taken separately: no overflow or underflow for any η in (0, 1) (even subnormal)
+    return (0.5 * (1.0 - eta)) ** (1.0 / 3.0) / (eta ** (1.0 / 3.0) * capacitance ** (1.0 / 3.0))
 
 
 def local_cpu_hz(eta: float, compute: ComputeParams) -> float:
@@ -121,8 +123,8 @@ def p11_objective(c_in_hz, c_mec_hz, bits_local, bits_offload, mask, compute: Co
     d_mec = np.asarray(bits_offload, dtype=np.float64)
     m = np.asarray(mask, dtype=bool)
     c = compute
-    w_in = c.cycles_per_bit_mu * d_in
-    w_mec = c.cycles_per_bit_uav * d_mec
+    w_in = np.where(m, c.cycles_per_bit_mu * d_in, 0.0)  # padded slots count nothing
+    w_mec = np.where(m, c.cycles_per_bit_uav * d_mec, 0.0)
     energy = c.capacitance_mu * c_in**2 * w_in + c.capacitance_uav * c_mec**2 * w_mec
     with np.errstate(divide="ignore", invalid="ignore"):
         t_loc = np.where(w_in > 0, w_in / c_in, 0.0)
@@ -134,7 +136,7 @@ def p11_objective(c_in_hz, c_mec_hz, bits_local, bits_offload, mask, compute: Co
     else:
         t_comm = 0.0 if t_comm_s is None else np.asarray(t_comm_s, dtype=np.float64)
         delay = np.maximum(t_loc, t_comm + t_mec)
-    per_mu = eta * energy + (1.0 - eta) * delay
+    per_mu = (eta * energy if eta > 0 else 0.0) + ((1.0 - eta) * delay if eta < 1 else 0.0)  # no 0 · inf
     return np.sum(np.where(m, per_mu, 0.0), axis=-1)
 
 
@@ -208,7 +210,10 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
     if c_free <= cmin or not act.any():  # η large (or 1): every MU at C_min, feasible by validation
         return c
     c_rem = cmax - (n_mask - n_act) * cmin  # budget left for the MUs that offload
-    slack = n_act * c_free <= c_rem  # c_free = inf (η = 0): slack only without offloaders
+    if math.isfinite(c_free):
+        slack = n_act * c_free <= c_rem
+    else:  # η = 0: the delay always wants more, the budget binds as soon as one MU offloads
+        slack = n_act == 0
     if math.isfinite(c_free):
         c = np.where(act & slack[:, None], c_free, c)
     rows = np.flatnonzero(~slack)
@@ -286,8 +291,9 @@ _GHZ = 1e9
 class CvxpyP11Solver:
     r"""CVXPY reference of P1.1: one parametrised (DPP) problem for M slots, solved per UAV with CLARABEL.
 
-    Variables are in GHz (x = c / 1e9) and the weights are divided by their sum (a per-UAV scale, which
-    leaves the minimiser unchanged) so that the objective is O(1) whatever the task sizes:
+    Variables are in GHz (x = c / 1e9) and the weights are divided by the objective at the exact
+    sequential solution (a per-UAV scale, which leaves the minimiser unchanged) so that the objective is
+    O(1) whatever the task sizes, η and budget:
     :math:`\sum_u e_{in} x_{in}^2 + e_{mec} x_{mec}^2 + \text{delay}`, with e = η q β D 1e18 and
     d = (1 − η) β D 1e-9; delay = d_in / x_in + d_mec / x_mec (``sequential``) or
     max(d_in / x_in, (1 − η) t_comm + d_mec / x_mec) (``parallel``). Constraints: C_min ≤ x_in ≤ C_u^max,
@@ -372,12 +378,13 @@ class CvxpyP11Solver:
         d_in_w = (1.0 - eta) * w_in / _GHZ
         d_mec_w = (1.0 - eta) * w_mec / _GHZ
         t_w = np.where(m, (1.0 - eta) * t_comm, 0.0)
-        # Normalise the objective (the minimiser is unchanged) so that it is O(1) at x = 1 GHz,
-        # whatever the task sizes: CLARABEL's absolute gap tolerance then acts as a relative one.
-        scale = e_in.sum() + e_mec.sum() + d_in_w.sum() + d_mec_w.sum()
-        if self._t_comm is not None:
-            scale += t_w.sum()
-        scale = scale if scale > 0 else 1.0
+        # Normalise the objective (the minimiser is unchanged) by its value at a feasible point near the
+        # optimum, the exact sequential-model solution, so that it is O(1) whatever the task sizes, η and
+        # budget: CLARABEL's absolute gap tolerance then acts as a relative one. (Equal-split or all-C_min
+        # points are off by orders of magnitude at η → 0 or 1 with a large budget.)
+        c_ref_in, c_ref_mec = solve_p11_exact(d_in, d_mec, m, c, eta)
+        scale = float(p11_objective(c_ref_in, c_ref_mec, d_in, d_mec, m, c, eta, t_comm, self.delay_model))
+        scale = scale if np.isfinite(scale) and scale > 0 else 1.0
         self._e_in.value = e_in / scale
         self._e_mec.value = e_mec / scale
         self._d_in.value = d_in_w / scale
@@ -387,7 +394,9 @@ class CvxpyP11Solver:
             self._t_comm.value = t_w / scale
         self.n_solves += 1
         try:
-            self.problem.solve(solver=cp.CLARABEL, warm_start=False)
+            with warnings.catch_warnings():  # "Solution may be inaccurate": checked and counted below
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+                self.problem.solve(solver=cp.CLARABEL, warm_start=False)
         except Exception as exc:  # cp.error.SolverError and anything else the solver raises
             self.last_fallback_reason = f"{type(exc).__name__}: {exc}"
             return None

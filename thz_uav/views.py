@@ -78,7 +78,7 @@ def observation_space(params: Params) -> spaces.Dict:
 
 def action_space(params: Params, resources: Sequence[str]) -> spaces.Box:
     """Box(−1, 1) of the concatenated action blocks of ``resources`` for one UAV."""
-    size = sum(resource_size(r, check_resources(resources) and r, params) for r in resources)
+    size = sum(resource_size(r, params) for r in check_resources(resources))
     return spaces.Box(-1.0, 1.0, shape=(size,), dtype=np.float32)
 
 

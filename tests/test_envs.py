@@ -1,0 +1,110 @@
+"""The Gymnasium and PettingZoo views pass the official checkers and are deterministic."""
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import thz_uav  # noqa: F401  (registers thz_uav/MecUav-v0)
+from thz_uav.envs import MecUavEnv, MecUavParallelEnv
+from thz_uav.params import load_params
+
+SMALL = {"scenario.num_slots": 4, "scenario.num_mus": 9, "scenario.max_mus_per_uav": 4}
+
+
+def test_gymnasium_check_env_warnings_as_errors():
+    env = gym.make("thz_uav/MecUav-v0", overrides=SMALL)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym_check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_sb3_check_env_without_warnings():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_check_env(MecUavEnv(overrides=SMALL), warn=True)
+
+
+def test_sb3_ppo_runs_out_of_the_box():
+    from stable_baselines3 import PPO
+
+    model = PPO("MultiInputPolicy", MecUavEnv(overrides=SMALL), n_steps=8, batch_size=8, n_epochs=1, seed=0)
+    model.learn(16)
+
+
+def test_gym_make_default_preset_steps():
+    env = gym.make("thz_uav/MecUav-v0")
+    obs, _ = env.reset(seed=3)
+    assert env.observation_space.contains(obs)
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert np.isfinite(reward) and not terminated and not truncated
+    assert {"utility", "energy_j", "delay_s", "qos_ul", "qos_dl"} <= set(info)
+
+
+def test_episode_truncates_after_num_slots():
+    env = MecUavEnv(overrides=SMALL)
+    env.reset(seed=0)
+    flags = [env.step(env.action_space.sample())[3] for _ in range(SMALL["scenario.num_slots"])]
+    assert flags == [False] * (SMALL["scenario.num_slots"] - 1) + [True]
+
+
+def _rollout(env, seed, actions):
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    for a in actions:
+        obs, r, *_ = env.step(a)
+        out.append((obs, r))
+    return out
+
+
+def test_two_envs_one_seed_step_identically():
+    env_a, env_b = MecUavEnv(overrides=SMALL), MecUavEnv(overrides=SMALL)
+    env_a.action_space.seed(1)
+    actions = [env_a.action_space.sample() for _ in range(4)]
+    roll_a, roll_b = _rollout(env_a, 7, actions), _rollout(env_b, 7, actions)
+    for x, y in zip(roll_a[1:], roll_b[1:]):
+        assert x[1] == y[1]
+        for key in x[0]:
+            np.testing.assert_array_equal(x[0][key], y[0][key])
+    other = _rollout(MecUavEnv(overrides=SMALL), 8, actions)
+    assert not np.array_equal(other[0]["mus"], roll_a[0]["mus"])
+
+
+def test_pettingzoo_parallel_api():
+    parallel_api_test(MecUavParallelEnv(overrides=SMALL), num_cycles=10)
+
+
+def test_pettingzoo_parallel_seed():
+    parallel_seed_test(lambda: MecUavParallelEnv(overrides=SMALL))
+
+
+def test_pettingzoo_agents_and_rewards():
+    env = MecUavParallelEnv(overrides=SMALL)
+    obs, _ = env.reset(seed=0)
+    p = env.params
+    assert len(env.agents) == p.scenario.num_uavs * 5
+    assert env.observation_space("uav0_w_ul") is env.observation_space("uav0_w_ul")
+    assert env.action_space("uav1_move").shape == (2,)
+    assert env.action_space("uav1_alpha").shape == (p.scenario.max_mus_per_uav,)
+    # every agent asks for everything: shares over budget are penalised only for their own agent
+    actions = {a: np.ones(env.action_space(a).shape, dtype=np.float32) for a in env.agents}
+    actions.update({a: np.zeros(2, dtype=np.float32) for a in env.agents if a.endswith("move")})
+    _, rewards, *_ = env.step(actions)
+    assert rewards["uav0_w_ul"] < rewards["uav0_alpha"]
+    assert rewards["uav0_alpha"] == pytest.approx(0.0)  # delta basis: 0 at the first slot, no penalty
+
+
+def test_env_rejects_bad_override():
+    from thz_uav.params import ConfigError
+
+    with pytest.raises(ConfigError, match="did you mean 'scenario.num_mus'"):
+        MecUavEnv(overrides={"scenario.num_mu": 3})
+
+
+def test_env_accepts_params_object():
+    params = load_params("paper", SMALL)
+    env = MecUavEnv(params=params)
+    assert env.params is params

@@ -5,7 +5,7 @@
 scenario:
   num_uavs: 3                 # V [-]                       paper §V
   num_mus: 50                 # U [-]                       paper §V
-  max_mus_per_uav: 32         # M [-], padded maximum       chosen (covers U up to 96 with V = 3)
+  max_mus_per_uav: 20         # M [-], padded maximum       chosen (covers U up to 60 with V = 3)
   num_slots: 100              # N [-]                       Table II
   slot_s: 1.0                 # τ [s], also t_fly           chosen
   area_side_m: 500.0          # square side [m]             paper §V ("500 m²" read as 500 m × 500 m)
@@ -67,3 +67,38 @@ reward:
   zeta_dl: 1.0                # ζ_dl per unit share over 1  chosen
   nu_per_w: 1.0               # ν per watt over P_max       chosen
   xi: 1.0                     # ξ for a UAV closer than L_min   chosen
+
+# ----- training run (agents/config.py documents every key) -----
+seed: 0                       # the one seed: simulator episodes, models, torch and numpy
+
+train:
+  algo: rmappo                # rmappo | gmappo | fairness_w | fairness_p | fixed_alpha | fairness_all | random
+  fixed_alpha: 0.5            # α of algo fixed_alpha (paper: 0.3, 0.5, 0.7)
+  total_steps: 200000         # transitions (one UAV row, one slot)   Table II "max steps"
+  num_scenarios: 8            # K scenarios side by side (rows = K·V)  ours
+  rollout_transitions: 2304   # per model per update (≈ 2,560 of the authors; 9 minibatches of 256)
+  batch_size: 256             # Table II
+  n_epochs: 3                 # authors' trainer
+  learning_rate: 3.0e-4       # Table II
+  lr_schedule: linear         # authors' trainer
+  clip_range: 0.2             # authors' trainer
+  gae_lambda: 0.95            # authors' trainer
+  gamma: 0.99                 # authors' trainer
+  ent_coef: 0.01              # authors' trainer
+  vf_coef: 0.5                # SB3 default
+  max_grad_norm: 0.5          # SB3 default
+  log_std_init: 0.0           # SB3 default
+  hidden_units: 256           # Table II
+  hidden_layers: 2            # Table II (MAPPO_RS)
+  gmappo_hidden_layers: 3     # Table II (MAPPO_UAV)
+  embed_dim: 32               # attention width, ours (64 is 1.6x slower to train, see benchmarks)
+  num_heads: 4                # ours
+  pooling: concat             # the paper's Concat(Att_1 ... Att_max); mean: any number of MUs
+  normalize_obs: true         # authors' trainer (normalize: true)
+  checkpoint_steps: 20000     # ours
+  keep_checkpoints: 2         # ours
+
+eval:
+  episodes: 5                 # at the end of train.py (evaluate.py: 20)
+  seed: 10000                 # evaluation episodes, the same for every run and baseline
+  trace_episodes: 1           # episodes written to eval/trace_*.csv

@@ -282,6 +282,17 @@ def test_invalid_inputs_are_refused():
         solve_p11_exact(np.ones(8), -np.ones(8), mask, COMPUTE, ETA)
     with pytest.raises(ValueError, match="bits_local"):
         solve_p11_exact(np.full(8, np.nan), np.ones(8), mask, COMPUTE, ETA)
+    # padded slots may hold anything (NaN, negative): ignored
+    d_in, d_mec, mask = make_instance(np.random.default_rng(6), (3, 8), 5)
+    ref = solve_p11_exact(d_in, d_mec, mask, COMPUTE, ETA)
+    junk = np.where(mask, d_in, np.nan), np.where(mask, d_mec, -1.0)
+    got = solve_p11_exact(*junk, mask, COMPUTE, ETA)
+    np.testing.assert_array_equal(got[0], ref[0])
+    np.testing.assert_array_equal(got[1], ref[1])
+    got = cvx_solver(8, COMPUTE, ETA).solve(*junk, mask)
+    assert_feasible(*got, mask, COMPUTE)
+    assert_objective_close(p11_objective(*ref, d_in, d_mec, mask, COMPUTE, ETA),
+                           p11_objective(*got, *junk, mask, COMPUTE, ETA))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -5,7 +5,7 @@ import dataclasses
 
 import pytest
 
-from thz_uav.params import (CONFIG_DIR, ConfigError, Params, dotted_keys, load_params, max_mus_any_uav,
+from thz_uav.params import (CONFIG_DIR, RUN_SECTIONS, ConfigError, Params, dotted_keys, load_params, max_mus_any_uav,
                             parse_overrides, validate)
 
 
@@ -20,8 +20,19 @@ def test_paper_preset_equals_defaults():
 def test_preset_covers_every_field():
     import yaml
     data = yaml.safe_load((CONFIG_DIR / "paper.yaml").read_text())
-    in_file = [f"{sec}.{k}" for sec, body in data.items() if isinstance(body, dict) for k in body]
+    in_file = [f"{sec}.{k}" for sec, body in data.items() if isinstance(body, dict) and sec not in RUN_SECTIONS
+               for k in body]
     assert sorted(in_file) == sorted(dotted_keys(Params))
+
+
+def test_preset_covers_every_run_field():
+    import yaml
+
+    from agents.config import RunConfig
+    data = yaml.safe_load((CONFIG_DIR / "paper.yaml").read_text())
+    in_file = [f"{sec}.{k}" for sec, body in data.items() if isinstance(body, dict) for k in body]
+    in_file += [k for k, v in data.items() if not isinstance(v, dict)]
+    assert sorted(in_file) == sorted(dotted_keys(RunConfig))
 
 
 @pytest.mark.parametrize("key, value", [
@@ -160,7 +171,7 @@ def test_boundary_values_accepted():
      r"scenario\.max_mus_per_uav: M = 16 is smaller than the 17 MUs one UAV can get "
      r"\(U = 50, V = 3, association 'cluster'\); set scenario\.max_mus_per_uav=17 or more"),
     ({"scenario.association": "nearest"},
-     r"M = 32 is smaller than the 50 MUs one UAV can get \(U = 50, V = 3, association 'nearest'\)"),
+     r"M = 20 is smaller than the 50 MUs one UAV can get \(U = 50, V = 3, association 'nearest'\)"),
     ({"scenario.association": "nearest", "scenario.max_mus_per_uav": 49}, r"M = 49 is smaller than the 50 MUs"),
     ({"compute.cpu_uav_max_hz": 1e9},
      r"compute\.cpu_uav_max_hz: a UAV may serve 17 MUs, which need 17 × C_min = 1\.7e\+09 Hz > C_v\^max = 1e\+09 Hz"),

@@ -57,7 +57,9 @@ class BaselinePolicy:
             return np.where(mask, 1.0 / np.maximum(count, 1), 0.0)
         draws = np.where(mask, self.rng.exponential(size=mask.shape), 0.0)  # Dirichlet(1) via exponentials
         total = draws.sum(axis=-1, keepdims=True)
-        return draws / np.where(total > 0, total, 1.0)
+        # 1 − 1e-9 absorbs the float64 rounding of the normalisation, so that rounding down in
+        # _budget_action keeps the mapped sum ≤ 1 (a loss of 1e-9 of the budget)
+        return draws / np.where(total > 0, total, 1.0) * (1.0 - 1e-9)
 
     def _move(self, obs: Mapping[str, np.ndarray], mask: np.ndarray) -> np.ndarray:
         """Normalised move ``[B, 2]``: displacement / (V_max τ), norm ≤ 1."""
@@ -80,13 +82,25 @@ class BaselinePolicy:
         blocks = []
         for r in self.resources:
             if r in ("w_ul", "w_dl", "power"):
-                blocks.append(2.0 * self._shares(mask) - 1.0)
+                blocks.append(_budget_action(self._shares(mask)))
             elif r == "alpha":
                 x = self.rng.uniform(size=mask.shape) if self.alpha is None else np.full(mask.shape, self.alpha)
                 blocks.append(2.0 * x - 1.0)
             else:
                 blocks.append(self._move(obs, mask))
         return np.concatenate(blocks, axis=-1).astype(np.float32), None
+
+
+def _budget_action(fraction: np.ndarray) -> np.ndarray:
+    """Box(−1, 1) float32 action 2x − 1 of budget fractions x, rounded towards −1.
+
+    The actions are float32; rounding to nearest would map equal shares 1 / U_v back to slightly more
+    than 1 / U_v for some U_v (11, 12, 19, ...), so the fair policy would exceed its budget by ~1e-7
+    and be penalised. Rounded down, (a + 1) / 2 ≤ x and the budgets hold.
+    """
+    target = 2.0 * np.asarray(fraction, dtype=np.float64) - 1.0
+    action = target.astype(np.float32)
+    return np.where(action.astype(np.float64) > target, np.nextafter(action, np.float32(-1.0)), action)
 
 
 def fairness_all(params: Params, resources: Sequence[str] = RESOURCES) -> BaselinePolicy:

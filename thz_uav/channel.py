@@ -40,4 +40,4 @@ def thz_rate_bps(share, bandwidth_hz, power_w, distance_m_, gain_ref_lin, absorp
     # (and → 0 as ω → 0); for any physical input neither bound is reached.
     noise_w = np.maximum(band_hz * noise_w_per_hz, 1e-300)
     snr = np.minimum(received_w / noise_w, 1e300)
-    return np.where(active, band_hz * np.log2(1.0 + snr), 0.0)
+    return np.where(active, band_hz * np.log1p(snr) / np.log(2.0), 0.0)

@@ -101,7 +101,7 @@ def _scale_to_budget(amount: np.ndarray, budget: float) -> tuple[np.ndarray, np.
     """Scale ``[..., M]`` amounts so their sum is ≤ budget; return (scaled, excess ``[...]`` ≥ 0)."""
     total = amount.sum(axis=-1)
     excess = np.maximum(total - budget, 0.0)
-    factor = np.where(total > budget, budget / np.where(total > 0, total, 1.0), 1.0)
+    factor = np.where(total > budget, budget / np.where(total > budget, total, 1.0), 1.0)  # no overflow for tiny totals
     return amount * factor[..., None], excess
 
 

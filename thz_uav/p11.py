@@ -95,11 +95,13 @@ def _as_inputs(bits_local, bits_offload, mask, t_comm_s=None):
     if arrays[0].ndim == 0:
         raise ValueError("P1.1 inputs must have at least one axis (the MU slots, last)")
     names = ("bits_local", "bits_offload", "mask", "t_comm_s")
+    m = arrays[2]
     for name, a in zip(names, arrays):
         if name == "mask":
             continue
+        a = np.where(m, a, 0.0)  # padded slots may hold anything
         if not np.all(np.isfinite(a)) or np.any(a < 0):
-            raise ValueError(f"{name} must be finite and ≥ 0")
+            raise ValueError(f"{name} must be finite and ≥ 0 on active MU slots")
     return tuple(np.array(a) for a in arrays)  # writable copies, not broadcast views
 
 
@@ -193,9 +195,11 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
 
     KKT: for multiplier λ ≥ 0 of :math:`\sum_u c_u \le C_v^{max}`, each active MU with D_mec > 0 takes
     c_u(λ) = max(C_min, r_u(λ)), r_u the positive root of :math:`2\eta q_v c^3 + (λ / (\beta_v D_{mec})) c^2 = 1-\eta`.
-    λ = 0 if Σ c_u(0) ≤ budget (slack); otherwise Σ c_u(λ) = budget is solved in s = λ^{-1/2}, where
-    c_u is nearly linear, by safeguarded Newton (bisection bracket), all rows at once, from the exact
-    solution of the linear model r_u ≈ s ((1−η) β_v D_mec)^{1/2} (water-filling, a lower bound of s).
+    λ = 0 if Σ c_u(0) ≤ budget (slack); otherwise Σ c_u(λ) = budget (convex decreasing in λ) is solved
+    by safeguarded Newton in λ (bisection bracket), all rows at once with a per-row convergence mask,
+    starting from the exact solution of the linear model c_u ≈ max(C_min, ((1−η) β_v D_mec / λ)^{1/2})
+    (water-filling; exact for η = 0), and also using the tangent at λ = 0 (best near slack). The roots
+    r_u are computed in s = λ^{-1/2}, where they are nearly linear (:func:`_cubic_root`).
     """
     cmin, cmax = compute.cpu_min_hz, compute.cpu_uav_max_hz
     n_mask = mask.sum(axis=-1)
@@ -231,29 +235,41 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
     num = cr[:, None] - (na[:, None] - j) * cmin
     with np.errstate(divide="ignore"):
         s = np.where(cum > 0, num / np.where(cum > 0, cum, 1.0), np.inf).min(axis=-1)
-    lo = s.copy()
-    hi = np.full_like(s, np.inf)
     target_tol = tol * cmax
 
-    def evaluate(s_):
-        r, sdr = _cubic_root(s_[:, None] * sigma, eta, c_free)
+    def evaluate(lam_):
+        r, sdr = _cubic_root(sigma / np.sqrt(lam_)[:, None], eta, c_free)  # t = s σ, s = λ^{-1/2}
         cu = np.where(a, np.maximum(r, cmin), 0.0)
         return cu, np.where(a & (r > cmin), sdr, 0.0).sum(axis=-1), cu.sum(axis=-1) - cr
 
+    # S(λ) = Σ c_u(λ) is convex and decreasing in λ (each r_u is the inverse of the convex decreasing
+    # λ = w((1−η)/r² − 2ηq r), and max(C_min, ·) keeps convexity), so every Newton point
+    # λ − (S(λ) − C)/S'(λ) is a lower bound of λ*, from either side; iterates approach λ* from below.
+    lam = s ** -2.0  # upper bound of λ* (S ≤ C there); exact for η = 0
+    lo = np.zeros_like(lam)  # evaluated bracket: S(lo) > C (lo = 0: not slack), S(hi) < C
+    hi = np.full_like(lam, np.inf)
+    if eta > 0:  # tangent at λ = 0: S(0) = n c_free, S'(0) = −Σ 1 / (6 η q_v w_u); best near slack
+        inv_w = np.where(a, 1.0 / (compute.cycles_per_bit_uav * np.where(a, d_mec[rows], 1.0)), 0.0).sum(axis=-1)
+        tangent_lo = 6.0 * eta * compute.capacitance_uav * (na * c_free - cr) / inv_w
+    else:
+        tangent_lo = np.zeros_like(lam)
     for _ in range(max_iter):
-        cu, deriv, f = evaluate(s)
+        cu, deriv, f = evaluate(lam)
         done = np.abs(f) <= target_tol
         if done.all():
             break
-        lo = np.where(f < 0, s, lo)
-        hi = np.where(f > 0, s, hi)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s_newton = s * (1.0 - f / deriv)  # Newton in s: S'(s) = deriv / s
-        ok = (deriv > 0) & (s_newton > lo) & (s_newton < hi)
-        s_bisect = np.where(np.isfinite(hi), 0.5 * (lo + hi), 2.0 * lo)
-        s = np.where(done, s, np.where(ok, s_newton, s_bisect))
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            lam_newton = lam * (1.0 + 2.0 * f / deriv)  # S'(λ) = −deriv s² / 2, deriv = s S'(s)
+        above = f > 0
+        lo = np.where(above, lam, lo)
+        hi = np.where(f < 0, lam, hi)
+        tangent_lo = np.where(above, lam_newton, tangent_lo)
+        proposal = np.where(above, lam_newton, np.fmax(lam_newton, tangent_lo))
+        ok = (proposal > lo) & (proposal < hi)  # False on NaN
+        bisect = np.where(np.isfinite(hi), 0.5 * (lo + hi), 2.0 * lam)
+        lam = np.where(done, lam, np.where(ok, proposal, bisect))
     else:
-        cu, _, _ = evaluate(s)
+        cu, _, _ = evaluate(lam)
     c[rows] = np.where(a, cu, c[rows])
     sub = c[rows]
     _project_budget(sub, mask[rows], cmin, cmax)
@@ -287,6 +303,10 @@ def solve_p11_exact(bits_local, bits_offload, mask, compute: ComputeParams, eta:
 
 _GHZ = 1e9
 
+CLARABEL_OPTIONS = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9}
+"""CLARABEL settings of the reference (defaults 1e-8): the objective is normalised to O(1), so these are
+relative accuracies; a stricter gap keeps the reference well inside the 1e-6 agreement the tests ask."""
+
 
 class CvxpyP11Solver:
     r"""CVXPY reference of P1.1: one parametrised (DPP) problem for M slots, solved per UAV with CLARABEL.
@@ -297,7 +317,8 @@ class CvxpyP11Solver:
     :math:`\sum_u e_{in} x_{in}^2 + e_{mec} x_{mec}^2 + \text{delay}`, with e = η q β D 1e18 and
     d = (1 − η) β D 1e-9; delay = d_in / x_in + d_mec / x_mec (``sequential``) or
     max(d_in / x_in, (1 − η) t_comm + d_mec / x_mec) (``parallel``). Constraints: C_min ≤ x_in ≤ C_u^max,
-    C_min ≤ x_mec ≤ C_v^max, Σ mask·x_mec ≤ C_v^max (all in GHz); padded slots have zero weights.
+    C_min ≤ x_mec ≤ min(C_v^max, max(C_min, c_free)) (the upper bound is implied at the optimum),
+    Σ mask·x_mec ≤ C_v^max (all in GHz); padded slots have zero weights.
 
     Status ``optimal`` is accepted; ``optimal_inaccurate`` only if feasible within 1e-6 relative
     (counted in ``n_inaccurate_accepted``); anything else, or a solver exception, falls back to
@@ -319,6 +340,7 @@ class CvxpyP11Solver:
         self.n_fallbacks = 0
         self.n_inaccurate_accepted = 0
         self.last_fallback_reason: Optional[str] = None
+        self.solver_options = dict(CLARABEL_OPTIONS)
         self._build()
 
     def _build(self) -> None:
@@ -343,7 +365,12 @@ class CvxpyP11Solver:
             self._t_comm = cp.Parameter(M, nonneg=True, name="delay_comm")
             delay = cp.sum(cp.maximum(t_in, self._t_comm + t_mec))
         cmin, cmu, cuav = c.cpu_min_hz / _GHZ, c.cpu_mu_max_hz / _GHZ, c.cpu_uav_max_hz / _GHZ
-        constraints = [self._x_in >= cmin, self._x_in <= cmu, self._x_mec >= cmin, self._x_mec <= cuav,
+        # Valid upper bound of an optimal c_mec: lowering a c_mec above max(C_min, c_free) to it lowers the
+        # MU's own term and frees budget. It keeps the box small (CLARABEL struggles at η → 1 with a
+        # large budget otherwise) and fixes c_mec = C_min at η = 1.
+        ub_mec = min(cuav, max(cmin, _free_cpu_hz(self.eta, c.capacitance_uav) / _GHZ))
+        box_mec = [self._x_mec == cmin] if ub_mec <= cmin else [self._x_mec >= cmin, self._x_mec <= ub_mec]
+        constraints = [self._x_in >= cmin, self._x_in <= cmu, *box_mec,
                        cp.sum(cp.multiply(self._mask, self._x_mec)) <= cuav]
         self.problem = cp.Problem(cp.Minimize(energy + delay), constraints)
         assert self.problem.is_dcp(dpp=True)
@@ -396,7 +423,7 @@ class CvxpyP11Solver:
         try:
             with warnings.catch_warnings():  # "Solution may be inaccurate": checked and counted below
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-                self.problem.solve(solver=cp.CLARABEL, warm_start=False)
+                self.problem.solve(solver=cp.CLARABEL, warm_start=False, **self.solver_options)
         except Exception as exc:  # cp.error.SolverError and anything else the solver raises
             self.last_fallback_reason = f"{type(exc).__name__}: {exc}"
             return None

@@ -35,7 +35,7 @@ class ScenarioParams:
     """V, number of MEC-UAVs (paper §V)."""
     num_mus: int = 50
     """U, number of mobile users (paper §V)."""
-    max_mus_per_uav: int = 32
+    max_mus_per_uav: int = 20
     """M, padded maximum of MUs per UAV in observations and actions."""
     num_slots: int = 100
     """N, slots per episode (Table II)."""

@@ -1,0 +1,172 @@
+"""The run configuration: simulator parameters, training hyperparameters, evaluation, one seed.
+
+A preset YAML (``configs/paper.yaml``) holds every section; ``key=value`` overrides use dotted keys
+(``train.total_steps=20000``, ``channel.absorption_per_m=0.01``). Hyperparameters default to the
+authors' ML-Agents settings (Table II and their trainer file) where they are known.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from thz_uav.params import (ChannelParams, ComputeParams, ConfigError, ObjectiveParams, Params, RewardParams,
+                            ScenarioParams, UavParams, apply_overrides, from_dict, parse_overrides, preset_path,
+                            read_yaml, validate)
+
+ALGOS = ("rmappo", "gmappo", "fairness_w", "fairness_p", "fixed_alpha", "fairness_all", "random")
+"""Algorithms as agent lists (see :mod:`agents.algorithms`); the last two learn nothing."""
+
+
+@dataclass(frozen=True)
+class TrainParams:
+    """PPO and lockstep-coordinator hyperparameters (one transition = one UAV row in one slot)."""
+
+    algo: str = "rmappo"
+    """One of :data:`ALGOS`."""
+    fixed_alpha: float = 0.5
+    """α of the ``fixed_alpha`` algorithm (the paper compares 0.3, 0.5, 0.7)."""
+    total_steps: int = 200_000
+    """Training budget in transitions, one per UAV row and slot, as in ML-Agents (Table II: max steps)."""
+    num_scenarios: int = 8
+    """K scenarios simulated side by side; each model's batch has K·V rows."""
+    rollout_transitions: int = 2304
+    """Transitions per model per PPO update (n_steps = this / (K·V)); 9 full minibatches of 256."""
+    batch_size: int = 256
+    """Minibatch size (Table II)."""
+    n_epochs: int = 3
+    """PPO epochs per update."""
+    learning_rate: float = 3e-4
+    """Initial learning rate (Table II)."""
+    lr_schedule: str = "linear"
+    """``linear`` decay to 0 over the budget, or ``constant``."""
+    clip_range: float = 0.2
+    """PPO clipping ε."""
+    gae_lambda: float = 0.95
+    """GAE λ."""
+    gamma: float = 0.99
+    """Discount γ."""
+    ent_coef: float = 0.01
+    """Entropy coefficient."""
+    vf_coef: float = 0.5
+    """Value-loss coefficient."""
+    max_grad_norm: float = 0.5
+    """Gradient clipping norm."""
+    log_std_init: float = 0.0
+    """Initial log standard deviation of the Gaussian policies."""
+    hidden_units: int = 256
+    """Units per hidden layer of the policy and value heads (Table II)."""
+    hidden_layers: int = 2
+    """Hidden layers of the resource agents (Table II: MAPPO_RS)."""
+    gmappo_hidden_layers: int = 3
+    """Hidden layers of GMAPPO's single agent (Table II: MAPPO_UAV)."""
+    embed_dim: int = 32
+    """Per-MU embedding width of the attention encoder."""
+    num_heads: int = 4
+    """Attention heads."""
+    pooling: str = "concat"
+    """``concat`` (the paper's Concat(Att_1 … Att_max)) or ``mean`` (permutation-invariant, any number of MUs)."""
+    normalize_obs: bool = True
+    """Running mean/std normalisation of observations (per feature; MU features over present MUs only)."""
+    checkpoint_steps: int = 20_000
+    """Transitions between checkpoints (a crash loses at most this much)."""
+    keep_checkpoints: int = 2
+    """Checkpoints kept on disk (oldest removed)."""
+
+
+@dataclass(frozen=True)
+class EvalParams:
+    """Evaluation of trained policies (common random numbers: one seed for every method)."""
+
+    episodes: int = 5
+    """Episodes evaluated at the end of training (``evaluate.py`` defaults to 20)."""
+    seed: int = 10_000
+    """Seed of the evaluation episodes, independent of the training seed, so that every run and baseline
+    is evaluated on the same MU layouts and tasks."""
+    trace_episodes: int = 1
+    """Episodes whose every slot is written to ``trace_*.csv``."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything a run needs; ``seed`` is the one source of randomness."""
+
+    seed: int = 0
+    """Seeds the simulator's episodes, every model (distinct seeds derived from it) and torch/numpy."""
+    scenario: ScenarioParams = field(default_factory=ScenarioParams)
+    channel: ChannelParams = field(default_factory=ChannelParams)
+    compute: ComputeParams = field(default_factory=ComputeParams)
+    uav: UavParams = field(default_factory=UavParams)
+    objective: ObjectiveParams = field(default_factory=ObjectiveParams)
+    reward: RewardParams = field(default_factory=RewardParams)
+    train: TrainParams = field(default_factory=TrainParams)
+    eval: EvalParams = field(default_factory=EvalParams)
+
+    @property
+    def params(self) -> Params:
+        """The simulator's part."""
+        return Params(scenario=self.scenario, channel=self.channel, compute=self.compute, uav=self.uav,
+                      objective=self.objective, reward=self.reward)
+
+    @property
+    def rows(self) -> int:
+        """Rows of every model's batch: K scenarios × V UAVs."""
+        return self.train.num_scenarios * self.scenario.num_uavs
+
+    @property
+    def n_steps(self) -> int:
+        """Coordinator ticks per PPO update."""
+        return max(1, round(self.train.rollout_transitions / self.rows))
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def validate_run(cfg: RunConfig) -> RunConfig:
+    """Validate the simulator part (:func:`thz_uav.params.validate`) and the training part."""
+    validate(cfg.params)
+    t, e = cfg.train, cfg.eval
+
+    def require(ok, key, message):
+        if not ok:
+            raise ConfigError(f"{key}: {message}")
+
+    require(t.algo in ALGOS, "train.algo", f"'{t.algo}' is not one of {', '.join(ALGOS)}")
+    for key in ("total_steps", "num_scenarios", "rollout_transitions", "batch_size", "n_epochs", "hidden_units",
+                "hidden_layers", "gmappo_hidden_layers", "embed_dim", "num_heads", "checkpoint_steps", "keep_checkpoints"):
+        value = getattr(t, key)
+        require(value >= 1, f"train.{key}", f"must be ≥ 1, got {value}")
+    require(t.lr_schedule in ("linear", "constant"), "train.lr_schedule", f"'{t.lr_schedule}' is not 'linear' or 'constant'")
+    require(t.pooling in ("concat", "mean"), "train.pooling", f"'{t.pooling}' is not 'concat' or 'mean'")
+    require(t.embed_dim % t.num_heads == 0, "train.embed_dim",
+            f"{t.embed_dim} is not divisible by train.num_heads = {t.num_heads}; e.g. set train.embed_dim={t.num_heads * max(1, round(t.embed_dim / t.num_heads))}")
+    require(0.0 <= t.fixed_alpha <= 1.0, "train.fixed_alpha", f"α = {t.fixed_alpha} must lie in [0, 1]")
+    for key in ("learning_rate", "clip_range", "vf_coef", "max_grad_norm"):
+        value = getattr(t, key)
+        require(math.isfinite(value) and value > 0, f"train.{key}", f"must be positive, got {value}")
+    for key in ("gamma", "gae_lambda"):
+        value = getattr(t, key)
+        require(0.0 <= value <= 1.0, f"train.{key}", f"must lie in [0, 1], got {value}")
+    require(t.ent_coef >= 0, "train.ent_coef", f"must be ≥ 0, got {t.ent_coef}")
+    rollout = cfg.n_steps * cfg.rows
+    require(t.batch_size <= rollout, "train.batch_size",
+            f"{t.batch_size} exceeds the {rollout} transitions of a rollout (K·V = {cfg.rows} rows × {cfg.n_steps} ticks); "
+            f"lower train.batch_size or raise train.rollout_transitions")
+    require(e.episodes >= 1, "eval.episodes", f"must be ≥ 1, got {e.episodes}")
+    require(0 <= e.trace_episodes <= e.episodes, "eval.trace_episodes", f"must lie in [0, eval.episodes], got {e.trace_episodes}")
+    return cfg
+
+
+def load_run_config(preset: str | Path = "paper", overrides: Mapping[str, Any] | Sequence[str] = ()) -> RunConfig:
+    """Load a preset (name or path) with all its sections, apply dotted overrides, validate."""
+    cfg = from_dict(RunConfig, read_yaml(preset_path(preset)))
+    if not isinstance(overrides, Mapping):
+        overrides = parse_overrides(list(overrides))
+    return validate_run(apply_overrides(cfg, overrides))
+
+
+def run_config_from_dict(data: Mapping[str, Any]) -> RunConfig:
+    """Rebuild a run config from ``config.yaml`` of a run folder (or a checkpoint)."""
+    return validate_run(from_dict(RunConfig, data))

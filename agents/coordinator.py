@@ -1,0 +1,436 @@
+"""The lockstep coordinator: several agents, one simulator core, one process (paper Algorithm 1).
+
+Each tick, every agent acts for every (scenario, UAV) row, the core advances one slot, each learnable
+agent receives its own reward, and every ``n_steps`` ticks each PPO model is trained on its rollout.
+A learnable agent is an ordinary SB3 ``PPO`` whose ``env`` is a spaces-only ``VecEnv`` of K·V rows;
+this module fills its rollout buffer exactly as ``OnPolicyAlgorithm.collect_rollouts`` would:
+
+- the buffer stores ``_last_episode_starts`` (whether ``_last_obs`` began an episode), not the dones;
+- truncation (the N-slot limit) bootstraps, r ← r + γ V(terminal obs); termination never happens here;
+- the raw Gaussian action is stored, the clipped one is applied;
+- observations are fresh arrays every tick; models get distinct seeds derived from the run seed.
+
+This is the only module that touches SB3 internals (``rollout_buffer``, ``_last_obs``,
+``_last_episode_starts``, ``_update_current_progress_remaining``, ``train``); SB3 is pinned in setup.cfg
+and the loop is covered by determinism, resume and hand-checked bootstrapping tests.
+"""
+from __future__ import annotations
+
+import io
+import os
+import random
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+import yaml
+from stable_baselines3 import PPO
+from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat
+from stable_baselines3.common.utils import obs_as_tensor, set_random_seed
+from stable_baselines3.common.vec_env import VecEnv
+from torch.utils.tensorboard import SummaryWriter
+
+from thz_uav import views
+from thz_uav.core import SimCore
+from thz_uav.metrics import slot_metrics
+
+from agents.algorithms import AgentSpec, agent_specs
+from agents.attention import MuAttentionExtractor
+from agents.config import RunConfig, run_config_from_dict, validate_run
+from agents.normalize import ObsNormalizer
+
+CHECKPOINT_VERSION = 1
+
+
+class SpacesOnlyVecEnv(VecEnv):
+    """A ``VecEnv`` that only carries spaces and the number of rows; the coordinator does the stepping."""
+
+    def __init__(self, num_envs: int, observation_space, action_space):
+        super().__init__(num_envs, observation_space, action_space)
+
+    def _refuse(self, *args, **kwargs):
+        raise RuntimeError("this VecEnv is stepped by agents.coordinator.Coordinator, not by model.learn()")
+
+    reset = step_async = step_wait = _refuse
+
+    def close(self) -> None:
+        pass
+
+    def get_attr(self, attr_name, indices=None):
+        return [None] * self.num_envs
+
+    def set_attr(self, attr_name, value, indices=None) -> None:
+        pass
+
+    def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
+        return [None] * self.num_envs
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False] * self.num_envs
+
+
+def _derived_seeds(seed: int, count: int) -> list[int]:
+    """``count`` distinct 31-bit seeds derived from the run seed."""
+    return [int(s.generate_state(1)[0] % (2**31 - 1)) for s in np.random.SeedSequence(seed).spawn(count)]
+
+
+def _tb_logger(folder: Path, purge_step: int | None) -> Logger:
+    fmt = TensorBoardOutputFormat(str(folder))
+    if purge_step is not None:  # on resume, drop events written after the checkpoint
+        fmt.writer.close()
+        fmt.writer = SummaryWriter(log_dir=str(folder), purge_step=purge_step)
+    return Logger(str(folder), [fmt])
+
+
+class Coordinator:
+    """Steps a list of agents in lockstep against one :class:`~thz_uav.core.SimCore`.
+
+    Args:
+        cfg: the run configuration (simulator, training, evaluation, seed).
+        specs: the agents; default :func:`agents.algorithms.agent_specs` of ``cfg.train.algo``.
+        run_dir: where TensorBoard events and checkpoints go (``None``: nothing is written).
+    """
+
+    def __init__(self, cfg: RunConfig, specs: list[AgentSpec] | None = None, run_dir: str | Path | None = None,
+                 _purge_step: int | None = None):
+        torch.set_num_threads(1)
+        self.cfg = validate_run(cfg)
+        self.params = cfg.params
+        self.specs = list(specs) if specs is not None else agent_specs(cfg)
+        controlled = [r for spec in self.specs for r in spec.resources]
+        if sorted(controlled) != sorted(views.RESOURCES):
+            raise ValueError(f"the agents must control each of {views.RESOURCES} exactly once, got {controlled}")
+        self.run_dir = Path(run_dir) if run_dir is not None else None
+        self.rows = cfg.rows
+        self.n_steps = cfg.n_steps
+        self.core = SimCore(self.params, cfg.train.num_scenarios)
+        self.obs_space = views.observation_space(self.params)
+        self.normalizer = ObsNormalizer(self.obs_space["uav"].shape[0], self.obs_space["mus"].shape[1],
+                                        enabled=cfg.train.normalize_obs)
+
+        seeds = _derived_seeds(cfg.seed, len(self.specs) + 1)
+        self.models: dict[str, PPO] = {}
+        for spec, seed in zip(self.specs, seeds):
+            if spec.learnable:
+                self.models[spec.name] = self._make_model(spec, seed)
+            elif hasattr(spec.policy, "seed"):
+                spec.policy.seed(seed)
+        set_random_seed(seeds[-1])  # global torch/numpy/random state of the run, after the models' own seeding
+
+        self.loggers: dict[str, Logger] = {}
+        if self.run_dir is not None:
+            for name in list(self.models) + ["network"]:
+                self.loggers[name] = _tb_logger(self.run_dir / "tb" / name, _purge_step)
+            if _purge_step is None:
+                text = "```\n" + yaml.safe_dump(cfg.to_dict(), sort_keys=False) + "\n```"
+                self.loggers["network"].output_formats[0].writer.add_text("config", text, 0)
+        for name, model in self.models.items():
+            model.set_logger(self.loggers.get(name, Logger(None, [])))
+
+        self.num_timesteps = 0
+        self.rollout_pos = 0
+        self.episodes_done = 0
+        self.core.reset(seed=cfg.seed)
+        self._prev_cost = None
+        self._raw_obs = views.rows(views.observe(self.core))
+        self.normalizer.update(self._raw_obs)
+        last_obs = self.normalizer(self._raw_obs)
+        for model in self.models.values():
+            model._last_obs = last_obs
+            model._last_episode_starts = np.ones(self.rows, dtype=bool)
+        self._episode_rewards = {s.name: np.zeros(self.rows) for s in self.specs if s.learnable}
+        self._episode_penalties = {s.name: np.zeros(self.rows) for s in self.specs if s.learnable}
+        self._episode_metrics: dict[str, list[np.ndarray]] = defaultdict(list)
+        self._finished: dict[str, list[float]] = defaultdict(list)  # per-episode stats awaiting a log dump
+        self.history: list[dict[str, float]] = []  # one row per finished episode batch
+        self._stop_requested = False
+        self.sim_seconds = 0.0
+
+    # ------------------------------------------------------------------ models
+    def _make_model(self, spec: AgentSpec, seed: int) -> PPO:
+        t = self.cfg.train
+        action_space = views.action_space(self.params, spec.resources)
+        env = SpacesOnlyVecEnv(self.rows, self.obs_space, action_space)
+        hidden = [t.hidden_units] * spec.hidden_layers
+        lr = t.learning_rate
+        schedule: Callable[[float], float] | float = (lambda progress: lr * progress) if t.lr_schedule == "linear" else lr
+        policy_kwargs = dict(
+            net_arch=dict(pi=hidden, vf=hidden), log_std_init=t.log_std_init,
+            features_extractor_class=MuAttentionExtractor,
+            features_extractor_kwargs=dict(embed_dim=t.embed_dim, num_heads=t.num_heads, pooling=t.pooling))
+        return PPO("MultiInputPolicy", env, learning_rate=schedule, n_steps=self.n_steps, batch_size=t.batch_size,
+                   n_epochs=t.n_epochs, gamma=t.gamma, gae_lambda=t.gae_lambda, clip_range=t.clip_range,
+                   ent_coef=t.ent_coef, vf_coef=t.vf_coef, max_grad_norm=t.max_grad_norm,
+                   policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0)
+
+    # ------------------------------------------------------------------ acting
+    def act(self, raw_obs: dict[str, np.ndarray], deterministic: bool = False):
+        """Every agent's action for the observation rows: (blocks for the core, per-agent rollout data)."""
+        K, V = self.core.num_scenarios, self.params.scenario.num_uavs
+        norm_obs = self.normalizer(raw_obs) if self.models else None
+        blocks, rollout = {}, {}
+        for spec in self.specs:
+            if spec.learnable:
+                model = self.models[spec.name]
+                with torch.no_grad():
+                    obs_t = obs_as_tensor(norm_obs, model.device)
+                    actions, values, log_probs = model.policy(obs_t, deterministic=deterministic)
+                actions = actions.cpu().numpy()
+                rollout[spec.name] = (actions, values, log_probs)
+                applied = np.clip(actions, -1.0, 1.0)
+            else:
+                applied, _ = spec.policy.predict(raw_obs, deterministic=True)
+            applied = np.asarray(applied).reshape(K, V, -1)
+            blocks.update(views.split_action(applied, spec.resources, self.params))
+        return blocks, rollout
+
+    def tick(self) -> None:
+        """One slot of every scenario: act, step the core, store each model's transition."""
+        p = self.params
+        blocks, rollout = self.act(self._raw_obs)
+        start = time.perf_counter()
+        result = self.core.step(views.to_physical(blocks, p))
+        self.sim_seconds += time.perf_counter() - start
+        rewards = {}
+        for spec in self.specs:
+            if spec.learnable:
+                base = views.base_reward(result, self._prev_cost, p)
+                pen = views.penalty(result, spec.resources, p)
+                rewards[spec.name] = (base - pen).reshape(-1).astype(np.float32)
+                self._episode_rewards[spec.name] += rewards[spec.name]
+                self._episode_penalties[spec.name] += pen.reshape(-1)
+        for key, value in slot_metrics(result, p).items():
+            self._episode_metrics[key].append(value)
+        self._prev_cost = result.cost
+        truncated = result.truncated
+
+        if truncated:
+            terminal_obs = self.normalizer(views.rows(views.observe(self.core)))
+            for name, model in self.models.items():
+                with torch.no_grad():
+                    terminal_value = model.policy.predict_values(obs_as_tensor(terminal_obs, model.device))
+                rewards[name] = rewards[name] + model.gamma * terminal_value.cpu().numpy().reshape(-1).astype(np.float32)
+            self._end_episode()
+            self.core.reset()
+            self._prev_cost = None
+
+        self._raw_obs = views.rows(views.observe(self.core))
+        self.normalizer.update(self._raw_obs)
+        new_obs = self.normalizer(self._raw_obs)
+        dones = np.full(self.rows, truncated, dtype=bool)
+        for name, model in self.models.items():
+            actions, values, log_probs = rollout[name]
+            model.rollout_buffer.add(model._last_obs, actions, rewards[name], model._last_episode_starts, values, log_probs)
+            model._last_obs = new_obs
+            model._last_episode_starts = dones
+            model.num_timesteps += self.rows
+        self.num_timesteps += self.rows
+
+    def _end_episode(self) -> None:
+        self.episodes_done += 1
+        row = {"episode": self.episodes_done, "step": self.num_timesteps + self.rows}
+        for name in self._episode_rewards:
+            row[f"{name}/reward"] = float(self._episode_rewards[name].mean())
+            row[f"{name}/penalty"] = float(self._episode_penalties[name].mean())
+            self._finished[f"{name}/ep_rew_mean"].append(row[f"{name}/reward"])
+            self._finished[f"{name}/ep_penalty_mean"].append(row[f"{name}/penalty"])
+            self._episode_rewards[name][:] = 0.0
+            self._episode_penalties[name][:] = 0.0
+        for key, values in self._episode_metrics.items():
+            row[key] = float(np.mean(values))  # mean over slots and scenarios
+            self._finished[f"network/{key}"].append(row[key])
+        self._episode_metrics.clear()
+        self.history.append(row)
+        if "network" in self.loggers:
+            logger = self.loggers["network"]
+            for key, value in row.items():
+                if key not in ("episode", "step") and "/" not in key:
+                    logger.record(f"network/{key}", value)
+            logger.record("network/episodes", self.episodes_done)
+            logger.dump(step=row["step"])
+
+    # ------------------------------------------------------------------ learning
+    def _update(self, total_steps: int) -> None:
+        for name, model in self.models.items():
+            with torch.no_grad():
+                last_values = model.policy.predict_values(obs_as_tensor(model._last_obs, model.device))
+            model.rollout_buffer.compute_returns_and_advantage(last_values=last_values, dones=model._last_episode_starts)
+            model._update_current_progress_remaining(model.num_timesteps, total_steps)
+            model.train()
+            if name in self.loggers:
+                for key in ("ep_rew_mean", "ep_penalty_mean"):
+                    values = self._finished.pop(f"{name}/{key}", [])
+                    if values:
+                        model.logger.record(f"rollout/{key}", float(np.mean(values)))
+                model.logger.dump(step=self.num_timesteps)
+            model.rollout_buffer.reset()
+            model.policy.set_training_mode(False)
+
+    @property
+    def rollout_steps(self) -> int:
+        """Transitions per model per update (n_steps × rows)."""
+        return self.n_steps * self.rows
+
+    def target_steps(self, total_steps: int) -> int:
+        """Where training ends: ``total_steps`` rounded up to whole rollouts, as SB3's ``learn`` does."""
+        return -(-total_steps // self.rollout_steps) * self.rollout_steps
+
+    def request_stop(self) -> None:
+        """Ask :meth:`learn` to write a checkpoint and return at the next tick boundary (e.g. on Ctrl-C)."""
+        self._stop_requested = True
+
+    def learn(self, total_steps: int | None = None, on_tick: Callable[["Coordinator"], None] | None = None,
+              checkpoint_dir: str | Path | None = None) -> bool:
+        """Train until ``total_steps`` transitions (default ``cfg.train.total_steps``); True when finished,
+        False when stopped early by :meth:`request_stop` (a checkpoint is written first)."""
+        total_steps = total_steps or self.cfg.train.total_steps
+        target = self.target_steps(total_steps)
+        every = self.cfg.train.checkpoint_steps
+        for model in self.models.values():
+            model.policy.set_training_mode(False)
+        while self.num_timesteps < target:
+            self.tick()
+            self.rollout_pos += 1
+            if self.rollout_pos == self.n_steps:
+                self._update(total_steps)
+                self.rollout_pos = 0
+            if on_tick is not None:
+                on_tick(self)
+            crossed = self.num_timesteps // every > (self.num_timesteps - self.rows) // every
+            if checkpoint_dir is not None and (crossed or self._stop_requested):
+                self.save_checkpoint(checkpoint_dir)
+            if self._stop_requested:
+                return False
+        return True
+
+    # ------------------------------------------------------------------ checkpoints
+    def state_dict(self) -> dict[str, Any]:
+        models = {}
+        for name, model in self.models.items():
+            buffer = {k: (v.copy() if isinstance(v, np.ndarray) else {kk: vv.copy() for kk, vv in v.items()})
+                      for k, v in vars(model.rollout_buffer).items()
+                      if isinstance(v, np.ndarray) or (isinstance(v, dict) and v
+                                                       and all(isinstance(x, np.ndarray) for x in v.values()))}
+            buffer.update(pos=model.rollout_buffer.pos, full=model.rollout_buffer.full,
+                          generator_ready=model.rollout_buffer.generator_ready)
+            models[name] = {
+                "policy": model.policy.state_dict(), "optimizer": model.policy.optimizer.state_dict(),
+                "num_timesteps": model.num_timesteps, "n_updates": model._n_updates,
+                "progress_remaining": model._current_progress_remaining,
+                "last_obs": {k: v.copy() for k, v in model._last_obs.items()},
+                "last_episode_starts": model._last_episode_starts.copy(), "buffer": buffer,
+            }
+        fixed = {s.name: s.policy.rng.bit_generator.state for s in self.specs
+                 if not s.learnable and hasattr(s.policy, "rng")}
+        return {
+            "version": CHECKPOINT_VERSION, "config": self.cfg.to_dict(), "agents": [s.name for s in self.specs],
+            "num_timesteps": self.num_timesteps, "rollout_pos": self.rollout_pos, "episodes_done": self.episodes_done,
+            "core": self.core.state_dict(), "normalizer": self.normalizer.state_dict(),
+            "prev_cost": None if self._prev_cost is None else self._prev_cost.copy(),
+            "raw_obs": {k: v.copy() for k, v in self._raw_obs.items()},
+            "episode_rewards": {k: v.copy() for k, v in self._episode_rewards.items()},
+            "episode_penalties": {k: v.copy() for k, v in self._episode_penalties.items()},
+            "episode_metrics": {k: [x.copy() for x in v] for k, v in self._episode_metrics.items()},
+            "finished": dict(self._finished), "history": list(self.history), "models": models, "fixed": fixed,
+            "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()},
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if state.get("version") != CHECKPOINT_VERSION:
+            raise ValueError(f"checkpoint version {state.get('version')} is not {CHECKPOINT_VERSION}")
+        if state["agents"] != [s.name for s in self.specs]:
+            raise ValueError(f"checkpoint agents {state['agents']} differ from {[s.name for s in self.specs]}")
+        self.num_timesteps, self.rollout_pos = state["num_timesteps"], state["rollout_pos"]
+        self.episodes_done = state["episodes_done"]
+        self.core.load_state_dict(state["core"])
+        self.normalizer.load_state_dict(state["normalizer"])
+        self._prev_cost = state["prev_cost"]
+        self._raw_obs = state["raw_obs"]
+        self._episode_rewards, self._episode_penalties = state["episode_rewards"], state["episode_penalties"]
+        self._episode_metrics = defaultdict(list, state["episode_metrics"])
+        self._finished = defaultdict(list, state["finished"])
+        self.history = list(state["history"])
+        for name, saved in state["models"].items():
+            model = self.models[name]
+            model.policy.load_state_dict(saved["policy"])
+            model.policy.optimizer.load_state_dict(saved["optimizer"])
+            model.num_timesteps, model._n_updates = saved["num_timesteps"], saved["n_updates"]
+            model._current_progress_remaining = saved["progress_remaining"]
+            model._last_obs, model._last_episode_starts = saved["last_obs"], saved["last_episode_starts"]
+            for key, value in saved["buffer"].items():
+                setattr(model.rollout_buffer, key, value)
+        for spec in self.specs:
+            if spec.name in state["fixed"]:
+                spec.policy.rng.bit_generator.state = state["fixed"][spec.name]
+        torch.set_rng_state(state["rng"]["torch"])
+        np.random.set_state(state["rng"]["numpy"])
+        random.setstate(state["rng"]["python"])
+
+    def save_checkpoint(self, checkpoint_dir: str | Path) -> Path:
+        """Write ``checkpoint_<steps>.pt`` atomically (temp file, then rename), check it reads back, and
+        keep the newest ``train.keep_checkpoints``."""
+        folder = Path(checkpoint_dir)
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"checkpoint_{self.num_timesteps:09d}.pt"
+        buffer = io.BytesIO()
+        torch.save(self.state_dict(), buffer)
+        tmp = path.with_suffix(".pt.tmp")
+        with open(tmp, "wb") as fh:
+            fh.write(buffer.getvalue())
+            fh.flush()
+            os.fsync(fh.fileno())
+        if read_checkpoint(tmp)["num_timesteps"] != self.num_timesteps:
+            raise RuntimeError(f"checkpoint {tmp} did not read back")
+        os.replace(tmp, path)
+        for old in sorted(folder.glob("checkpoint_*.pt"))[: -self.cfg.train.keep_checkpoints]:
+            old.unlink()
+        return path
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, run_dir: str | Path | None = None,
+                        specs: list[AgentSpec] | None = None) -> "Coordinator":
+        """Rebuild a coordinator from a checkpoint file (or the newest valid one in a folder)."""
+        state = read_checkpoint(latest_checkpoint(path) if Path(path).is_dir() else path)
+        cfg = run_config_from_dict(state["config"])
+        coordinator = cls(cfg, specs=specs, run_dir=run_dir, _purge_step=state["num_timesteps"])
+        coordinator.load_state_dict(state)
+        return coordinator
+
+    # ------------------------------------------------------------------ outputs
+    def save_models(self, folder: str | Path) -> list[Path]:
+        """``<name>.zip`` per learnable agent (loadable with plain ``PPO.load``) and the normaliser."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        paths = []
+        for name, model in self.models.items():
+            model.save(folder / f"{name}.zip")
+            paths.append(folder / f"{name}.zip")
+        torch.save(self.normalizer.state_dict(), folder / "obs_normalizer.pt")
+        return paths
+
+    def close(self) -> None:
+        for logger in self.loggers.values():
+            logger.close()
+
+
+def read_checkpoint(path: str | Path) -> dict[str, Any]:
+    """Load a checkpoint written by :meth:`Coordinator.save_checkpoint` (raises if unreadable)."""
+    state = torch.load(path, map_location="cpu", weights_only=False)
+    if not isinstance(state, dict) or "num_timesteps" not in state or "models" not in state:
+        raise ValueError(f"{path} is not a thz-uav checkpoint")
+    return state
+
+
+def latest_checkpoint(folder: str | Path) -> Path:
+    """The newest checkpoint in ``folder`` that reads back (a torn or corrupt newest file is skipped)."""
+    candidates = sorted(Path(folder).glob("checkpoint_*.pt"), reverse=True)
+    for path in candidates:
+        try:
+            read_checkpoint(path)
+            return path
+        except Exception:  # noqa: BLE001 - a damaged file: fall back to the previous one
+            continue
+    raise FileNotFoundError(f"no readable checkpoint in {folder}")

@@ -1,0 +1,51 @@
+"""Running mean/std normalisation of the Dict observations, per feature.
+
+Unlike SB3's ``VecNormalize`` (per array entry), the MU features share one statistic per feature,
+computed over present MUs only: padded slots do not bias it, and the normalised set stays permutation
+equivariant. The mask passes through unchanged and padded rows stay zero.
+"""
+from __future__ import annotations
+
+import numpy as np
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+
+class ObsNormalizer:
+    """Normalise ``{"uav": [B, F], "mus": [B, M, F_mu], "mu_mask": [B, M]}`` observations."""
+
+    def __init__(self, uav_features: int, mu_features: int, clip: float = 5.0, epsilon: float = 1e-8,
+                 enabled: bool = True):
+        self.uav_rms = RunningMeanStd(shape=(uav_features,))
+        self.mu_rms = RunningMeanStd(shape=(mu_features,))
+        self.clip, self.epsilon, self.enabled = clip, epsilon, enabled
+
+    def update(self, obs: dict[str, np.ndarray]) -> None:
+        if not self.enabled:
+            return
+        self.uav_rms.update(np.asarray(obs["uav"], dtype=np.float64))
+        present = np.asarray(obs["mu_mask"]) > 0.5
+        if present.any():
+            self.mu_rms.update(np.asarray(obs["mus"], dtype=np.float64)[present])
+
+    def __call__(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Normalised copy (float32)."""
+        if not self.enabled:
+            return {k: np.array(v, dtype=np.float32) for k, v in obs.items()}
+
+        def scale(x, rms):
+            return np.clip((x - rms.mean) / np.sqrt(rms.var + self.epsilon), -self.clip, self.clip)
+
+        mask = np.asarray(obs["mu_mask"], dtype=np.float32)
+        mus = np.where(mask[..., None] > 0.5, scale(np.asarray(obs["mus"]), self.mu_rms), 0.0)
+        return {"uav": scale(np.asarray(obs["uav"]), self.uav_rms).astype(np.float32),
+                "mus": mus.astype(np.float32), "mu_mask": mask.copy()}
+
+    def state_dict(self) -> dict:
+        return {"uav": (self.uav_rms.mean.copy(), self.uav_rms.var.copy(), self.uav_rms.count),
+                "mu": (self.mu_rms.mean.copy(), self.mu_rms.var.copy(), self.mu_rms.count),
+                "clip": self.clip, "epsilon": self.epsilon, "enabled": self.enabled}
+
+    def load_state_dict(self, state: dict) -> None:
+        for rms, key in ((self.uav_rms, "uav"), (self.mu_rms, "mu")):
+            rms.mean, rms.var, rms.count = state[key][0].copy(), state[key][1].copy(), state[key][2]
+        self.clip, self.epsilon, self.enabled = state["clip"], state["epsilon"], state["enabled"]

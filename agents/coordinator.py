@@ -77,6 +77,17 @@ def _derived_seeds(seed: int, count: int) -> list[int]:
     return [int(s.generate_state(1)[0] % (2**31 - 1)) for s in np.random.SeedSequence(seed).spawn(count)]
 
 
+def _global_rng_state() -> dict[str, Any]:
+    """torch, numpy and random global states (SB3 samples actions and minibatches from them)."""
+    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+
+
+def _set_global_rng_state(state: dict[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    random.setstate(state["python"])
+
+
 def _tb_logger(folder: Path, purge_step: int | None) -> Logger:
     fmt = TensorBoardOutputFormat(str(folder))
     if purge_step is not None:  # on resume, drop events written after the checkpoint
@@ -119,6 +130,8 @@ class Coordinator:
             elif hasattr(spec.policy, "seed"):
                 spec.policy.seed(seed)
         set_random_seed(seeds[-1])  # global torch/numpy/random state of the run, after the models' own seeding
+        self._rng_state = _global_rng_state()  # swapped in while learning, so two coordinators never share it
+        self._learning = False
 
         self.loggers: dict[str, Logger] = {}
         if self.run_dir is not None:
@@ -291,20 +304,27 @@ class Coordinator:
         every = self.cfg.train.checkpoint_steps
         for model in self.models.values():
             model.policy.set_training_mode(False)
-        while self.num_timesteps < target:
-            self.tick()
-            self.rollout_pos += 1
-            if self.rollout_pos == self.n_steps:
-                self._update(total_steps)
-                self.rollout_pos = 0
-            if on_tick is not None:
-                on_tick(self)
-            crossed = self.num_timesteps // every > (self.num_timesteps - self.rows) // every
-            if checkpoint_dir is not None and (crossed or self._stop_requested):
-                self.save_checkpoint(checkpoint_dir)
-            if self._stop_requested:
-                return False
-        return True
+        _set_global_rng_state(self._rng_state)
+        self._learning = True
+        try:
+            while self.num_timesteps < target:
+                self.tick()
+                self.rollout_pos += 1
+                if self.rollout_pos == self.n_steps:
+                    self._update(total_steps)
+                    self.rollout_pos = 0
+                if on_tick is not None:
+                    on_tick(self)
+                crossed = self.num_timesteps // every > (self.num_timesteps - self.rows) // every
+                if checkpoint_dir is not None and (crossed or self._stop_requested):
+                    self.save_checkpoint(checkpoint_dir)
+                if self._stop_requested:
+                    self._stop_requested = False
+                    return False
+            return True
+        finally:
+            self._learning = False
+            self._rng_state = _global_rng_state()
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
@@ -335,7 +355,7 @@ class Coordinator:
             "episode_penalties": {k: v.copy() for k, v in self._episode_penalties.items()},
             "episode_metrics": {k: [x.copy() for x in v] for k, v in self._episode_metrics.items()},
             "finished": dict(self._finished), "history": list(self.history), "models": models, "fixed": fixed,
-            "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()},
+            "rng": _global_rng_state() if self._learning else self._rng_state,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -365,9 +385,9 @@ class Coordinator:
         for spec in self.specs:
             if spec.name in state["fixed"]:
                 spec.policy.rng.bit_generator.state = state["fixed"][spec.name]
-        torch.set_rng_state(state["rng"]["torch"])
-        np.random.set_state(state["rng"]["numpy"])
-        random.setstate(state["rng"]["python"])
+        self._rng_state = state["rng"]
+        if self._learning:
+            _set_global_rng_state(self._rng_state)
 
     def save_checkpoint(self, checkpoint_dir: str | Path) -> Path:
         """Write ``checkpoint_<steps>.pt`` atomically (temp file, then rename), check it reads back, and

@@ -49,3 +49,13 @@ class ObsNormalizer:
         for rms, key in ((self.uav_rms, "uav"), (self.mu_rms, "mu")):
             rms.mean, rms.var, rms.count = state[key][0].copy(), state[key][1].copy(), state[key][2]
         self.clip, self.epsilon, self.enabled = state["clip"], state["epsilon"], state["enabled"]
+
+
+def load_normalizer(path) -> ObsNormalizer:
+    """Read ``models/obs_normalizer.pt`` written by :meth:`agents.coordinator.Coordinator.save_models`."""
+    import torch
+
+    state = torch.load(path, map_location="cpu", weights_only=False)
+    normalizer = ObsNormalizer(state["uav"][0].shape[0], state["mu"][0].shape[0])
+    normalizer.load_state_dict(state)
+    return normalizer

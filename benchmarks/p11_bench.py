@@ -1,6 +1,6 @@
 """P1.1 solvers side by side: exact KKT solver (batched and single-UAV) against the CVXPY reference.
 
-Paper preset (``load_params("paper")``), M = 32 padded slots, 17 active MUs per UAV (⌈50 / 3⌉, the
+Paper preset (``load_params("paper")``), M = 32 padded slots (``--max-mus``), 17 active MUs per UAV (⌈50 / 3⌉, the
 most one UAV gets), α ~ U[0, 1], task bits ~ U[1, 3] Gbit. Run ``python benchmarks/p11_bench.py``.
 """
 from __future__ import annotations
@@ -39,7 +39,7 @@ def _best_time(fn, repeats):
     return best
 
 
-def bench_p11(num_instances: int = 200, seed: int = 0) -> dict:
+def bench_p11(num_instances: int = 200, seed: int = 0, max_mus: int = 32) -> dict:
     """Time both solvers on the same ``num_instances`` random UAV problems; return the measurements.
 
     Keys: ``exact_batch_us_per_uav`` (one call on [num_instances, M], divided), ``exact_single_us``
@@ -47,10 +47,12 @@ def bench_p11(num_instances: int = 200, seed: int = 0) -> dict:
     ``ratio_batch`` / ``ratio_single`` (CVXPY time over exact time), ``max_rel_gap`` (max over instances
     of (f_cvxpy − f_exact) / f_exact; > 0 means the exact solver is better), ``min_rel_gap``,
     ``slot_ms`` (exact solver on one [64, 3, M] batch, a simulator slot at K = 64), counters of CVXPY.
+    M = ``max_mus`` padded slots (32 by default, whatever the preset's ``scenario.max_mus_per_uav``).
+    The CVXPY time includes the exact solve it uses to normalise its objective (~0.3 ms).
     """
     params = load_params("paper")
     compute, eta, scenario = params.compute, params.objective.eta, params.scenario
-    M, n_active = scenario.max_mus_per_uav, 17
+    M, n_active = int(max_mus), min(17, int(max_mus))
     rng = np.random.default_rng(seed)
     d_in, d_mec, mask = _instances(rng, (num_instances, M), n_active, scenario)
 
@@ -119,8 +121,9 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--instances", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--max-mus", type=int, default=32, help="M, padded MU slots per UAV")
     args = parser.parse_args(argv)
-    print_p11(bench_p11(num_instances=args.instances, seed=args.seed))
+    print_p11(bench_p11(num_instances=args.instances, seed=args.seed, max_mus=args.max_mus))
 
 
 if __name__ == "__main__":

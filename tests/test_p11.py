@@ -236,6 +236,24 @@ def test_kkt_conditions(inst):
             assert np.all(marginal[~free] >= -1e-8 * scale[~free])
 
 
+@pytest.mark.parametrize("eta", [1e-4, 0.05, 0.5])
+def test_budget_just_below_slack(eta):
+    # Σ c_free barely above the budget: λ* → 0, the regime where Newton in s = λ^{-1/2} crawls
+    c_free = ((1 - eta) / (2 * eta * COMPUTE.capacitance_uav)) ** (1 / 3)
+    rng = np.random.default_rng(7)
+    n, M = 17, 32
+    d_in, d_mec, mask = make_instance(rng, (4, M), n, 1.0)
+    for eps in (1e-1, 1e-4, 1e-8, 1e-13):
+        compute = dataclasses.replace(COMPUTE, cpu_uav_max_hz=n * c_free / (1 + eps))
+        c_in, c_mec = solve_p11_exact(d_in, d_mec, mask, compute, eta, max_iter=8)  # converges in a few steps
+        assert_feasible(c_in, c_mec, mask, compute)
+        np.testing.assert_allclose(c_mec.sum(-1), compute.cpu_uav_max_hz, rtol=1e-12)
+        assert np.all(c_mec[mask] <= c_free)
+    ref = cvx_solver(M, compute, eta).solve(d_in, d_mec, mask)
+    assert_objective_close(p11_objective(c_in, c_mec, d_in, d_mec, mask, compute, eta),
+                           p11_objective(*ref, d_in, d_mec, mask, compute, eta))
+
+
 def test_vectorised_equals_per_uav():
     rng = np.random.default_rng(3)
     K, V, M = 6, 3, 32
@@ -251,6 +269,24 @@ def test_vectorised_equals_per_uav():
             ci, cm = solve_p11_exact(d_in[k, v], d_mec[k, v], mask[k, v], COMPUTE, ETA)
             np.testing.assert_allclose(c_in[k, v], ci, rtol=1e-13, atol=0)
             np.testing.assert_allclose(c_mec[k, v], cm, rtol=1e-13, atol=0)
+
+
+@settings(max_examples=150, deadline=None)
+@given(bits=st.lists(st.tuples(st.one_of(st.just(0.0), st.floats(0.0, 1e15)),
+                               st.one_of(st.just(0.0), st.floats(0.0, 1e15)), st.booleans()),
+                     min_size=1, max_size=12),
+       eta=st.one_of(st.sampled_from(ETAS), st.floats(0.0, 1.0)),
+       cap=st.sampled_from(["paper", "exact_min"]))
+def test_exact_any_valid_input_is_finite_and_feasible(bits, eta, cap):
+    # any D ≥ 0 (subnormal to 1e15 bits) and any η ∈ [0, 1]: no NaN/inf, feasible, KKT-consistent sum
+    d_in, d_mec, mask = (np.array(x) for x in zip(*bits))
+    compute = budget(COMPUTE, cap, int(mask.sum()))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        c_in, c_mec = solve_p11_exact(d_in, d_mec, mask, compute, eta)
+    assert_feasible(c_in, c_mec, mask, compute)
+    if eta == 0.0 and np.any(mask & (d_mec > 0)):  # delay only: the whole budget is used
+        np.testing.assert_allclose(c_mec.sum(), compute.cpu_uav_max_hz, rtol=1e-12)
 
 
 def test_no_nan_when_nothing_to_compute():

@@ -175,7 +175,10 @@ def _cubic_root(t, eta: float, c_free: float):
     """
     if eta == 0.0:
         return t, t
-    rho = math.sqrt(1.0 - eta) * t / c_free
+    rho_true = math.sqrt(1.0 - eta) * t / c_free
+    # Far tails: ρ < 1e-50 gives x = ρ (the cubic term is < 1e-150 of the quadratic one), ρ > 1e50 gives
+    # x = 1 to double precision; clamping keeps 1/ρ and ρ² finite for absurd inputs.
+    rho = np.clip(rho_true, 1e-50, 1e50)
     inv = 1.0 / rho
     small = np.minimum(rho, inv)
     x = np.minimum(rho, 1.0) * (1.0 + small**_SMOOTH_MIN_P) ** (-1.0 / _SMOOTH_MIN_P)
@@ -184,9 +187,9 @@ def _cubic_root(t, eta: float, c_free: float):
         h = x * x * x + xi * xi - 1.0
         dh = 3.0 * x * x + 2.0 * xi * inv
         x = x - h / dh
-    r = c_free * x
-    with np.errstate(over="ignore"):
-        sdr = r / (1.5 * x * rho * rho + 1.0)
+    tiny = rho_true < 1e-50
+    r = np.where(tiny, math.sqrt(1.0 - eta) * t, c_free * x)
+    sdr = np.where(tiny, r, r / (1.5 * x * rho * rho + 1.0))
     return r, sdr
 
 
@@ -227,30 +230,34 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
     a = act[rows]
     cr = c_rem[rows]
     na = n_act[rows]
-    sigma = np.sqrt(np.where(a, compute.cycles_per_bit_uav * d_mec[rows], 1.0))  # (cycles)^{1/2}; 1 on unused
-    # Initial s: exact for the linear model Σ max(C_min, s k_u) = c_rem, k_u = ((1−η) w_u)^{1/2} (a lower bound).
+    # σ_u = (β_v D_mec)^{1/2} in (cycles)^{1/2}, rooted factor by factor (no underflow); 1 on unused slots
+    sigma = math.sqrt(compute.cycles_per_bit_uav) * np.sqrt(np.where(a, d_mec[rows], 1.0))
+    # Initial s0: exact for the linear model Σ max(C_min, s k_u) = c_rem, k_u = ((1−η) w_u)^{1/2}, which
+    # overestimates every c_u: s0 ≤ s* = λ*^{-1/2}.
     k = np.where(a, math.sqrt(1.0 - eta) * sigma, 0.0)
     cum = np.cumsum(-np.sort(-k, axis=-1), axis=-1)
     j = np.arange(1, k.shape[-1] + 1)
     num = cr[:, None] - (na[:, None] - j) * cmin
     with np.errstate(divide="ignore"):
-        s = np.where(cum > 0, num / np.where(cum > 0, cum, 1.0), np.inf).min(axis=-1)
+        s0 = np.where(cum > 0, num / np.where(cum > 0, cum, 1.0), np.inf).min(axis=-1)
+    t0 = sigma * s0[:, None]  # [Hz]; the iterate is λ normalised by λ0 = s0^{-2}, so t = t0 / sqrt(λ / λ0)
     target_tol = tol * cmax
 
     def evaluate(lam_):
-        r, sdr = _cubic_root(sigma / np.sqrt(lam_)[:, None], eta, c_free)  # t = s σ, s = λ^{-1/2}
+        r, sdr = _cubic_root(t0 / np.sqrt(lam_)[:, None], eta, c_free)
         cu = np.where(a, np.maximum(r, cmin), 0.0)
         return cu, np.where(a & (r > cmin), sdr, 0.0).sum(axis=-1), cu.sum(axis=-1) - cr
 
     # S(λ) = Σ c_u(λ) is convex and decreasing in λ (each r_u is the inverse of the convex decreasing
     # λ = w((1−η)/r² − 2ηq r), and max(C_min, ·) keeps convexity), so every Newton point
     # λ − (S(λ) − C)/S'(λ) is a lower bound of λ*, from either side; iterates approach λ* from below.
-    lam = s ** -2.0  # upper bound of λ* (S ≤ C there); exact for η = 0
+    lam = np.ones_like(s0)  # λ / λ0; λ0 is an upper bound of λ* (S ≤ C there), exact for η = 0
     lo = np.zeros_like(lam)  # evaluated bracket: S(lo) > C (lo = 0: not slack), S(hi) < C
     hi = np.full_like(lam, np.inf)
     if eta > 0:  # tangent at λ = 0: S(0) = n c_free, S'(0) = −Σ 1 / (6 η q_v w_u); best near slack
-        inv_w = np.where(a, 1.0 / (compute.cycles_per_bit_uav * np.where(a, d_mec[rows], 1.0)), 0.0).sum(axis=-1)
-        tangent_lo = 6.0 * eta * compute.capacitance_uav * (na * c_free - cr) / inv_w
+        with np.errstate(divide="ignore", over="ignore"):
+            inv_w_norm = np.where(a, 1.0 / t0**2, 0.0).sum(axis=-1)  # Σ 1 / (w_u λ0^{-1})
+            tangent_lo = 6.0 * eta * compute.capacitance_uav * (na * c_free - cr) / inv_w_norm
     else:
         tangent_lo = np.zeros_like(lam)
     for _ in range(max_iter):

@@ -1,0 +1,127 @@
+"""Evaluation of policies on seeded episodes, with common random numbers across methods.
+
+Episode i of an evaluation with seed s is scenario i of a core reset with ``seed=s``: the MU layout,
+association, UAV starts and every slot's tasks depend on (s, i) only, never on the policies, so every
+method evaluated with the same seed faces exactly the same episodes.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import torch
+
+from thz_uav import views
+from thz_uav.baselines import fairness_all
+from thz_uav.core import SimCore
+from thz_uav.metrics import METRICS, slot_metrics
+from thz_uav.params import Params
+from thz_uav.trace import TraceWriter
+
+Predict = Callable[[Mapping[str, np.ndarray]], np.ndarray]
+"""Observation rows (raw) -> Box(−1, 1) actions ``[rows, D]``."""
+
+
+def model_predict(model, normalizer) -> Predict:
+    """Deterministic action of an SB3 model fed normalised observations."""
+    def predict(obs):
+        return model.predict(normalizer(obs), deterministic=True)[0]
+    return predict
+
+
+def fixed_predict(policy) -> Predict:
+    def predict(obs):
+        return policy.predict(obs, deterministic=True)[0]
+    return predict
+
+
+def run_episodes(params: Params, agents: Sequence[tuple[tuple[str, ...], Predict]], episodes: int, seed: int,
+                 trace_dir: str | Path | None = None, trace_episodes: int = 1) -> dict[str, np.ndarray]:
+    """Run ``episodes`` seeded episodes side by side (K = episodes) under the given agents.
+
+    ``agents``: (resources, predict) pairs covering every resource once. Returns per-slot metrics
+    ``{name: [episodes, N]}`` (see :data:`thz_uav.metrics.METRICS`) plus ``rate_ul_bps`` / ``rate_dl_bps``
+    ``[episodes, N, V, M]`` (NaN in padded slots) for the rate figures.
+    """
+    core = SimCore(params, num_scenarios=episodes)
+    core.reset(seed=seed)
+    K, V = core.num_scenarios, params.scenario.num_uavs
+    writer = TraceWriter(trace_dir, params, scenarios=list(range(min(trace_episodes, K)))) if trace_dir else None
+    per_slot: dict[str, list[np.ndarray]] = {k: [] for k in METRICS}
+    rates_ul, rates_dl = [], []
+    with torch.no_grad():
+        while not core.truncated:
+            obs = views.rows(views.observe(core))
+            blocks = {}
+            for resources, predict in agents:
+                action = np.asarray(predict(obs)).reshape(K, V, -1)
+                blocks.update(views.split_action(action, resources, params))
+            result = core.step(views.to_physical(blocks, params))
+            for key, value in slot_metrics(result, params).items():
+                per_slot[key].append(value)
+            rates_ul.append(np.where(result.mu_mask, result.rate_ul_bps, np.nan))
+            rates_dl.append(np.where(result.mu_mask, result.rate_dl_bps, np.nan))
+            if writer is not None:
+                writer.record(result, episode=0)
+    if writer is not None:
+        writer.close()
+    out = {k: np.stack(v, axis=1) for k, v in per_slot.items()}
+    out["rate_ul_bps"] = np.stack(rates_ul, axis=1)
+    out["rate_dl_bps"] = np.stack(rates_dl, axis=1)
+    return out
+
+
+def mean_ci95(values: np.ndarray) -> tuple[float, float]:
+    """Mean and half-width of the 95 % Student-t confidence interval of a 1-D sample (0 for n = 1)."""
+    values = np.asarray(values, dtype=np.float64)
+    n = values.size
+    mean = float(values.mean())
+    if n < 2:
+        return mean, 0.0
+    from scipy import stats
+
+    half = float(stats.t.ppf(0.975, n - 1) * values.std(ddof=1) / math.sqrt(n))
+    return mean, half
+
+
+def summarise(per_slot: Mapping[str, np.ndarray]) -> dict[str, dict[str, float]]:
+    """Per metric: mean over slots per episode, then mean and 95 % CI over episodes."""
+    out = {}
+    for key in METRICS:
+        mean, half = mean_ci95(np.asarray(per_slot[key]).mean(axis=1))
+        out[key] = {"mean": mean, "ci95": half}
+    return out
+
+
+def evaluate_coordinator(coordinator, episodes: int, seed: int, out_dir: str | Path | None = None,
+                         trace_episodes: int = 1) -> dict[str, Any]:
+    """Evaluate a trained coordinator's agents (deterministic) and Fairness_All on the same episodes.
+
+    Writes ``summary.json`` and, for the learned policy, ``trace_mu.csv`` / ``trace_uav.csv`` into
+    ``out_dir``. Returns the summary.
+    """
+    params = coordinator.params
+    agents = []
+    for spec in coordinator.specs:
+        if spec.learnable:
+            agents.append((spec.resources, model_predict(coordinator.models[spec.name], coordinator.normalizer)))
+        else:
+            agents.append((spec.resources, fixed_predict(spec.policy)))
+    out_dir = Path(out_dir) if out_dir is not None else None
+    learned = run_episodes(params, agents, episodes, seed, trace_dir=out_dir, trace_episodes=trace_episodes)
+    baseline = run_episodes(params, [(views.RESOURCES, fixed_predict(fairness_all(params)))], episodes, seed)
+    summary = {
+        "algo": coordinator.cfg.train.algo, "episodes": episodes, "seed": seed,
+        "trained_steps": coordinator.num_timesteps,
+        "policy": summarise(learned), "fairness_all": summarise(baseline),
+    }
+    ours, fair = summary["policy"]["cost"]["mean"], summary["fairness_all"]["cost"]["mean"]
+    summary["cost_reduction_vs_fairness_all"] = (fair - ours) / fair
+    summary["beats_fairness_all"] = bool(ours < fair)
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary

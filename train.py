@@ -1,0 +1,159 @@
+"""Train RMAPPO (or another algorithm) on a preset, log to TensorBoard, checkpoint, evaluate.
+
+    python train.py                                   # RMAPPO on configs/paper.yaml, seed 0
+    python train.py --algo gmappo --seed 1
+    python train.py --algo fixed_alpha --alpha 0.3
+    python train.py --set train.total_steps=20000 --set reward.basis=utility
+    python train.py --resume runs/rmappo__s0__20261214-170000  # continue an interrupted run
+
+The run folder (default ``runs/{algo}__s{seed}__{time}``) receives ``config.yaml`` (everything
+resolved), ``tb/`` (TensorBoard: ``tensorboard --logdir runs``), ``checkpoints/``, ``models/<agent>.zip``
+and ``eval/`` (``summary.json`` and per-slot traces of the final policies). Ctrl-C writes a checkpoint
+and exits; ``--resume`` continues the same run to its budget.
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
+
+import torch
+import yaml
+
+from agents.config import ALGOS, load_run_config
+from agents.coordinator import Coordinator, latest_checkpoint
+from agents.evaluation import evaluate_coordinator
+from thz_uav.params import ConfigError
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--config", default="paper", help="preset name in configs/ or a YAML file (default: paper)")
+    parser.add_argument("--algo", choices=ALGOS, help="algorithm (default: the preset's train.algo, rmappo)")
+    parser.add_argument("--alpha", type=float, help="α of --algo fixed_alpha")
+    parser.add_argument("--seed", type=int, help="the run's seed (default: the preset's, 0)")
+    parser.add_argument("--total-steps", type=int, help="training budget in transitions (default 200000)")
+    parser.add_argument("--run-dir", type=Path, help="output folder (default runs/{algo}__s{seed}__{time})")
+    parser.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its newest checkpoint")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a config key, e.g. --set channel.absorption_per_m=0.01 (repeatable)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar (one line per update instead)")
+    return parser.parse_args(argv)
+
+
+def build(args: argparse.Namespace) -> tuple[Coordinator, Path]:
+    """A fresh coordinator and its run folder, or the resumed one."""
+    if args.resume is not None:
+        if args.algo or args.alpha is not None or args.seed is not None or args.set or args.config != "paper":
+            raise ConfigError("--resume continues a run with its own config.yaml; only --total-steps may be given with it")
+        run_dir = args.resume
+        if not (run_dir / "checkpoints").is_dir():
+            raise ConfigError(f"--resume {run_dir}: no checkpoints/ folder there; is it a run folder of train.py?")
+        path = latest_checkpoint(run_dir / "checkpoints")
+        coordinator = Coordinator.from_checkpoint(path, run_dir=run_dir)
+        print(f"resuming {run_dir} from {path.name} at {coordinator.num_timesteps} steps")
+        return coordinator, run_dir
+    overrides = list(args.set)
+    if args.algo:
+        overrides.append(f"train.algo={args.algo}")
+    if args.alpha is not None:
+        overrides.append(f"train.fixed_alpha={args.alpha}")
+    if args.seed is not None:
+        overrides.append(f"seed={args.seed}")
+    if args.total_steps is not None:
+        overrides.append(f"train.total_steps={args.total_steps}")
+    cfg = load_run_config(args.config, overrides)
+    if args.alpha is not None and cfg.train.algo != "fixed_alpha":
+        raise ConfigError("--alpha only applies to --algo fixed_alpha")
+    run_dir = args.run_dir or Path("runs") / f"{cfg.train.algo}__s{cfg.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
+    if (run_dir / "checkpoints").exists() and any((run_dir / "checkpoints").iterdir()):
+        raise ConfigError(f"{run_dir} already holds a run; use --resume {run_dir} or another --run-dir")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    return Coordinator(cfg, run_dir=run_dir), run_dir
+
+
+class Progress:
+    """tqdm bar with steps, steps/s, ETA and the latest episodes' mean utility per slot."""
+
+    def __init__(self, total: int, initial: int, enabled: bool):
+        self.enabled = enabled
+        self.last_episode = 0
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, unit="step", dynamic_ncols=True, smoothing=0.05)
+        self.done = initial
+        self.start = time.perf_counter()
+
+    def __call__(self, coordinator: Coordinator) -> None:
+        if self.bar is not None:
+            self.bar.update(coordinator.num_timesteps - self.done)
+        self.done = coordinator.num_timesteps
+        if coordinator.history and coordinator.episodes_done != self.last_episode:
+            self.last_episode = coordinator.episodes_done
+            row = coordinator.history[-1]
+            text = f"ep {row['episode']} utility {row['utility']:.2f} qos_ul {row['qos_ul']:.2f}"
+            if self.bar is not None:
+                self.bar.set_postfix_str(text)
+            else:
+                rate = self.done / max(time.perf_counter() - self.start, 1e-9)
+                print(f"{self.done} steps ({rate:.0f}/s): {text}", flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    torch.set_num_threads(1)
+    try:
+        coordinator, run_dir = build(args)
+    except (ConfigError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    cfg = coordinator.cfg
+    total = args.total_steps or cfg.train.total_steps
+    target = coordinator.target_steps(total) if coordinator.models else 0
+    learners = ", ".join(coordinator.models) or "none (fixed policies)"
+    print(f"{cfg.train.algo}: {target} steps, K = {cfg.train.num_scenarios} scenarios × V = {cfg.scenario.num_uavs} "
+          f"UAVs, learners: {learners}\nrun folder: {run_dir}  (tensorboard --logdir {run_dir.parent})")
+
+    def on_signal(signum, frame):
+        print("\ninterrupt: writing a checkpoint at the end of this tick…", file=sys.stderr)
+        coordinator.request_stop()
+
+    previous = signal.signal(signal.SIGINT, on_signal)
+    progress = Progress(target, coordinator.num_timesteps, enabled=not args.no_progress and sys.stderr.isatty())
+    try:
+        finished = coordinator.learn(total, on_tick=progress, checkpoint_dir=run_dir / "checkpoints") if coordinator.models else True
+    finally:
+        progress.close()
+        signal.signal(signal.SIGINT, previous)
+    if not finished:
+        coordinator.close()
+        print(f"stopped at {coordinator.num_timesteps} steps; continue with: python train.py --resume {run_dir}")
+        return 130
+    if coordinator.models:
+        coordinator.save_checkpoint(run_dir / "checkpoints")
+        coordinator.save_models(run_dir / "models")
+    summary = evaluate_coordinator(coordinator, cfg.eval.episodes, cfg.eval.seed, out_dir=run_dir / "eval",
+                                   trace_episodes=cfg.eval.trace_episodes)
+    coordinator.close()
+    ours, fair = summary["policy"], summary["fairness_all"]
+    print(f"evaluation over {cfg.eval.episodes} episodes (seed {cfg.eval.seed}), per slot:")
+    for key, label in (("utility", "utility"), ("energy_j", "energy [J]"), ("delay_s", "delay [s]"),
+                       ("qos_ul", "UL QoS"), ("qos_dl", "DL QoS")):
+        print(f"  {label:<11} {cfg.train.algo}: {ours[key]['mean']:9.3f} ± {ours[key]['ci95']:.3f}   "
+              f"fairness_all: {fair[key]['mean']:9.3f} ± {fair[key]['ci95']:.3f}")
+    print(f"  cost reduction vs Fairness_All: {100 * summary['cost_reduction_vs_fairness_all']:.2f} %")
+    print(f"wrote {run_dir / 'eval' / 'summary.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

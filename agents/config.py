@@ -70,6 +70,8 @@ class TrainParams:
     """``concat`` (the paper's Concat(Att_1 … Att_max)) or ``mean`` (permutation-invariant, any number of MUs)."""
     normalize_obs: bool = True
     """Running mean/std normalisation of observations (per feature; MU features over present MUs only)."""
+    normalize_reward: bool = True
+    """Scale each agent's rewards by the running std of its discounted return (SB3 ``VecNormalize``)."""
     checkpoint_steps: int = 20_000
     """Transitions between checkpoints (a crash loses at most this much)."""
     keep_checkpoints: int = 2

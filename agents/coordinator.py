@@ -40,7 +40,7 @@ from thz_uav.metrics import slot_metrics
 from agents.algorithms import AgentSpec, agent_specs
 from agents.attention import MuAttentionExtractor
 from agents.config import RunConfig, run_config_from_dict, validate_run
-from agents.normalize import ObsNormalizer
+from agents.normalize import ObsNormalizer, RewardScaler
 
 CHECKPOINT_VERSION = 1
 
@@ -154,6 +154,8 @@ class Coordinator:
         for model in self.models.values():
             model._last_obs = last_obs
             model._last_episode_starts = np.ones(self.rows, dtype=bool)
+        self.reward_scalers = {name: RewardScaler(self.rows, cfg.train.gamma, enabled=cfg.train.normalize_reward)
+                               for name in self.models}
         self._episode_rewards = {s.name: np.zeros(self.rows) for s in self.specs if s.learnable}
         self._episode_penalties = {s.name: np.zeros(self.rows) for s in self.specs if s.learnable}
         self._episode_metrics: dict[str, list[np.ndarray]] = defaultdict(list)
@@ -219,6 +221,8 @@ class Coordinator:
             self._episode_metrics[key].append(value)
         self._prev_cost = result.cost
         truncated = result.truncated
+        for name in self.models:
+            rewards[name] = self.reward_scalers[name](rewards[name], truncated)
 
         if truncated:
             terminal_obs = self.normalizer(views.rows(views.observe(self.core)))
@@ -354,6 +358,7 @@ class Coordinator:
             "episode_rewards": {k: v.copy() for k, v in self._episode_rewards.items()},
             "episode_penalties": {k: v.copy() for k, v in self._episode_penalties.items()},
             "episode_metrics": {k: [x.copy() for x in v] for k, v in self._episode_metrics.items()},
+            "reward_scalers": {k: v.state_dict() for k, v in self.reward_scalers.items()},
             "finished": dict(self._finished), "history": list(self.history), "models": models, "fixed": fixed,
             "rng": _global_rng_state() if self._learning else self._rng_state,
         }
@@ -373,6 +378,8 @@ class Coordinator:
         self._episode_metrics = defaultdict(list, state["episode_metrics"])
         self._finished = defaultdict(list, state["finished"])
         self.history = list(state["history"])
+        for name, scaler_state in state["reward_scalers"].items():
+            self.reward_scalers[name].load_state_dict(scaler_state)
         for name, saved in state["models"].items():
             model = self.models[name]
             model.policy.load_state_dict(saved["policy"])

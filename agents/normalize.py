@@ -51,6 +51,35 @@ class ObsNormalizer:
         self.clip, self.epsilon, self.enabled = state["clip"], state["epsilon"], state["enabled"]
 
 
+class RewardScaler:
+    """Divide rewards by the running standard deviation of the discounted return, per agent (the reward
+    half of SB3's ``VecNormalize``, also CleanRL's ``NormalizeReward``): agents whose rewards differ by
+    orders of magnitude (budget penalties in W, costs per slot) then train at one learning rate. The
+    stored reward is scaled; the terminal bootstrap γ V is added after, in the value's own scale."""
+
+    def __init__(self, rows: int, gamma: float, clip: float = 10.0, epsilon: float = 1e-8, enabled: bool = True):
+        self.rms = RunningMeanStd(shape=())
+        self.returns = np.zeros(rows)
+        self.gamma, self.clip, self.epsilon, self.enabled = gamma, clip, epsilon, enabled
+
+    def __call__(self, rewards: np.ndarray, episode_end: bool) -> np.ndarray:
+        if not self.enabled:
+            return rewards
+        self.returns = self.returns * self.gamma + rewards
+        self.rms.update(self.returns)
+        scaled = np.clip(rewards / np.sqrt(self.rms.var + self.epsilon), -self.clip, self.clip)
+        if episode_end:
+            self.returns[:] = 0.0
+        return scaled.astype(np.float32)
+
+    def state_dict(self) -> dict:
+        return {"mean": self.rms.mean, "var": self.rms.var, "count": self.rms.count, "returns": self.returns.copy()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.rms.mean, self.rms.var, self.rms.count = state["mean"], state["var"], state["count"]
+        self.returns = state["returns"].copy()
+
+
 def load_normalizer(path) -> ObsNormalizer:
     """Read ``models/obs_normalizer.pt`` written by :meth:`agents.coordinator.Coordinator.save_models`."""
     import torch

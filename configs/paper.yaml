@@ -95,6 +95,7 @@ train:
   num_heads: 4                # ours
   pooling: concat             # the paper's Concat(Att_1 ... Att_max); mean: any number of MUs
   normalize_obs: true         # authors' trainer (normalize: true)
+  normalize_reward: true      # ours: per-agent return scaling (penalties and costs differ by 1000x)
   checkpoint_steps: 20000     # ours
   keep_checkpoints: 2         # ours
 

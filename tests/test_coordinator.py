@@ -105,7 +105,7 @@ def test_corrupt_newest_checkpoint_falls_back(tmp_path):
 
 def test_episode_starts_and_truncation_bootstrap_hand_checked():
     """Two-slot episodes, rollouts of two ticks: the buffer must hold the SB3 semantics exactly."""
-    cfg = tiny("scenario.num_slots=2", "train.total_steps=12")
+    cfg = tiny("scenario.num_slots=2", "train.total_steps=12", "train.normalize_reward=false")
     c = Coordinator(cfg)
     captured = {}
     original_step, original_reset = c.core.step, c.core.reset

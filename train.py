@@ -8,7 +8,9 @@
 
 The run folder (default ``runs/{algo}__s{seed}__{time}``) receives ``config.yaml`` (everything
 resolved), ``tb/`` (TensorBoard: ``tensorboard --logdir runs``), ``checkpoints/``, ``models/<agent>.zip``
-and ``eval/`` (``summary.json`` and per-slot traces of the final policies). Ctrl-C writes a checkpoint
+``history.csv`` (one row per training episode: each agent's reward and penalty, the network's utility,
+energy, delay, QoS and violation rates) and ``eval/`` (``summary.json`` and per-slot traces of the final
+policies). Ctrl-C writes a checkpoint
 and exits; ``--resume`` continues the same run to its budget.
 """
 from __future__ import annotations
@@ -134,6 +136,10 @@ def main(argv=None) -> int:
     finally:
         progress.close()
         signal.signal(signal.SIGINT, previous)
+    if coordinator.history:
+        import pandas as pd
+
+        pd.DataFrame(coordinator.history).to_csv(run_dir / "history.csv", index=False)
     if not finished:
         coordinator.close()
         print(f"stopped at {coordinator.num_timesteps} steps; continue with: python train.py --resume {run_dir}")

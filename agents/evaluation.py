@@ -26,9 +26,23 @@ Predict = Callable[[Mapping[str, np.ndarray]], np.ndarray]
 
 
 def model_predict(model, normalizer) -> Predict:
-    """Deterministic action of an SB3 model fed normalised observations."""
+    """Deterministic action of an SB3 model fed normalised observations.
+
+    Calls the policy directly rather than ``model.predict``, whose shape check would refuse a number of
+    MU slots M other than the training one; a ``pooling=mean`` extractor handles any M, a ``concat`` one
+    raises a clear error."""
     def predict(obs):
-        return model.predict(normalizer(obs), deterministic=True)[0]
+        norm = normalizer(obs)
+        tensors = {k: torch.as_tensor(v) for k, v in norm.items()}
+        with torch.no_grad():
+            try:
+                actions = model.policy._predict(tensors, deterministic=True)
+            except RuntimeError as exc:
+                trained = model.observation_space["mus"].shape[0]
+                raise ValueError(f"this model was trained with M = {trained} MU slots and concat pooling, which "
+                                 f"cannot take M = {norm['mus'].shape[1]}; evaluate with scenario.max_mus_per_uav="
+                                 f"{trained} or train with train.pooling=mean") from exc
+        return np.clip(actions.cpu().numpy(), -1.0, 1.0)
     return predict
 
 
@@ -72,6 +86,57 @@ def run_episodes(params: Params, agents: Sequence[tuple[tuple[str, ...], Predict
     out["rate_ul_bps"] = np.stack(rates_ul, axis=1)
     out["rate_dl_bps"] = np.stack(rates_dl, axis=1)
     return out
+
+
+def method_label(cfg) -> str:
+    """Name of a run's method in tables and figures: the algorithm, with α for ``fixed_alpha``."""
+    if cfg.train.algo == "fixed_alpha":
+        return f"fixed_alpha_{cfg.train.fixed_alpha:g}"
+    return cfg.train.algo
+
+
+def load_run(run_dir: str | Path, overrides: Sequence[str] = ()):
+    """A trained run folder's (config, agents): its models for the learned resources and its fixed
+    policies for the others. ``overrides`` change the simulator (e.g. ``scenario.num_mus=35``)."""
+    from stable_baselines3 import PPO
+
+    from agents.algorithms import agent_specs
+    from agents.config import run_config_from_dict
+    from agents.normalize import load_normalizer
+    from thz_uav.params import apply_overrides, parse_overrides, read_yaml
+
+    run_dir = Path(run_dir)
+    if not (run_dir / "config.yaml").exists():
+        raise FileNotFoundError(f"{run_dir} has no config.yaml: is it a run folder of train.py?")
+    cfg = run_config_from_dict(read_yaml(run_dir / "config.yaml"))
+    if overrides:
+        from agents.config import validate_run
+
+        cfg = validate_run(apply_overrides(cfg, parse_overrides(list(overrides))))
+    agents = []
+    specs = agent_specs(cfg)
+    if any(spec.learnable for spec in specs):
+        normalizer = load_normalizer(run_dir / "models" / "obs_normalizer.pt")
+    for spec in specs:
+        if spec.learnable:
+            path = run_dir / "models" / f"{spec.name}.zip"
+            if not path.exists():
+                raise FileNotFoundError(f"{path} is missing: did the run finish? (python train.py --resume {run_dir})")
+            agents.append((spec.resources, model_predict(PPO.load(path, device="cpu"), normalizer)))
+        else:
+            agents.append((spec.resources, fixed_predict(spec.policy)))
+    return cfg, agents
+
+
+def baseline_agents(name: str, params: Params, seed: int = 0):
+    """Agents of a non-learning method: ``fairness_all`` or ``random``."""
+    from thz_uav.baselines import random_allocation
+
+    if name == "fairness_all":
+        return [(views.RESOURCES, fixed_predict(fairness_all(params)))]
+    if name == "random":
+        return [(views.RESOURCES, fixed_predict(random_allocation(params, seed=seed)))]
+    raise ValueError(f"unknown baseline '{name}'; choose fairness_all or random")
 
 
 def mean_ci95(values: np.ndarray) -> tuple[float, float]:

@@ -55,7 +55,8 @@ def main(argv=None) -> None:
     parser.add_argument("--instances", type=int, default=200, help="random P1.1 instances for the solver comparison")
     args = parser.parse_args(argv)
 
-    print("Slot throughput, paper preset (V = 3, U = 50, M = 32), random actions")
+    s = load_params("paper").scenario
+    print(f"Slot throughput, paper preset (V = {s.num_uavs}, U = {s.num_mus}, M = {s.max_mus_per_uav}), random actions")
     print(f"{'K':>4} {'ms/slot':>9} {'ms/slot+obs':>12} {'scen-slots/s':>13} {'+obs':>10} {'vs K=1':>8}")
     base = None
     for K in (1, 8, 64):

@@ -172,6 +172,10 @@ class SimCore:
                 members = np.flatnonzero(self.mu_uav[k] == v)
                 self.slot_mu[k, v, : members.size] = members
         self.mu_mask = self.slot_mu >= 0
+        # per-UAV padded views, gathered once per episode (positions again after each MU move)
+        self._tasks_padded = np.where(self.mu_mask[:, None], self._gather(self._tasks_bits.transpose(0, 2, 1))
+                                      .transpose(0, 3, 1, 2), 0.0)  # [K, N + 1, V, M]
+        self._mu_xy_padded = self._gather(self.mu_xy_m)
         self.slot = 0
         self._reset_done = True
 
@@ -218,12 +222,12 @@ class SimCore:
     @property
     def task_bits(self) -> np.ndarray:
         """Current slot's task sizes D_pre ``[K, V, M]`` in bits (0 in padded slots)."""
-        return np.where(self.mu_mask, self._gather(self._tasks_bits[:, self.slot]), 0.0)
+        return self._tasks_padded[:, self.slot]
 
     @property
     def padded_mu_xy_m(self) -> np.ndarray:
         """MU positions ``[K, V, M, 2]`` in m (padded slots hold their UAV's position)."""
-        return np.where(self.mu_mask[..., None], self._gather(self.mu_xy_m), self.uav_xy_m[:, :, None, :])
+        return np.where(self.mu_mask[..., None], self._mu_xy_padded, self.uav_xy_m[:, :, None, :])
 
     @property
     def truncated(self) -> bool:
@@ -316,13 +320,15 @@ class SimCore:
         self.slot += 1
         if s.mobility == "random_walk":
             self.mu_xy_m = np.clip(self.mu_xy_m + self._mu_walk_m[:, self.slot], 0.0, s.area_side_m)
+            self._mu_xy_padded = self._gather(self.mu_xy_m)
         result.truncated = self.truncated
         return result
 
     # ------------------------------------------------------------------ checkpointing
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue bit-identically (arrays copied)."""
-        keys = ("uav_xy_m", "mu_xy_m", "mu_uav", "_tasks_bits", "_mu_walk_m", "cluster_centre_m", "slot_mu", "mu_mask")
+        keys = ("uav_xy_m", "mu_xy_m", "mu_uav", "_tasks_bits", "_mu_walk_m", "cluster_centre_m", "slot_mu", "mu_mask",
+                "_tasks_padded", "_mu_xy_padded")
         state = {k: getattr(self, k).copy() for k in keys if hasattr(self, k)}
         state.update(seed_entropy=self._seed_entropy, episode=self._episode, slot=self.slot, reset_done=self._reset_done,
                      params=dataclasses.asdict(self.params), num_scenarios=self.num_scenarios)

@@ -1,0 +1,564 @@
+r"""Optimisation reference: per-slot allocation by block-coordinate descent (BCD) on the centroid trajectory.
+
+The yardstick RMAPPO's optimality gap is measured against (SPEC, "Benchmarks ... ours"). The trajectory
+is the ``centroid`` move of :class:`thz_uav.baselines.BaselinePolicy` (straight to the centroid of the
+UAV's MUs at V_max, then hover), so the flight energy is fixed and each UAV's slot problem is
+
+.. math::
+    \min_{\omega_{ul}, \omega_{dl}, p, \alpha, c}\ c_v - \eta E_{fly}
+      = \sum_u \eta (E_{loc} + E_{ul} + E_{mec} + E_{dl}) + (1-\eta)(t_{loc} + t_{ul} + t_{mec} + t_{dl})
+
+s.t. Σω_ul ≤ 1, Σω_dl ≤ 1, Σp ≤ P_max, α ∈ [0, 1] and the P1.1 bounds on c (sequential delay model,
+energies and delays exactly as :class:`thz_uav.core.SimCore` computes them, rate floor included).
+
+Blocks of one BCD iteration (each an exact minimisation of its block, the others fixed, then accepted
+per UAV only if the exact slot cost does not increase, so the cost history is non-increasing):
+
+1. ``w_ul`` | α: :math:`\min \sum_u A_u / R_{ul}(\omega_u)`, A_u = (η p_ul + 1 − η) D_mec,u, Σω ≤ 1.
+   Convex (ω log(1 + k/ω) is concave). KKT: with x_u = k_u/ω_u (SNR), A_u R'/R² = λ reads
+   ψ(x_u) = λ k_u²/A_u with the universal increasing ψ(x) = x² (ln(1+x) − x/(1+x)) / ln²(1+x), whose
+   log-log slope lies in [1, 2]; a joint Newton iteration on (ln x_u, ln λ) (:func:`solve_shares`)
+   converges in a handful of steps. MUs with D_mec = 0 get 0; every offloading MU gets ω > 0.
+2. ``w_dl`` | p, α: the same solver with A_u = (1 − η + η p_u) δ D_mec,u and the downlink SNR.
+   ``power`` | ω_dl, α: per MU f_u(p) = (1 − η + η p) δD_mec / R_dl(ω_u, p); with y = p m_u (SNR) the
+   stationarity of f_u(p) + μ p is Q_u(y) = η[(1+y) ln(1+y) − y] + (μ/g_u)(1+y) ln²(1+y) − (1−η) m_u = 0,
+   g_u = δD_mec ln2 / (B ω_u). Q_u is strictly increasing in y (dQ/dy = η ln(1+y) + (μ/g)(ln² + 2 ln) > 0)
+   and Q_u(0) < 0: for every μ ≥ 0, f_u + μp is unimodal with its unique minimiser at the root, which
+   decreases with μ. So Σ_u p_u(μ) is continuous and decreasing, the μ with Σp = P_max (or μ = 0 if the
+   unconstrained minimisers fit) gives a Lagrangian minimiser meeting the budget with equality, hence a
+   global minimiser of the block (Everett), although f_u is not convex for large p. Joint Newton on
+   (ln y_u, ln μ) (:func:`solve_powers`).
+3. ``alpha`` | ω, p, c: the cost is linear in α_u (t_ul, t_dl, t_mec, t_loc and all energies are, with
+   the rates floored and the frequencies fixed), so α_u ∈ {0, 1} by the sign of its coefficient.
+4. ``cpu`` | α: P1.1 by :func:`thz_uav.p11.solve_p11_exact` (the core's own solve).
+5. ``alpha_move`` (joint α, ω, p, c): the BCD alone gets stuck — for fixed resources an MU with
+   ω = 0 sees the rate floor, and the MEC cost of an offloader is concave in α once c is re-optimised
+   (J(α) = min over the resources of an affine function of α is concave, so the optimum over α is a
+   vertex of [0, 1]^M, but single-MU sign steps cannot leave a vertex). Candidate offloading sets are
+   evaluated with freshly re-solved resources (ω_ul by block 1, equal power and ω_dl by block 2, c by
+   P1.1): the current set (repair), its single flips, and the nested chain of sets S(λ) of the
+   Lagrangian relaxation of the CPU budget (MU u offloads at price λ per Hz iff
+   min_c D(κ_u + β_v h(c)) + λ (c − C_min) ≤ D ℓ; rank by the switching price λ_u). The best candidate
+   replaces the current point if its exact cost is lower.
+
+Start: Fairness_All (equal shares and powers, α = 0.5, P1.1), so the result is never worse than it.
+Stop: relative decrease of the cost over an iteration < ``tol`` for every UAV, or ``max_iter``.
+It is a local method; on small instances it is compared with exhaustive search over the vertices α ∈ {0, 1}^M
+(the tests).
+
+Geometry: :class:`SimCore` moves the UAVs before it computes the rates, so the reference evaluates the
+distances at the position after this slot's centroid move (reconstructed from the observation), not at
+the observed position.
+"""
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+import numpy as np
+
+from thz_uav import channel, computation, views
+from thz_uav.baselines import BaselinePolicy, _budget_action
+from thz_uav.core import BOUND_SHARE, _scale_to_budget
+from thz_uav.mobility import limit_move_m
+from thz_uav.p11 import local_cpu_hz, make_p11_solver, solve_p11_exact
+from thz_uav.params import Params, validate
+
+BLOCKS = ("w_ul", "w_dl", "power", "alpha", "cpu", "alpha_move")
+"""Blocks of one BCD iteration, in order (the columns of ``block_history``)."""
+
+_LN2 = math.log(2.0)
+_SMALL = 1e-3
+"""Below this SNR the log1p differences are evaluated by their series (no cancellation)."""
+_STEP = 4.0
+"""Largest Newton step in log variables."""
+
+
+# ---------------------------------------------------------------------------------------------
+# The slot cost, exactly as the core computes it
+# ---------------------------------------------------------------------------------------------
+
+def slot_cost(params: Params, distance_m, task_bits, mask, w_ul, w_dl, p_dl_w, alpha,
+              c_local_hz=None, c_mec_hz=None, p11=None) -> np.ndarray:
+    r"""MU part of the core's per-UAV cost, c_v − η E_fly, for physical allocations ``[..., M]``.
+
+    Same sanitising, budget scaling, rates, rate floor, P1.1 and formulas as :meth:`SimCore.step`
+    (steps 1, 2, 4, 5). ``c_local_hz`` / ``c_mec_hz`` None: solved by P1.1 as the core does (``p11``: a
+    :class:`thz_uav.p11.P11Solver`, default the configured one). Returns ``[...]`` (J and s mixed by η).
+    """
+    ch, c, eta = params.channel, params.compute, params.objective.eta
+    mask = np.asarray(mask, dtype=bool)
+    shape = mask.shape
+
+    def clean(x, hi):
+        x = np.broadcast_to(np.asarray(x, dtype=np.float64), shape)
+        return np.where(mask, np.clip(np.nan_to_num(x, nan=0.0, posinf=hi, neginf=0.0), 0.0, hi), 0.0)
+
+    w_ul, _ = _scale_to_budget(clean(w_ul, BOUND_SHARE), 1.0)
+    w_dl, _ = _scale_to_budget(clean(w_dl, BOUND_SHARE), 1.0)
+    p_dl_w, _ = _scale_to_budget(clean(p_dl_w, BOUND_SHARE * ch.power_dl_max_w), ch.power_dl_max_w)
+    alpha = clean(alpha, 1.0)
+    task_bits = np.where(mask, np.asarray(task_bits, dtype=np.float64), 0.0)
+    link = dict(distance_m_=np.asarray(distance_m, dtype=np.float64), gain_ref_lin=ch.gain_ref_lin,
+                absorption_per_m=ch.absorption_per_m, noise_w_per_hz=ch.noise_w_per_hz)
+    rate_ul = channel.thz_rate_bps(w_ul, ch.bandwidth_ul_hz, np.where(mask, ch.power_ul_w, 0.0), **link)
+    rate_dl = channel.thz_rate_bps(w_dl, ch.bandwidth_dl_hz, p_dl_w, **link)
+    bits_local = computation.local_bits(task_bits, alpha)
+    bits_mec = computation.offloaded_bits(task_bits, alpha)
+    t_ul = computation.transmit_delay_s(bits_mec, rate_ul, ch.rate_floor_bps)
+    t_dl = computation.transmit_delay_s(computation.result_bits(bits_mec, c.result_ratio), rate_dl, ch.rate_floor_bps)
+    if c_local_hz is None or c_mec_hz is None:
+        p11 = make_p11_solver(params) if p11 is None else p11
+        c_local_hz, c_mec_hz = p11.solve(bits_local, bits_mec, mask, t_ul + t_dl)
+    t_local = computation.compute_delay_s(bits_local, c.cycles_per_bit_mu, c_local_hz)
+    t_mec = computation.compute_delay_s(bits_mec, c.cycles_per_bit_uav, c_mec_hz)
+    delay = np.where(mask, computation.task_delay_s(t_local, t_ul, t_mec, t_dl, c.delay_model), 0.0)
+    e_local = computation.compute_energy_j(bits_local, c.cycles_per_bit_mu, c_local_hz, c.capacitance_mu)
+    e_mec = computation.compute_energy_j(bits_mec, c.cycles_per_bit_uav, c_mec_hz, c.capacitance_uav)
+    e_ul = computation.transmit_energy_j(t_ul, ch.power_ul_w)
+    e_dl = computation.transmit_energy_j(t_dl, p_dl_w)
+    energy_j = np.sum(e_local + e_ul + e_mec + e_dl, axis=-1)
+    return computation.uav_cost(eta, energy_j, delay.sum(axis=-1))
+
+
+# ---------------------------------------------------------------------------------------------
+# Block solvers (vectorised over every leading dimension, MU slots last)
+# ---------------------------------------------------------------------------------------------
+
+def _log_psi(z):
+    r"""ln ψ(x) and its log-log slope at x = e^z, ψ(x) = x² (ln(1+x) − x/(1+x)) / ln²(1+x)."""
+    x = np.exp(z)
+    small = x < _SMALL
+    xs = np.where(small, x, 0.0)
+    xl = np.where(small, 1.0, x)
+    lg = np.log1p(xl)
+    num = lg - xl / (1.0 + xl)
+    s1 = 0.5 + xs * (-2.0 / 3.0 + xs * (0.75 - 0.8 * xs))  # num = x² s1
+    s2 = 1.0 + xs * (-0.5 + xs * (1.0 / 3.0 - 0.25 * xs))  # ln(1+x) = x s2
+    lp = np.where(small, 2.0 * z + np.log(s1) - 2.0 * np.log(s2), 2.0 * z + np.log(num) - 2.0 * np.log(lg))
+    slope = np.where(small, 2.0 + 1.0 / ((1.0 + xs) ** 2 * s1) - 2.0 / ((1.0 + xs) * s2),
+                     2.0 + xl * xl / ((1.0 + xl) ** 2 * num) - 2.0 * xl / ((1.0 + xl) * lg))
+    return lp, np.maximum(slope, 0.5)
+
+
+def solve_shares(weight, snr_full, budget: float = 1.0, max_iter: int = 40, tol: float = 1e-12):
+    r"""Exact :math:`\min_\omega \sum_u w_u / (\omega_u \ln(1 + k_u/\omega_u))` s.t. Σω ≤ budget, ω ≥ 0.
+
+    weight w ``[..., M]`` ≥ 0 (0: the MU gets no share), snr_full k ``[..., M]`` ≥ 0 (SNR with the whole
+    band; 0: no share). Convex; KKT ψ(k_u/ω_u) = λ k_u² / w_u solved by joint Newton on (ln x_u, ln λ)
+    (see the module docstring). The budget binds whenever an MU is active. Returns ω ``[..., M]``.
+    """
+    weight = np.asarray(weight, dtype=np.float64)
+    snr_full = np.asarray(snr_full, dtype=np.float64)
+    active = (weight > 0) & (snr_full > 0)
+    n = active.sum(axis=-1, keepdims=True)
+    any_active = n > 0
+    k = np.where(active, snr_full, 1.0)
+    b = 2.0 * np.log(k) - np.log(np.where(active, weight, 1.0))
+    z = np.log(k * np.maximum(n, 1) / budget)  # equal shares
+    lp, _ = _log_psi(z)
+    t = np.where(active, lp - b, 0.0).sum(axis=-1, keepdims=True) / np.maximum(n, 1)
+    for _ in range(max_iter):
+        lp, slope = _log_psi(z)
+        r = np.where(active, lp - t - b, 0.0)
+        w = np.where(active, k * np.exp(-z), 0.0)
+        s = np.where(any_active, w.sum(axis=-1, keepdims=True), budget)
+        g = w / slope
+        gs = np.where(any_active, g.sum(axis=-1, keepdims=True), 1.0)
+        dt = (s * np.log(s / budget) + (g * r).sum(axis=-1, keepdims=True)) / gs
+        dt = np.clip(dt, -_STEP, _STEP)
+        dz = np.clip(np.where(active, (dt - r) / slope, 0.0), -_STEP, _STEP)
+        z = z + dz
+        t = t + dt
+        if np.max(np.abs(dz)) < tol and np.max(np.abs(dt)) < tol:
+            break
+    w = np.where(active, k * np.exp(-z), 0.0)
+    s = w.sum(axis=-1, keepdims=True)
+    return np.where(active, w * (budget / np.where(s > 0, s, 1.0)) * (1.0 - 1e-14), 0.0)
+
+
+def _log_a_b(z):
+    r"""ln A, ln B and y A'/A, y B'/B at y = e^z, A = (1+y) ln(1+y) − y, B = (1+y) ln²(1+y)."""
+    y = np.exp(z)
+    small = y < _SMALL
+    ys = np.where(small, y, 0.0)
+    yl = np.where(small, 1.0, y)
+    lg = np.log1p(yl)
+    a_large = (1.0 + yl) * lg - yl
+    sa = 0.5 + ys * (-1.0 / 6.0 + ys * (1.0 / 12.0 - ys / 20.0))  # A = y² sa
+    s2 = 1.0 + ys * (-0.5 + ys * (1.0 / 3.0 - 0.25 * ys))  # ln(1+y) = y s2
+    log_a = np.where(small, 2.0 * z + np.log(sa), np.log(a_large))
+    log_b = np.where(small, np.log1p(ys) + 2.0 * (z + np.log(s2)), np.log1p(yl) + 2.0 * np.log(lg))
+    # y A'/A = y ln(1+y) / A; y B'/B = y (L + 2) / ((1+y) L)
+    slope_a = np.where(small, s2 / sa, yl * lg / a_large)
+    slope_b = np.where(small, (ys * s2 + 2.0) / ((1.0 + ys) * s2), yl * (lg + 2.0) / ((1.0 + yl) * lg))
+    return log_a, log_b, slope_a, slope_b
+
+
+def solve_powers(result_bits, share, snr_per_w_full, bandwidth_hz: float, eta: float, power_max_w: float,
+                 max_iter: int = 60, tol: float = 1e-12):
+    r"""Exact :math:`\min_p \sum_u (1 - \eta + \eta p_u) D_u / R(\omega_u, p_u)` s.t. Σp ≤ P_max, p ≥ 0.
+
+    result_bits D_post ``[..., M]``, share ω_dl ``[..., M]`` (MUs with D_post = 0 or ω = 0 get p = 0),
+    snr_per_w_full: h / (B σ²) per MU (SNR per watt with the whole band). R = ωB log2(1 + p m), m = that / ω.
+    Global minimiser by the monotone one-multiplier KKT system (module docstring). Returns p ``[..., M]`` in W.
+    """
+    result_bits = np.asarray(result_bits, dtype=np.float64)
+    share = np.asarray(share, dtype=np.float64)
+    active = (result_bits > 0) & (share > 0) & (np.asarray(snr_per_w_full) > 0)
+    n = active.sum(axis=-1, keepdims=True)
+    if eta >= 1.0:
+        return np.zeros_like(share)
+    m = np.where(active, snr_per_w_full / np.where(active, share, 1.0), 1.0)
+    log_g = np.log(np.where(active, result_bits * _LN2 / (bandwidth_hz * np.where(active, share, 1.0)), 1.0))
+    target = np.log((1.0 - eta) * m)
+    z_eq = np.log(m * power_max_w / np.maximum(n, 1))
+    log_eta = math.log(eta) if eta > 0 else -np.inf
+
+    # unconstrained minimisers (μ = 0): η A(y) = (1 − η) m
+    if eta > 0:
+        z = np.log(np.sqrt(2.0 * (1.0 - eta) * m / eta))  # small-y start
+        for _ in range(max_iter):
+            log_a, _, slope_a, _ = _log_a_b(z)
+            dz = np.clip(np.where(active, -(log_eta + log_a - target) / slope_a, 0.0), -_STEP, _STEP)
+            z = z + dz
+            if np.max(np.abs(dz)) < tol:
+                break
+        z_free = z
+        p_free = np.where(active, np.exp(z_free) / m, 0.0)
+        fits = p_free.sum(axis=-1, keepdims=True) <= power_max_w
+    else:
+        z_free = np.full_like(m, np.inf)
+        p_free = np.zeros_like(m)
+        fits = ~(n > 0)
+    if np.all(fits):
+        return p_free
+
+    # budget binds: joint Newton on (ln y_u, ν = ln μ) from equal power
+    z = np.minimum(z_eq, z_free)
+    log_a, log_b, _, _ = _log_a_b(z)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = ((1.0 - eta) * m - eta * np.exp(log_a)) / np.exp(log_b)
+        nu_u = np.where(active & (tau > 0), np.log(np.where(tau > 0, tau, 1.0)) + log_g, np.nan)
+    cnt = np.sum(~np.isnan(nu_u), axis=-1, keepdims=True)
+    nu = np.where(cnt > 0, np.nansum(nu_u, axis=-1, keepdims=True) / np.maximum(cnt, 1), 0.0)
+    for _ in range(max_iter):
+        log_a, log_b, slope_a, slope_b = _log_a_b(z)
+        la = log_eta + log_a
+        lb = nu - log_g + log_b
+        top = np.maximum(la, lb)
+        lsum = top + np.log(np.exp(la - top) + np.exp(lb - top))
+        theta = np.exp(lb - lsum)  # ∂F/∂ν
+        slope = (1.0 - theta) * slope_a + theta * slope_b  # ∂F/∂z
+        r = np.where(active, lsum - target, 0.0)
+        p = np.where(active, np.exp(z) / m, 0.0)
+        s = np.where(n > 0, p.sum(axis=-1, keepdims=True), power_max_w)
+        gz = p / slope
+        denom = (gz * theta).sum(axis=-1, keepdims=True)
+        dnu = (s * np.log(s / power_max_w) - (gz * r).sum(axis=-1, keepdims=True)) / np.where(denom > 0, denom, 1.0)
+        dnu = np.clip(np.where(fits, 0.0, dnu), -_STEP, _STEP)
+        dz = np.clip(np.where(active, -(r + theta * dnu) / slope, 0.0), -_STEP, _STEP)
+        z = z + dz
+        nu = nu + dnu
+        if np.max(np.abs(np.where(fits, 0.0, dz))) < tol and np.max(np.abs(dnu)) < tol:
+            break
+    p = np.where(active, np.exp(np.minimum(z, z_free)) / m, 0.0)
+    s = p.sum(axis=-1, keepdims=True)
+    p = np.where(s > power_max_w, p * (power_max_w / np.where(s > 0, s, 1.0)), p)
+    return np.where(fits, p_free, p * (1.0 - 1e-14))
+
+
+# ---------------------------------------------------------------------------------------------
+# The reference
+# ---------------------------------------------------------------------------------------------
+
+class OptimizationReference:
+    """Per-slot BCD allocation on the centroid trajectory, as a fixed policy over every resource.
+
+    Args:
+        params: the simulator parameters (sequential delay model).
+        tol: stop when the relative cost decrease of an iteration is below ``tol`` for every UAV.
+        max_iter: at most this many BCD iterations.
+        alpha_move: run block 5 (joint moves of the offloading set); False gives the plain blocks 1-4.
+    """
+
+    def __init__(self, params: Params, tol: float = 1e-6, max_iter: int = 50, alpha_move: bool = True):
+        self.params = validate(params)
+        if self.params.compute.delay_model != "sequential":
+            raise ValueError("the optimisation reference implements the sequential delay model only")
+        self.resources = views.RESOURCES
+        self.tol, self.max_iter, self.alpha_move = float(tol), int(max_iter), bool(alpha_move)
+        self._centroid = BaselinePolicy(self.params, resources=("move",), trajectory="centroid")
+        self._fair = BaselinePolicy(self.params, allocation="fair", alpha=0.5, trajectory="centroid")
+        ch, c = self.params.channel, self.params.compute
+        self._eta = float(self.params.objective.eta)
+        self._c_in = local_cpu_hz(self._eta, c)
+        eta, ci = self._eta, self._c_in
+        self._local_per_bit = c.cycles_per_bit_mu * (eta * c.capacitance_mu * ci**2 + (1.0 - eta) / ci)
+
+    # ---------------------------------------------------------------- cost of the internal state
+    def _cost(self, g, st, c_in=None, c_mec=None):
+        """Exact MU part of the cost ``[...]`` of a state (the core's formulas, rate floor included)."""
+        p, ch, c, eta = self.params, self.params.channel, self.params.compute, self._eta
+        mask, D = g["mask"], g["bits"]
+        a = st["alpha"]
+        c_in = st["c_in"] if c_in is None else c_in
+        c_mec = st["c_mec"] if c_mec is None else c_mec
+        r_ul = _rate(st["w_ul"], ch.bandwidth_ul_hz, g["k_ul"])
+        r_dl = _rate(st["w_dl"], ch.bandwidth_dl_hz, st["p"] * g["m_dl"])
+        d_mec = a * D
+        d_in = D - d_mec
+        t_ul = np.where(d_mec > 0, d_mec / np.maximum(r_ul, ch.rate_floor_bps), 0.0)
+        t_dl = np.where(d_mec > 0, c.result_ratio * d_mec / np.maximum(r_dl, ch.rate_floor_bps), 0.0)
+        w_in, w_mec = c.cycles_per_bit_mu * d_in, c.cycles_per_bit_uav * d_mec
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_loc = np.where(w_in > 0, w_in / c_in, 0.0)
+            t_mec = np.where(w_mec > 0, w_mec / c_mec, 0.0)
+        energy = (c.capacitance_mu * c_in**2 * w_in + c.capacitance_uav * c_mec**2 * w_mec
+                  + t_ul * ch.power_ul_w + t_dl * st["p"])
+        per_mu = eta * energy + (1.0 - eta) * (t_loc + t_ul + t_mec + t_dl)
+        return np.where(mask, per_mu, 0.0).sum(axis=-1)
+
+    def _geometry(self, distance_m, task_bits, mask):
+        ch = self.params.channel
+        mask = np.asarray(mask, dtype=bool)
+        d = np.where(mask, np.asarray(distance_m, dtype=np.float64), self.params.scenario.altitude_m)
+        gain = channel.path_gain_lin(d, ch.gain_ref_lin, ch.absorption_per_m)
+        return {
+            "mask": mask, "bits": np.where(mask, np.asarray(task_bits, dtype=np.float64), 0.0),
+            "k_ul": np.where(mask, ch.power_ul_w * gain / (ch.bandwidth_ul_hz * ch.noise_w_per_hz), 0.0),
+            "m_dl": np.where(mask, gain / (ch.bandwidth_dl_hz * ch.noise_w_per_hz), 0.0),
+        }
+
+    # ---------------------------------------------------------------- blocks
+    def _block_w_ul(self, g, st):
+        ch = self.params.channel
+        weight = (self._eta * ch.power_ul_w + 1.0 - self._eta) * st["alpha"] * g["bits"]
+        return {**st, "w_ul": solve_shares(np.where(g["mask"], weight, 0.0), g["k_ul"])}
+
+    def _block_w_dl(self, g, st):
+        c = self.params.compute
+        weight = (1.0 - self._eta + self._eta * st["p"]) * c.result_ratio * st["alpha"] * g["bits"]
+        return {**st, "w_dl": solve_shares(np.where(g["mask"], weight, 0.0), st["p"] * g["m_dl"])}
+
+    def _block_power(self, g, st):
+        ch, c = self.params.channel, self.params.compute
+        bits = np.where(g["mask"], c.result_ratio * st["alpha"] * g["bits"], 0.0)
+        p = solve_powers(bits, st["w_dl"], g["m_dl"], ch.bandwidth_dl_hz, self._eta, ch.power_dl_max_w)
+        return {**st, "p": p}
+
+    def _offload_per_bit(self, g, st):
+        """Per-bit cost of offloading each MU (rates floored, c fixed) and of computing it locally."""
+        ch, c, eta = self.params.channel, self.params.compute, self._eta
+        r_ul = np.maximum(_rate(st["w_ul"], ch.bandwidth_ul_hz, g["k_ul"]), ch.rate_floor_bps)
+        r_dl = np.maximum(_rate(st["w_dl"], ch.bandwidth_dl_hz, st["p"] * g["m_dl"]), ch.rate_floor_bps)
+        comm = (eta * ch.power_ul_w + 1.0 - eta) / r_ul + c.result_ratio * (1.0 - eta + eta * st["p"]) / r_dl
+        return comm
+
+    def _block_alpha(self, g, st):
+        c, eta = self.params.compute, self._eta
+        c_mec = np.where(st["c_mec"] > 0, st["c_mec"], c.cpu_min_hz)
+        off = self._offload_per_bit(g, st) + c.cycles_per_bit_uav * (
+            eta * c.capacitance_uav * c_mec**2 + (1.0 - eta) / c_mec)
+        loc = self._local_per_bit
+        alpha = np.where(off < loc, 1.0, np.where(off > loc, 0.0, st["alpha"]))
+        return {**st, "alpha": np.where(g["mask"] & (g["bits"] > 0), alpha, st["alpha"])}
+
+    def _block_cpu(self, g, st):
+        c_in, c_mec = self._p11(g, st["alpha"])
+        return {**st, "c_in": c_in, "c_mec": c_mec}
+
+    def _p11(self, g, alpha):
+        d_mec = alpha * g["bits"]
+        return solve_p11_exact(g["bits"] - d_mec, d_mec, g["mask"], self.params.compute, self._eta)
+
+    def _resources_for(self, g, alpha):
+        """Freshly solved resources for offloading decisions ``alpha`` ``[..., M]``: ω_ul (block 1),
+        equal power among offloaders, ω_dl (block 2), c (P1.1)."""
+        ch = self.params.channel
+        mask = g["mask"]
+        off = mask & (alpha > 0) & (g["bits"] > 0)
+        n_off = off.sum(axis=-1, keepdims=True)
+        p = np.where(off, ch.power_dl_max_w / np.maximum(n_off, 1) * (1.0 - 1e-14), 0.0)
+        st = {"alpha": alpha, "p": p}
+        st = self._block_w_ul(g, st)
+        st = self._block_w_dl(g, st)
+        return self._block_cpu(g, st)
+
+    def _switch_price(self, g, st):
+        r"""Price λ_u (per Hz) of the UAV CPU at which MU u stops offloading in the Lagrangian relaxation.
+
+        Offloading pays at price λ iff min_{c ≥ C_min} D(κ + β_v h(c)) + λ(c − C_min) ≤ D ℓ,
+        h(c) = η q_v c² + (1 − η)/c. At the minimiser λ = D β_v ((1−η)/c² − 2 η q_v c), so the switch is the
+        root c_s of φ(c) = κ + β_v [h(c) + ((1−η)/c² − 2η q_v c)(c − C_min)] = ℓ on [C_min, c_free]
+        (φ decreasing), found by bisection in log c; +inf if it pays even at C_min, −inf + (ℓ − φ(c_free))
+        ordering if never. κ: the per-bit communication cost with the current resources (the fair ones
+        for MUs that have none).
+        """
+        c, eta = self.params.compute, self._eta
+        mask, D = g["mask"], g["bits"]
+        comm = self._offload_per_bit(g, st)
+        # MUs without resources of their own: communication cost at the fair allocation
+        fair = self._fair_state(g)
+        comm_fair = self._offload_per_bit(g, fair)
+        has = (st["w_ul"] > 0) & (st["w_dl"] > 0) & (st["p"] > 0)
+        kappa = np.where(has, comm, comm_fair)
+        beta, q, cmin = c.cycles_per_bit_uav, c.capacitance_uav, c.cpu_min_hz
+        n = mask.sum(axis=-1, keepdims=True)
+        c_free = (0.5 * (1.0 - eta) / (eta * q)) ** (1.0 / 3.0) if eta > 0 else np.inf
+        c_hi = np.minimum(c_free, c.cpu_uav_max_hz - (n - 1) * cmin)
+        c_hi = np.maximum(c_hi, cmin)
+
+        def lam_per_bit(x):
+            return beta * ((1.0 - eta) / x**2 - 2.0 * eta * q * x)
+
+        def phi(x):
+            return kappa + beta * (eta * q * x**2 + (1.0 - eta) / x) + lam_per_bit(x) * (x - cmin)
+
+        target = self._local_per_bit
+        lo = np.full(D.shape, math.log(cmin))
+        hi = np.broadcast_to(np.log(c_hi), D.shape).copy()
+        for _ in range(45):
+            mid = 0.5 * (lo + hi)
+            above = phi(np.exp(mid)) > target  # φ decreasing: root is to the right
+            lo = np.where(above, mid, lo)
+            hi = np.where(above, hi, mid)
+        cs = np.exp(0.5 * (lo + hi))
+        price = np.log(np.maximum(D * lam_per_bit(cs), 1e-300))
+        always = phi(np.full(D.shape, cmin)) <= target
+        never = ~always & (phi(np.broadcast_to(c_hi, D.shape)) >= target)
+        phi_lo, phi_hi = phi(np.full(D.shape, cmin)), phi(np.broadcast_to(c_hi, D.shape))
+        key = np.where(always, 1e6 + (target - phi_lo) * D, price)
+        key = np.where(never, -1e6 - (phi_hi - target) * D, key)
+        return np.where(mask & (D > 0), key, -np.inf)
+
+    def _fair_state(self, g):
+        ch = self.params.channel
+        mask = g["mask"]
+        n = np.maximum(mask.sum(axis=-1, keepdims=True), 1)
+        share = np.where(mask, 1.0 / n, 0.0)
+        alpha = np.where(mask, 0.5, 0.0)
+        st = {"w_ul": share, "w_dl": share, "p": share * ch.power_dl_max_w, "alpha": alpha}
+        return self._block_cpu(g, st)
+
+    def _block_alpha_move(self, g, st, cost):
+        mask = g["mask"]
+        M = mask.shape[-1]
+        movable = mask & (g["bits"] > 0)
+        cur = (st["alpha"] > 0.5).astype(np.float64)
+        # candidates [..., J, M]: the current set, its single flips, the chain of nested sets
+        flips = np.where(np.eye(M, dtype=bool), 1.0 - cur[..., None, :], cur[..., None, :])
+        flips = np.where(movable[..., None, :], flips, 0.0)
+        key = self._switch_price(g, st)
+        order = np.argsort(-key, axis=-1)
+        rank = np.empty_like(order)
+        np.put_along_axis(rank, order, np.arange(M), axis=-1)
+        chain = (rank[..., None, :] < np.arange(1, M + 1)[:, None]).astype(np.float64)  # J = M, top-j
+        chain = np.where(movable[..., None, :], chain, 0.0)
+        cand = np.concatenate([np.where(movable, cur, 0.0)[..., None, :], flips, chain], axis=-2)
+        cand = np.where(movable[..., None, :], cand, 0.0)
+        cand = np.concatenate([cand, np.zeros_like(cand[..., :1, :])], axis=-2)  # all local
+        gj = {k: v[..., None, :] for k, v in g.items()}
+        gj = {k: np.broadcast_to(v, cand.shape) for k, v in gj.items()}
+        trial = self._resources_for(gj, cand)
+        costs = self._cost(gj, trial)
+        best = np.argmin(costs, axis=-1)
+        pick = {k: np.take_along_axis(v, best[..., None, None], axis=-2)[..., 0, :] for k, v in trial.items()}
+        new_cost = np.take_along_axis(costs, best[..., None], axis=-1)[..., 0]
+        return pick, new_cost
+
+    # ---------------------------------------------------------------- the solve
+    def solve_slot(self, distance_m, task_bits, mask) -> dict:
+        """BCD allocation of one slot for inputs ``[..., M]`` (distance in m after the move, D_pre in bit).
+
+        Returns physical arrays ``w_ul``, ``w_dl``, ``p_dl_w``, ``alpha``, ``c_local_hz``, ``c_mec_hz``
+        ``[..., M]``, ``cost`` ``[...]`` (the MU part of c_v), ``cost_fair`` ``[...]`` (Fairness_All's),
+        ``cost_history`` ``[..., iters + 1]`` (after each iteration; index 0 = the Fairness_All start),
+        ``block_history`` ``[..., iters · len(BLOCKS) + 1]`` (after each block) and ``iterations``.
+        """
+        mask = np.asarray(mask, dtype=bool)
+        shape = mask.shape
+        M = shape[-1]
+        g = self._geometry(np.reshape(distance_m, (-1, M)), np.reshape(task_bits, (-1, M)), mask.reshape(-1, M))
+        st = self._fair_state(g)
+        cost = self._cost(g, st)
+        cost_fair = cost.copy()
+        history, blocks = [cost], [cost]
+        steps = {"w_ul": self._block_w_ul, "w_dl": self._block_w_dl, "power": self._block_power,
+                 "alpha": self._block_alpha, "cpu": self._block_cpu}
+        iterations = 0
+        for _ in range(self.max_iter):
+            iterations += 1
+            start = cost
+            for name in BLOCKS:
+                if name == "alpha_move":
+                    if not self.alpha_move:
+                        blocks.append(cost)
+                        continue
+                    new, new_cost = self._block_alpha_move(g, st, cost)
+                else:
+                    new = steps[name](g, st)
+                    new_cost = self._cost(g, new)
+                better = new_cost < cost
+                st = {k: np.where(better[:, None], new[k], st[k]) for k in st}
+                cost = np.where(better, new_cost, cost)
+                blocks.append(cost)
+            history.append(cost)
+            rel = (start - cost) / np.where(start > 0, start, 1.0)
+            if np.all(rel < self.tol):
+                break
+        out = {"w_ul": st["w_ul"], "w_dl": st["w_dl"], "p_dl_w": st["p"], "alpha": st["alpha"],
+               "c_local_hz": st["c_in"], "c_mec_hz": st["c_mec"]}
+        out = {k: np.where(mask.reshape(-1, M), v, 0.0).reshape(shape) for k, v in out.items()}
+        lead = shape[:-1]
+        out.update(cost=cost.reshape(lead), cost_fair=cost_fair.reshape(lead),
+                   cost_history=np.stack(history, axis=-1).reshape(lead + (-1,)),
+                   block_history=np.stack(blocks, axis=-1).reshape(lead + (-1,)), iterations=iterations)
+        return out
+
+    # ---------------------------------------------------------------- policy interface
+    def observation_geometry(self, obs: Mapping[str, np.ndarray]):
+        """(distance after this slot's centroid move [B, M] in m, D_pre [B, M] in bit, mask [B, M], move action [B, 2])."""
+        s, u = self.params.scenario, self.params.uav
+        area = s.area_side_m
+        mask = np.asarray(obs["mu_mask"]) > 0.5
+        move_action = self._centroid.predict(obs)[0]
+        mus = np.asarray(obs["mus"], dtype=np.float64)
+        own = (np.asarray(obs["uav"], dtype=np.float64)[:, :2] + 1.0) / 2.0 * area
+        step_m = u.speed_max_mps * s.slot_s
+        move_m = limit_move_m(np.clip(move_action.astype(np.float64), -1.0, 1.0) * step_m, step_m)
+        moved = np.clip(own + move_m, 0.0, area) - own  # as mobility.move_uavs_m
+        rel = mus[..., :2] * area - moved[:, None, :]
+        distance = np.sqrt(s.altitude_m**2 + np.sum(rel**2, axis=-1))
+        bits = mus[..., 3] * s.task_bits_max
+        return np.where(mask, distance, s.altitude_m), np.where(mask, bits, 0.0), mask, move_action
+
+    def predict(self, obs: Mapping[str, np.ndarray], state=None, episode_start=None, deterministic: bool = True):
+        """Actions ``[B, 4M + 2]`` float32 in Box(−1, 1) for raw observation rows; SB3-compatible signature."""
+        distance, bits, mask, move_action = self.observation_geometry(obs)
+        sol = self.solve_slot(distance, bits, mask)
+        pmax = self.params.channel.power_dl_max_w
+        shrink = 1.0 - 1e-9  # float64 rounding margin so that rounding down keeps Σ ≤ budget
+        blocks = {"w_ul": _budget_action(sol["w_ul"] * shrink), "w_dl": _budget_action(sol["w_dl"] * shrink),
+                  "power": _budget_action(sol["p_dl_w"] / pmax * shrink),
+                  "alpha": (2.0 * sol["alpha"] - 1.0).astype(np.float32), "move": move_action}
+        actions = np.concatenate([blocks[r] for r in self.resources], axis=-1).astype(np.float32)
+        # rows without a clear gain: Fairness_All's own actions (float32 rounding can not make it worse)
+        fair = self._fair.predict(obs)[0]
+        keep_fair = ~(sol["cost"] < sol["cost_fair"] * (1.0 - 1e-6))
+        actions = np.where(keep_fair[:, None], fair, actions)
+        return np.clip(actions, -1.0, 1.0), None
+
+
+def _rate(share, bandwidth_hz, snr_full):
+    """R = ω B log2(1 + k / ω) with k the SNR with the whole band (0 for ω = 0 or k = 0)."""
+    active = (share > 0) & (snr_full > 0)
+    w = np.where(active, share, 1.0)
+    return np.where(active, w * bandwidth_hz * np.log1p(snr_full / w) / _LN2, 0.0)
+
+
+def optimization_agents(params: Params):
+    """Agents of the optimisation reference for :func:`agents.evaluation.run_episodes`."""
+    from agents.evaluation import fixed_predict
+
+    return [(views.RESOURCES, fixed_predict(OptimizationReference(params)))]

@@ -282,12 +282,14 @@ class OptimizationReference:
         alpha_move: run block 5 (joint moves of the offloading set); False gives the plain blocks 1-4.
     """
 
-    def __init__(self, params: Params, tol: float = 1e-6, max_iter: int = 50, alpha_move: bool = True):
+    def __init__(self, params: Params, tol: float = 1e-6, max_iter: int = 50, alpha_move: bool = True,
+                 moves: tuple[str, ...] = ("flips", "chain")):
         self.params = validate(params)
         if self.params.compute.delay_model != "sequential":
             raise ValueError("the optimisation reference implements the sequential delay model only")
         self.resources = views.RESOURCES
         self.tol, self.max_iter, self.alpha_move = float(tol), int(max_iter), bool(alpha_move)
+        self.moves = tuple(moves)
         self._centroid = BaselinePolicy(self.params, resources=("move",), trajectory="centroid")
         self._fair = BaselinePolicy(self.params, allocation="fair", alpha=0.5, trajectory="centroid")
         ch, c = self.params.channel, self.params.compute
@@ -372,18 +374,21 @@ class OptimizationReference:
         d_mec = alpha * g["bits"]
         return solve_p11_exact(g["bits"] - d_mec, d_mec, g["mask"], self.params.compute, self._eta)
 
-    def _resources_for(self, g, alpha):
-        """Freshly solved resources for offloading decisions ``alpha`` ``[..., M]``: ω_ul (block 1),
-        equal power among offloaders, ω_dl (block 2), c (P1.1)."""
-        ch = self.params.channel
-        mask = g["mask"]
-        off = mask & (alpha > 0) & (g["bits"] > 0)
+    def _resources_for(self, g, alpha, share_iter: int = 40):
+        """Resources for offloading decisions ``alpha`` ``[..., M]``: ω_ul (block 1), equal power among
+        the offloaders, ω_dl (block 2), c (P1.1). ``share_iter`` < 40 stops the share solver early (a
+        feasible, nearly optimal allocation: its log-log Newton iteration starts at equal shares)."""
+        ch, c = self.params.channel, self.params.compute
+        eta, mask, D = self._eta, g["mask"], g["bits"]
+        off = mask & (alpha > 0) & (D > 0)
         n_off = off.sum(axis=-1, keepdims=True)
         p = np.where(off, ch.power_dl_max_w / np.maximum(n_off, 1) * (1.0 - 1e-14), 0.0)
-        st = {"alpha": alpha, "p": p}
-        st = self._block_w_ul(g, st)
-        st = self._block_w_dl(g, st)
-        return self._block_cpu(g, st)
+        w_ul = solve_shares(np.where(mask, (eta * ch.power_ul_w + 1.0 - eta) * alpha * D, 0.0), g["k_ul"],
+                            max_iter=share_iter)
+        w_dl = solve_shares(np.where(mask, (1.0 - eta + eta * p) * c.result_ratio * alpha * D, 0.0), p * g["m_dl"],
+                            max_iter=share_iter)
+        c_in, c_mec = self._p11(g, alpha)
+        return {"w_ul": w_ul, "w_dl": w_dl, "p": p, "alpha": alpha, "c_in": c_in, "c_mec": c_mec}
 
     def _switch_price(self, g, st):
         r"""Price λ_u (per Hz) of the UAV CPU at which MU u stops offloading in the Lagrangian relaxation.
@@ -418,7 +423,7 @@ class OptimizationReference:
         target = self._local_per_bit
         lo = np.full(D.shape, math.log(cmin))
         hi = np.broadcast_to(np.log(c_hi), D.shape).copy()
-        for _ in range(45):
+        for _ in range(30):
             mid = 0.5 * (lo + hi)
             above = phi(np.exp(mid)) > target  # φ decreasing: root is to the right
             lo = np.where(above, mid, lo)
@@ -442,30 +447,42 @@ class OptimizationReference:
         return self._block_cpu(g, st)
 
     def _block_alpha_move(self, g, st, cost):
-        mask = g["mask"]
+        """Block 5: the best of the candidate offloading sets (module docstring) with fresh resources.
+
+        Candidates are scored with two Newton steps of the share solver (feasible points, exact costs);
+        the winner's shares are then solved exactly and the better of both versions is returned with its
+        cost ``[B]``."""
+        mask, D = g["mask"], g["bits"]
         M = mask.shape[-1]
-        movable = mask & (g["bits"] > 0)
-        cur = (st["alpha"] > 0.5).astype(np.float64)
-        # candidates [..., J, M]: the current set, its single flips, the chain of nested sets
-        flips = np.where(np.eye(M, dtype=bool), 1.0 - cur[..., None, :], cur[..., None, :])
-        flips = np.where(movable[..., None, :], flips, 0.0)
+        movable = mask & (D > 0)
+        n_max = int(movable.sum(axis=-1).max())
+        cur = np.where(movable, (st["alpha"] > 0.5).astype(np.float64), 0.0)
+        # single flips of the movable slots (padded slots first in no row: take the first n_max slots
+        # of each row's movable ones by their order)
+        slots = np.argsort(~movable, axis=-1, kind="stable")[..., :n_max]  # movable slots first
+        eye = np.zeros(mask.shape[:-1] + (n_max, M), dtype=bool)
+        np.put_along_axis(eye, slots[..., :, None], True, axis=-1)
+        flips = np.where(eye & movable[..., None, :], 1.0 - cur[..., None, :], cur[..., None, :])
+        # the chain of nested sets S(λ), by decreasing switching price
         key = self._switch_price(g, st)
         order = np.argsort(-key, axis=-1)
         rank = np.empty_like(order)
         np.put_along_axis(rank, order, np.arange(M), axis=-1)
-        chain = (rank[..., None, :] < np.arange(1, M + 1)[:, None]).astype(np.float64)  # J = M, top-j
-        chain = np.where(movable[..., None, :], chain, 0.0)
-        cand = np.concatenate([np.where(movable, cur, 0.0)[..., None, :], flips, chain], axis=-2)
+        chain = (rank[..., None, :] < np.arange(1, n_max + 1)[:, None]).astype(np.float64)
+        parts = [cur[..., None, :]] + ([flips] if "flips" in self.moves else []) + ([chain] if "chain" in self.moves else [])
+        cand = np.concatenate(parts + [np.zeros_like(cur)[..., None, :]], axis=-2)
         cand = np.where(movable[..., None, :], cand, 0.0)
-        cand = np.concatenate([cand, np.zeros_like(cand[..., :1, :])], axis=-2)  # all local
-        gj = {k: v[..., None, :] for k, v in g.items()}
-        gj = {k: np.broadcast_to(v, cand.shape) for k, v in gj.items()}
-        trial = self._resources_for(gj, cand)
+        gj = {k: np.broadcast_to(v[..., None, :], cand.shape) for k, v in g.items()}
+        trial = self._resources_for(gj, cand, share_iter=2)
         costs = self._cost(gj, trial)
         best = np.argmin(costs, axis=-1)
         pick = {k: np.take_along_axis(v, best[..., None, None], axis=-2)[..., 0, :] for k, v in trial.items()}
-        new_cost = np.take_along_axis(costs, best[..., None], axis=-1)[..., 0]
-        return pick, new_cost
+        pick_cost = np.take_along_axis(costs, best[..., None], axis=-1)[..., 0]
+        exact = self._resources_for(g, pick["alpha"])
+        exact_cost = self._cost(g, exact)
+        better = exact_cost < pick_cost
+        pick = {k: np.where(better[..., None], exact[k], pick[k]) for k in pick}
+        return pick, np.where(better, exact_cost, pick_cost)
 
     # ---------------------------------------------------------------- the solve
     def solve_slot(self, distance_m, task_bits, mask) -> dict:
@@ -487,25 +504,28 @@ class OptimizationReference:
         steps = {"w_ul": self._block_w_ul, "w_dl": self._block_w_dl, "power": self._block_power,
                  "alpha": self._block_alpha, "cpu": self._block_cpu}
         iterations = 0
+        move_due = self.alpha_move  # block 5 runs in the first iteration and whenever 1-4 have converged
         for _ in range(self.max_iter):
             iterations += 1
             start = cost
-            for name in BLOCKS:
-                if name == "alpha_move":
-                    if not self.alpha_move:
-                        blocks.append(cost)
-                        continue
-                    new, new_cost = self._block_alpha_move(g, st, cost)
-                else:
-                    new = steps[name](g, st)
-                    new_cost = self._cost(g, new)
-                better = new_cost < cost
-                st = {k: np.where(better[:, None], new[k], st[k]) for k in st}
-                cost = np.where(better, new_cost, cost)
+            for name in BLOCKS[:-1]:
+                new = steps[name](g, st)
+                st, cost = _accept(st, cost, new, self._cost(g, new))
                 blocks.append(cost)
+            rel = (start - cost) / np.where(start > 0, start, 1.0)
+            if not move_due and self.alpha_move and np.all(rel < self.tol):
+                move_due = True  # converged: check that no move of the offloading set improves
+            if move_due:
+                before = cost
+                st, cost = _accept(st, cost, *self._block_alpha_move(g, st, cost))
+                moved = (before - cost) / np.where(before > 0, before, 1.0) >= self.tol
+                move_due = False
+            else:
+                moved = np.zeros_like(rel, dtype=bool)
+            blocks.append(cost)
             history.append(cost)
             rel = (start - cost) / np.where(start > 0, start, 1.0)
-            if np.all(rel < self.tol):
+            if np.all(rel < self.tol) and not np.any(moved):
                 break
         out = {"w_ul": st["w_ul"], "w_dl": st["w_dl"], "p_dl_w": st["p"], "alpha": st["alpha"],
                "c_local_hz": st["c_in"], "c_mec_hz": st["c_mec"]}
@@ -548,6 +568,12 @@ class OptimizationReference:
         keep_fair = ~(sol["cost"] < sol["cost_fair"] * (1.0 - 1e-6))
         actions = np.where(keep_fair[:, None], fair, actions)
         return np.clip(actions, -1.0, 1.0), None
+
+
+def _accept(st, cost, new, new_cost):
+    """Per row, the new state where its cost is lower (the cost never increases)."""
+    better = new_cost < cost
+    return {k: np.where(better[:, None], new[k], st[k]) for k in st}, np.where(better, new_cost, cost)
 
 
 def _rate(share, bandwidth_hz, snr_full):

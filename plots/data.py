@@ -84,7 +84,9 @@ def select_episode(df, episode: int):
     """Rows of evaluation episode ``episode`` (the trace's ``scenario`` column; ``episode`` is the reset count)."""
     rows = df[df["scenario"] == episode]
     if rows.empty:
-        raise ValueError(f"episode {episode} is not in the trace (it holds scenarios {sorted(df['scenario'].unique())})")
+        held = sorted(map(int, df["scenario"].unique()))
+        raise ValueError(f"episode {episode} is not in the trace (it holds the episodes {held}; evaluate.py "
+                         "traces --trace-episodes of them)")
     return rows
 
 

@@ -85,7 +85,7 @@ def plot_violins(source, out_dir=DEFAULT_OUT, method: str = "rmappo", name: str 
         over = [f"{label} {100 * (uav[col] > 0).mean():.0f} %" for col, label in
                 (("excess_w_ul", r"$\omega^\mathrm{ul}$"), ("excess_w_dl", r"$\omega^\mathrm{dl}$"), ("excess_power_w", "$p$"))]
         fig.suptitle(f"{style.method_label(method)}: allocated resources ({note})\n"
-                     f"UAV-slots with over-budget requests (scaled back): {', '.join(over)}", fontsize=6.5)
+                     f"over-budget requests (scaled back): {', '.join(over)}", fontsize=6.5)
         return style.save(fig, out_dir, name)
 
 

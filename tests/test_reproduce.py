@@ -1,0 +1,73 @@
+"""reproduce.py: the smoke budget end to end, a repeated grid skipping finished jobs, failures reported,
+and the Ray backend on a local Ray instance."""
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import reproduce  # noqa: E402
+
+TINY_TRAIN = ["--set", "scenario.num_slots=4", "--set", "train.total_steps=48", "--set", "train.rollout_transitions=24",
+              "--set", "train.batch_size=24", "--set", "eval.episodes=1", "--set", "train.hidden_units=16",
+              "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("results")
+    runs = tmp_path_factory.mktemp("runs")
+    code = reproduce.main(["--budget", "smoke", "--jobs", "2", "--out", str(out), "--runs-root", str(runs)])
+    return code, out, runs
+
+
+def test_smoke_budget_end_to_end(smoke):
+    code, out, runs = smoke
+    assert code == 0
+    text = (out / "RESULTS.md").read_text()
+    assert "The paper's claims beside ours" in text and "utility vs fixed α = 0.3" in text
+    summary = json.loads((out / "eval" / "summary.json").read_text())
+    assert {"rmappo", "gmappo", "fairness_w", "fairness_p", "fixed_alpha_0.3", "fairness_all", "random",
+            "optimization"} <= set(summary["methods"])
+    assert (out / "generalisation" / "generalisation.csv").exists()
+    assert (out / "tradeoff" / "tradeoff.csv").exists()
+    pngs = list((out / "figures").glob("*.png"))
+    assert len(pngs) >= 8 and all(p.stat().st_size > 0 for p in pngs)
+
+
+def test_repeated_grid_skips_finished_jobs(smoke):
+    _, _, runs = smoke
+    jobs = reproduce.make_jobs("smoke", 1, runs, runs / "logs")
+    assert all(j.finished for j in jobs)
+    reproduce.run_jobs(jobs, 2, "local")
+    assert {j.status for j in jobs} == {"done (cached)"}
+
+
+def _tiny_jobs(root: Path, names_and_extra):
+    jobs = []
+    for name, extra in names_and_extra:
+        run_dir = root / name
+        jobs.append(reproduce.Job(name, ["--run-dir", str(run_dir)] + TINY_TRAIN + extra, run_dir, root / f"{name}.log"))
+    return jobs
+
+
+def test_failed_job_is_reported_without_losing_the_others(tmp_path):
+    jobs = _tiny_jobs(tmp_path, [("ok", []), ("bad", ["--set", "scenario.num_mus=-3"])])
+    reproduce.run_jobs(jobs, 2, "local")
+    status = {j.name: j.status for j in jobs}
+    assert status["ok"] == "done"
+    assert status["bad"].startswith("FAILED")
+    assert "scenario.num_mus" in (tmp_path / "bad.log").read_text()
+
+
+def test_ray_backend_two_job_grid(tmp_path):
+    pytest.importorskip("ray")
+    jobs = _tiny_jobs(tmp_path, [("a", []), ("b", ["--set", "seed=1"])])
+    reproduce.run_jobs(jobs, 2, "ray")
+    import ray
+
+    ray.shutdown()
+    assert [j.status for j in jobs] == ["done", "done"]

@@ -1,0 +1,95 @@
+"""train.py and evaluate.py from the command line: clear errors, every output written, resume."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import evaluate  # noqa: E402
+import train  # noqa: E402
+
+TINY = ["--set", "scenario.num_slots=4", "--set", "scenario.num_mus=6", "--set", "scenario.max_mus_per_uav=2",
+        "--set", "train.num_scenarios=2", "--set", "train.rollout_transitions=12", "--set", "train.batch_size=6",
+        "--set", "train.hidden_units=16", "--set", "train.embed_dim=8", "--set", "train.num_heads=2",
+        "--set", "train.checkpoint_steps=12", "--set", "eval.episodes=2", "--total-steps", "36", "--no-progress"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--set", "scenario.num_mu=20"], "did you mean 'scenario.num_mus'"),
+    (["--set", "objective.eta=1.5"], "objective.eta"),
+    (["--set", "nonsense"], "key=value"),
+    (["--config", "nopreset"], "no preset named 'nopreset'"),
+    (["--alpha", "0.3"], "--alpha only applies to --algo fixed_alpha"),
+    (["--set", "train.batch_size=100000"], "train.batch_size"),
+])
+def test_bad_arguments_exit_nonzero_with_a_clear_message(argv, message, capsys, tmp_path):
+    assert train.main(argv + ["--run-dir", str(tmp_path / "r")]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_unknown_algo_is_refused_by_argparse():
+    result = subprocess.run([sys.executable, "train.py", "--algo", "nope"], cwd=ROOT, capture_output=True, text=True)
+    assert result.returncode != 0 and "invalid choice" in result.stderr
+
+
+@pytest.mark.parametrize("algo", ["rmappo", "gmappo", "fairness_w", "fairness_p", "fixed_alpha", "fairness_all", "random"])
+def test_tiny_run_of_every_algorithm_writes_all_outputs(algo, tmp_path):
+    run = tmp_path / algo
+    assert train.main(TINY + ["--algo", algo, "--run-dir", str(run)]) == 0
+    assert (run / "config.yaml").exists()
+    summary = json.loads((run / "eval" / "summary.json").read_text())
+    for key in ("utility", "energy_j", "delay_s", "qos_ul", "qos_dl", "violation_w_ul", "violation_separation"):
+        assert key in summary["policy"] and key in summary["fairness_all"]
+    assert (run / "eval" / "trace_mu.csv").exists() and (run / "eval" / "trace_uav.csv").exists()
+    if algo not in ("fairness_all", "random"):
+        assert list((run / "models").glob("*.zip"))
+        assert list((run / "checkpoints").glob("checkpoint_*.pt"))
+        assert list((run / "tb" / "network").glob("events.out.tfevents.*"))
+        assert (run / "history.csv").exists()
+
+
+def test_tensorboard_has_agent_and_network_scalars(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    run = tmp_path / "tb_run"
+    assert train.main(TINY + ["--run-dir", str(run)]) == 0
+    network = EventAccumulator(str(run / "tb" / "network"))
+    network.Reload()
+    assert {"network/utility", "network/energy_j", "network/qos_ul", "network/violation_power"} <= set(network.Tags()["scalars"])
+    assert "config" in " ".join(network.Tags()["tensors"])
+    agent = EventAccumulator(str(run / "tb" / "w_ul"))
+    agent.Reload()
+    tags = set(agent.Tags()["scalars"])
+    assert {"train/policy_gradient_loss", "train/value_loss", "train/entropy_loss", "train/explained_variance",
+            "rollout/ep_rew_mean", "rollout/ep_penalty_mean"} <= tags
+
+
+def test_resume_refuses_new_settings_and_continues(tmp_path):
+    run = tmp_path / "resumed"
+    assert train.main(TINY + ["--run-dir", str(run), "--total-steps", "24"]) == 0
+    assert train.main(["--resume", str(run), "--seed", "3"]) == 2
+    assert train.main(["--resume", str(run), "--total-steps", "36", "--no-progress"]) == 0
+    assert (run / "checkpoints" / "checkpoint_000000036.pt").exists()
+    assert train.main(TINY + ["--run-dir", str(run)]) == 2  # a finished run is not overwritten
+
+
+def test_evaluate_runs_and_baselines_with_common_random_numbers(tmp_path):
+    run = tmp_path / "r"
+    assert train.main(TINY + ["--run-dir", str(run)]) == 0
+    out = tmp_path / "ev"
+    assert evaluate.main([str(run), "--episodes", "2", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["methods"]) == {"rmappo", "fairness_all", "random"}
+    assert (out / "per_slot.csv").exists() and (out / "traces" / "rmappo" / "trace_mu.csv").exists()
+    import pandas as pd
+
+    mu = {m: pd.read_csv(out / "traces" / m / "trace_mu.csv") for m in ("rmappo", "fairness_all")}
+    for col in ("mu_x_m", "mu_y_m", "task_bits", "uav", "mu"):
+        assert mu["rmappo"][col].equals(mu["fairness_all"][col])  # same layouts and tasks for both methods
+    out2 = tmp_path / "ev2"
+    assert evaluate.main([str(run), "--episodes", "2", "--out", str(out2)]) == 0
+    assert json.loads((out2 / "summary.json").read_text()) == summary  # evaluating twice: identical

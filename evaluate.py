@@ -36,7 +36,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--episodes", type=int, default=20, help="episodes per evaluation seed (default 20)")
     parser.add_argument("--seeds", type=int, nargs="+", help="evaluation seeds (default: the preset's eval.seed)")
     parser.add_argument("--baselines", nargs="*", default=["fairness_all", "random"],
-                        help="non-learning methods to evaluate beside the runs (default: fairness_all random)")
+                        help="non-learning methods to evaluate beside the runs: fairness_all, random, optimization "
+                             "(the BCD reference); default: fairness_all random")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="simulator override for every method, e.g. --set scenario.num_mus=35")
     parser.add_argument("--config", default="paper", help="preset for the baselines when no run is given")

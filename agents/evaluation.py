@@ -129,14 +129,18 @@ def load_run(run_dir: str | Path, overrides: Sequence[str] = ()):
 
 
 def baseline_agents(name: str, params: Params, seed: int = 0):
-    """Agents of a non-learning method: ``fairness_all`` or ``random``."""
+    """Agents of a non-learning method: ``fairness_all``, ``random`` or ``optimization`` (the BCD reference)."""
     from thz_uav.baselines import random_allocation
 
+    if name == "optimization":
+        from agents.optimization import optimization_agents
+
+        return optimization_agents(params)
     if name == "fairness_all":
         return [(views.RESOURCES, fixed_predict(fairness_all(params)))]
     if name == "random":
         return [(views.RESOURCES, fixed_predict(random_allocation(params, seed=seed)))]
-    raise ValueError(f"unknown baseline '{name}'; choose fairness_all or random")
+    raise ValueError(f"unknown baseline '{name}'; choose fairness_all, random or optimization")
 
 
 def mean_ci95(values: np.ndarray) -> tuple[float, float]:

@@ -31,20 +31,23 @@ per UAV only if the exact slot cost does not increase, so the cost history is no
 3. ``alpha`` | ω, p, c: the cost is linear in α_u (t_ul, t_dl, t_mec, t_loc and all energies are, with
    the rates floored and the frequencies fixed), so α_u ∈ {0, 1} by the sign of its coefficient.
 4. ``cpu`` | α: P1.1 by :func:`thz_uav.p11.solve_p11_exact` (the core's own solve).
-5. ``alpha_move`` (joint α, ω, p, c): the BCD alone gets stuck — for fixed resources an MU with
-   ω = 0 sees the rate floor, and the MEC cost of an offloader is concave in α once c is re-optimised
-   (J(α) = min over the resources of an affine function of α is concave, so the optimum over α is a
-   vertex of [0, 1]^M, but single-MU sign steps cannot leave a vertex). Candidate offloading sets are
-   evaluated with freshly re-solved resources (ω_ul by block 1, equal power and ω_dl by block 2, c by
-   P1.1): the current set (repair), its single flips, and the nested chain of sets S(λ) of the
-   Lagrangian relaxation of the CPU budget (MU u offloads at price λ per Hz iff
-   min_c D(κ_u + β_v h(c)) + λ (c − C_min) ≤ D ℓ; rank by the switching price λ_u). The best candidate
-   replaces the current point if its exact cost is lower.
+5. ``alpha_move`` (joint α, ω, p, c): blocks 1-4 alone get stuck at a vertex — once an MU is local it
+   has no share (the rate floor makes offloading look hopeless), and J(α) = min over the resources of
+   an affine function of α is concave, so single-MU sign steps cannot leave a vertex (the optimum over
+   α is a vertex of [0, 1]^M for the same reason). Candidate offloading sets are evaluated with fresh
+   resources (equal shares and powers among the offloaders for scoring, c by P1.1; the winner's shares
+   then solved by blocks 1-2): the current set, none, and the nested chain S(λ) of the Lagrangian
+   relaxation of the CPU budget (MU u offloads at price λ per Hz iff
+   min_c D(κ_u + β_v h(c)) + λ (c − C_min) ≤ D ℓ, h(c) = η q_v c² + (1 − η)/c, κ_u its per-bit
+   communication cost, ℓ the local one; ranked by the switching price λ_u, see :meth:`_switch_price`).
+   The whole chain in the first iteration; sizes within ±2 of the current set's whenever blocks 1-4 have
+   converged (if that improves, the BCD goes on). Accepted if the exact cost is lower.
 
 Start: Fairness_All (equal shares and powers, α = 0.5, P1.1), so the result is never worse than it.
 Stop: relative decrease of the cost over an iteration < ``tol`` for every UAV, or ``max_iter``.
-It is a local method; on small instances it is compared with exhaustive search over the vertices α ∈ {0, 1}^M
-(the tests).
+It is a local method. Against exhaustive search over the 2^M offloading sets (exact inner solves, M = 10,
+96 random instances, several η, CPU budgets and absorptions) the gap was < 1e-10 on 93 and at most
+1.2e-3 on the other 3.
 
 Geometry: :class:`SimCore` moves the UAVs before it computes the rates, so the reference evaluates the
 distances at the position after this slot's centroid move (reconstructed from the observation), not at
@@ -99,7 +102,8 @@ def slot_cost(params: Params, distance_m, task_bits, mask, w_ul, w_dl, p_dl_w, a
     p_dl_w, _ = _scale_to_budget(clean(p_dl_w, BOUND_SHARE * ch.power_dl_max_w), ch.power_dl_max_w)
     alpha = clean(alpha, 1.0)
     task_bits = np.where(mask, np.asarray(task_bits, dtype=np.float64), 0.0)
-    link = dict(distance_m_=np.asarray(distance_m, dtype=np.float64), gain_ref_lin=ch.gain_ref_lin,
+    distance_m = np.where(mask, np.asarray(distance_m, dtype=np.float64), params.scenario.altitude_m)  # padded: any
+    link = dict(distance_m_=distance_m, gain_ref_lin=ch.gain_ref_lin,
                 absorption_per_m=ch.absorption_per_m, noise_w_per_hz=ch.noise_w_per_hz)
     rate_ul = channel.thz_rate_bps(w_ul, ch.bandwidth_ul_hz, np.where(mask, ch.power_ul_w, 0.0), **link)
     rate_dl = channel.thz_rate_bps(w_dl, ch.bandwidth_dl_hz, p_dl_w, **link)
@@ -152,6 +156,8 @@ def solve_shares(weight, snr_full, budget: float = 1.0, max_iter: int = 40, tol:
     snr_full = np.asarray(snr_full, dtype=np.float64)
     active = (weight > 0) & (snr_full > 0)
     n = active.sum(axis=-1, keepdims=True)
+    if max_iter <= 0:  # equal shares of the active MUs
+        return np.where(active, budget / np.maximum(n, 1) * (1.0 - 1e-14), 0.0)
     any_active = n > 0
     k = np.where(active, snr_full, 1.0)
     b = 2.0 * np.log(k) - np.log(np.where(active, weight, 1.0))
@@ -280,16 +286,22 @@ class OptimizationReference:
         tol: stop when the relative cost decrease of an iteration is below ``tol`` for every UAV.
         max_iter: at most this many BCD iterations.
         alpha_move: run block 5 (joint moves of the offloading set); False gives the plain blocks 1-4.
+        moves: candidate sets of block 5: ``chain`` (default) and/or ``flips`` (single flips of the current
+            set; slower, and no better in our tests).
     """
 
     def __init__(self, params: Params, tol: float = 1e-6, max_iter: int = 50, alpha_move: bool = True,
-                 moves: tuple[str, ...] = ("flips", "chain")):
+                 moves: tuple[str, ...] = ("chain",)):
         self.params = validate(params)
         if self.params.compute.delay_model != "sequential":
             raise ValueError("the optimisation reference implements the sequential delay model only")
         self.resources = views.RESOURCES
         self.tol, self.max_iter, self.alpha_move = float(tol), int(max_iter), bool(alpha_move)
         self.moves = tuple(moves)
+        if not self.moves or any(m not in ("chain", "flips") for m in self.moves):
+            raise ValueError(f"moves {moves} must be a non-empty subset of ('chain', 'flips')")
+        self.score_share_iter = 0  # Newton steps of the share solver when scoring candidates (0: equal shares)
+        self.final_window = 2  # chain sizes within this of the current set's in the convergence checks
         self._centroid = BaselinePolicy(self.params, resources=("move",), trajectory="centroid")
         self._fair = BaselinePolicy(self.params, allocation="fair", alpha=0.5, trajectory="centroid")
         ch, c = self.params.channel, self.params.compute
@@ -374,7 +386,7 @@ class OptimizationReference:
         d_mec = alpha * g["bits"]
         return solve_p11_exact(g["bits"] - d_mec, d_mec, g["mask"], self.params.compute, self._eta)
 
-    def _resources_for(self, g, alpha, share_iter: int = 40):
+    def _resources_for(self, g, alpha, share_iter: int = 40, cpu=None):
         """Resources for offloading decisions ``alpha`` ``[..., M]``: ω_ul (block 1), equal power among
         the offloaders, ω_dl (block 2), c (P1.1). ``share_iter`` < 40 stops the share solver early (a
         feasible, nearly optimal allocation: its log-log Newton iteration starts at equal shares)."""
@@ -387,25 +399,25 @@ class OptimizationReference:
                             max_iter=share_iter)
         w_dl = solve_shares(np.where(mask, (1.0 - eta + eta * p) * c.result_ratio * alpha * D, 0.0), p * g["m_dl"],
                             max_iter=share_iter)
-        c_in, c_mec = self._p11(g, alpha)
+        c_in, c_mec = self._p11(g, alpha) if cpu is None else cpu
         return {"w_ul": w_ul, "w_dl": w_dl, "p": p, "alpha": alpha, "c_in": c_in, "c_mec": c_mec}
 
     def _switch_price(self, g, st):
         r"""Price λ_u (per Hz) of the UAV CPU at which MU u stops offloading in the Lagrangian relaxation.
 
         Offloading pays at price λ iff min_{c ≥ C_min} D(κ + β_v h(c)) + λ(c − C_min) ≤ D ℓ,
-        h(c) = η q_v c² + (1 − η)/c. At the minimiser λ = D β_v ((1−η)/c² − 2 η q_v c), so the switch is the
-        root c_s of φ(c) = κ + β_v [h(c) + ((1−η)/c² − 2η q_v c)(c − C_min)] = ℓ on [C_min, c_free]
-        (φ decreasing), found by bisection in log c; +inf if it pays even at C_min, −inf + (ℓ − φ(c_free))
-        ordering if never. κ: the per-bit communication cost with the current resources (the fair ones
-        for MUs that have none).
+        h(c) = η q_v c² + (1 − η)/c. At the minimiser λ = D β_v ((1−η)/c² − 2 η q_v c), so the switch is
+        the root c_s of φ(c) = κ + β_v [h(c) + ((1−η)/c² − 2η q_v c)(c − C_min)] = ℓ on [C_min, c_free]
+        (φ decreasing), found by bisection in log c, with c ≤ c_hi = min(c_free, C_v^max − (n − 1) C_min);
+        below λ(c_hi) the MU keeps c_hi and the switch is linear in λ. Keys: ln λ_u; ranked first if it pays
+        even at C_min, last (least hopeless first) if it does not pay even alone at c_hi and λ = 0.
+        κ: the per-bit communication cost with the current resources (the fair ones for MUs without).
         """
         c, eta = self.params.compute, self._eta
         mask, D = g["mask"], g["bits"]
         comm = self._offload_per_bit(g, st)
         # MUs without resources of their own: communication cost at the fair allocation
-        fair = self._fair_state(g)
-        comm_fair = self._offload_per_bit(g, fair)
+        comm_fair = self._offload_per_bit(g, self._fair_state(g, with_cpu=False))
         has = (st["w_ul"] > 0) & (st["w_dl"] > 0) & (st["p"] > 0)
         kappa = np.where(has, comm, comm_fair)
         beta, q, cmin = c.cycles_per_bit_uav, c.capacitance_uav, c.cpu_min_hz
@@ -430,55 +442,68 @@ class OptimizationReference:
             hi = np.where(above, hi, mid)
         cs = np.exp(0.5 * (lo + hi))
         price = np.log(np.maximum(D * lam_per_bit(cs), 1e-300))
-        always = phi(np.full(D.shape, cmin)) <= target
-        never = ~always & (phi(np.broadcast_to(c_hi, D.shape)) >= target)
         phi_lo, phi_hi = phi(np.full(D.shape, cmin)), phi(np.broadcast_to(c_hi, D.shape))
-        key = np.where(always, 1e6 + (target - phi_lo) * D, price)
-        key = np.where(never, -1e6 - (phi_hi - target) * D, key)
+        always = phi_lo <= target
+        # c capped at c_hi (the whole budget but the others' C_min): for λ below λ(c_hi) the MU keeps c_hi,
+        # and offloading pays iff κ + β_v h(c_hi) − ℓ + λ (c_hi − C_min) / D ≤ 0
+        gap_hi = kappa + beta * (eta * q * c_hi**2 + (1.0 - eta) / c_hi) - target  # per bit, at λ = 0
+        capped = ~always & (phi_hi >= target)
+        never = capped & (gap_hi >= 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            capped_price = np.log(np.maximum(-gap_hi * D / np.maximum(c_hi - cmin, 1e-300), 1e-300))
+        key = np.where(capped, capped_price, price)
+        key = np.where(always, 1e6 + (target - phi_lo) * 1e10, key)
+        key = np.where(never, -1e6 - gap_hi * 1e10, key)  # never pays: least hopeless first
         return np.where(mask & (D > 0), key, -np.inf)
 
-    def _fair_state(self, g):
+    def _fair_state(self, g, with_cpu: bool = True):
         ch = self.params.channel
         mask = g["mask"]
         n = np.maximum(mask.sum(axis=-1, keepdims=True), 1)
         share = np.where(mask, 1.0 / n, 0.0)
         alpha = np.where(mask, 0.5, 0.0)
         st = {"w_ul": share, "w_dl": share, "p": share * ch.power_dl_max_w, "alpha": alpha}
-        return self._block_cpu(g, st)
+        return self._block_cpu(g, st) if with_cpu else st
 
-    def _block_alpha_move(self, g, st, cost):
+    def _block_alpha_move(self, g, st, cost, window: int | None = None):
         """Block 5: the best of the candidate offloading sets (module docstring) with fresh resources.
 
-        Candidates are scored with two Newton steps of the share solver (feasible points, exact costs);
-        the winner's shares are then solved exactly and the better of both versions is returned with its
-        cost ``[B]``."""
+        Candidates: the current set, the chain of nested sets S(λ) (all sizes, or only sizes within
+        ``window`` of the current number of offloaders) and, if ``"flips"`` is in ``self.moves``, the
+        single flips of the current set. They are scored with equal shares and powers (feasible points,
+        exact costs, P1.1 solved exactly); the winner's shares are then solved exactly and the better of
+        both versions is returned with its cost ``[B]``."""
         mask, D = g["mask"], g["bits"]
         M = mask.shape[-1]
         movable = mask & (D > 0)
-        n_max = int(movable.sum(axis=-1).max())
+        n_mov = movable.sum(axis=-1)
+        n_max = int(n_mov.max())
         cur = np.where(movable, (st["alpha"] > 0.5).astype(np.float64), 0.0)
-        # single flips of the movable slots (padded slots first in no row: take the first n_max slots
-        # of each row's movable ones by their order)
-        slots = np.argsort(~movable, axis=-1, kind="stable")[..., :n_max]  # movable slots first
-        eye = np.zeros(mask.shape[:-1] + (n_max, M), dtype=bool)
-        np.put_along_axis(eye, slots[..., :, None], True, axis=-1)
-        flips = np.where(eye & movable[..., None, :], 1.0 - cur[..., None, :], cur[..., None, :])
-        # the chain of nested sets S(λ), by decreasing switching price
-        key = self._switch_price(g, st)
-        order = np.argsort(-key, axis=-1)
-        rank = np.empty_like(order)
-        np.put_along_axis(rank, order, np.arange(M), axis=-1)
-        chain = (rank[..., None, :] < np.arange(1, n_max + 1)[:, None]).astype(np.float64)
-        parts = [cur[..., None, :]] + ([flips] if "flips" in self.moves else []) + ([chain] if "chain" in self.moves else [])
-        cand = np.concatenate(parts + [np.zeros_like(cur)[..., None, :]], axis=-2)
-        cand = np.where(movable[..., None, :], cand, 0.0)
+        parts = [cur[..., None, :], np.zeros_like(cur)[..., None, :]]
+        if "flips" in self.moves:
+            slots = np.argsort(~movable, axis=-1, kind="stable")[..., :n_max]  # movable slots first
+            eye = np.zeros(mask.shape[:-1] + (n_max, M), dtype=bool)
+            np.put_along_axis(eye, slots[..., :, None], True, axis=-1)
+            parts.append(np.where(eye & movable[..., None, :], 1.0 - cur[..., None, :], cur[..., None, :]))
+        if "chain" in self.moves:
+            key = self._switch_price(g, st)
+            order = np.argsort(-key, axis=-1)
+            rank = np.empty_like(order)
+            np.put_along_axis(rank, order, np.arange(M), axis=-1)
+            if window is None:
+                sizes = np.broadcast_to(np.arange(1, n_max + 1), mask.shape[:-1] + (n_max,))
+            else:
+                sizes = cur.sum(axis=-1, keepdims=True).astype(np.int64) + np.arange(-window, window + 1)
+                sizes = np.clip(sizes, 0, n_mov[..., None])
+            parts.append((rank[..., None, :] < sizes[..., :, None]).astype(np.float64))
+        cand = np.where(movable[..., None, :], np.concatenate(parts, axis=-2), 0.0)
         gj = {k: np.broadcast_to(v[..., None, :], cand.shape) for k, v in g.items()}
-        trial = self._resources_for(gj, cand, share_iter=2)
+        trial = self._resources_for(gj, cand, share_iter=self.score_share_iter)
         costs = self._cost(gj, trial)
         best = np.argmin(costs, axis=-1)
         pick = {k: np.take_along_axis(v, best[..., None, None], axis=-2)[..., 0, :] for k, v in trial.items()}
         pick_cost = np.take_along_axis(costs, best[..., None], axis=-1)[..., 0]
-        exact = self._resources_for(g, pick["alpha"])
+        exact = self._resources_for(g, pick["alpha"], cpu=(pick["c_in"], pick["c_mec"]))
         exact_cost = self._cost(g, exact)
         better = exact_cost < pick_cost
         pick = {k: np.where(better[..., None], exact[k], pick[k]) for k in pick}
@@ -517,7 +542,8 @@ class OptimizationReference:
                 move_due = True  # converged: check that no move of the offloading set improves
             if move_due:
                 before = cost
-                st, cost = _accept(st, cost, *self._block_alpha_move(g, st, cost))
+                window = None if iterations == 1 else self.final_window
+                st, cost = _accept(st, cost, *self._block_alpha_move(g, st, cost, window))
                 moved = (before - cost) / np.where(before > 0, before, 1.0) >= self.tol
                 move_due = False
             else:
@@ -538,7 +564,8 @@ class OptimizationReference:
 
     # ---------------------------------------------------------------- policy interface
     def observation_geometry(self, obs: Mapping[str, np.ndarray]):
-        """(distance after this slot's centroid move [B, M] in m, D_pre [B, M] in bit, mask [B, M], move action [B, 2])."""
+        """(distance after this slot's centroid move [B, M] in m, D_pre [B, M] in bit, mask [B, M],
+        the centroid move action [B, 2]) from raw observation rows."""
         s, u = self.params.scenario, self.params.uav
         area = s.area_side_m
         mask = np.asarray(obs["mu_mask"]) > 0.5

@@ -61,7 +61,7 @@ objective:
   eta: 0.05                   # η [-]: energy (J) vs delay (s) weight    chosen
 
 reward:
-  basis: delta                # c_v(n-1) - c_v(n), the paper's; or utility: -c_v(n)/cost_scale
+  basis: utility              # -c_v(n)/cost_scale (ours, trains better); delta: c_v(n-1) - c_v(n), the paper's
   cost_scale: 10.0            # [-]                         chosen
   zeta_ul: 1.0                # ζ_ul per unit share over 1  chosen
   zeta_dl: 1.0                # ζ_dl per unit share over 1  chosen
@@ -87,7 +87,7 @@ train:
   ent_coef: 0.01              # authors' trainer
   vf_coef: 0.5                # SB3 default
   max_grad_norm: 0.5          # SB3 default
-  log_std_init: 0.0           # SB3 default
+  log_std_init: -2.0          # ours (SB3: 0): std 0.14 at start, measured better (README)
   hidden_units: 256           # Table II
   hidden_layers: 2            # Table II (MAPPO_RS)
   gmappo_hidden_layers: 3     # Table II (MAPPO_UAV)

@@ -76,14 +76,16 @@ def plot_violins(source, out_dir=DEFAULT_OUT, method: str = "rmappo", name: str 
         ax_p.set_xlim(-0.6, 1.6)
         low, high = ax_p.get_ylim()
         ax_p.set_ylim(low, max(high, p_max_dbm + 0.16 * (p_max_dbm - low)))
-        ax_p.text(0.5, p_max_dbm + 0.02 * (p_max_dbm - low), rf"$P_\mathrm{{max}}$ = {p_max_dbm:.0f} dBm", ha="center", va="bottom", fontsize=7)
+        ax_p.text(0.5, p_max_dbm + 0.02 * (p_max_dbm - low), rf"$P_\mathrm{{max}}$ = {p_max_dbm:.0f} dBm",
+                  ha="center", va="bottom", fontsize=7)
         ax_p.grid(axis="x", visible=False)
         n_slots = len(sums)
         note = f"{len(mu)} MU-slots, {n_slots} UAV-slots"
         if zero_power:
             note += f"; {zero_power} MU-slots with p = 0 not shown in dBm"
-        over = [f"{label} {100 * (uav[col] > 0).mean():.0f} %" for col, label in
-                (("excess_w_ul", r"$\omega^\mathrm{ul}$"), ("excess_w_dl", r"$\omega^\mathrm{dl}$"), ("excess_power_w", "$p$"))]
+        budgets = (("excess_w_ul", r"$\omega^\mathrm{ul}$"), ("excess_w_dl", r"$\omega^\mathrm{dl}$"),
+                   ("excess_power_w", "$p$"))
+        over = [f"{label} {100 * (uav[col] > 0).mean():.0f} %" for col, label in budgets]
         fig.suptitle(f"{style.method_label(method)}: allocated resources ({note})\n"
                      f"over-budget requests (scaled back): {', '.join(over)}", fontsize=6.5)
         return style.save(fig, out_dir, name)

@@ -29,7 +29,8 @@ def allocation_rows(source, uav: int = 0, slot: int | None = None, episode: int 
     rows = mu[(mu["slot"] == slot) & (mu["uav"] == uav)].sort_values("distance_m")
     if rows.empty:
         raise ValueError(f"UAV {uav} serves no MU in slot {slot} of episode {episode} "
-                         f"(UAVs {sorted(map(int, mu['uav'].unique()))}, slots {mu['slot'].min()}–{mu['slot'].max()})")
+                         f"(UAVs {sorted(map(int, mu['uav'].unique()))}, "
+                         f"slots {mu['slot'].min()}–{mu['slot'].max()})")
     return rows, slot, float(trace_config(folder)["channel"]["power_dl_max_w"])
 
 

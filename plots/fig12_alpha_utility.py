@@ -69,8 +69,8 @@ def plot_alpha_utility(eval_dir, out_dir=DEFAULT_OUT, name: str = "fig12_alpha_u
         draw_curves(ax, curves, methods)
         ax.set_xlabel("time slot $n$")
         ax.set_ylabel("utility $-\\Sigma_v c_v$ per slot")
-        ax.set_title(f"mean ± 95 % CI over episodes ({episodes_note(curves)})", fontsize=7)
-        ax.legend(ncols=2)
+        ax.legend(ncols=3, loc="lower center", bbox_to_anchor=(0.5, 1.0), columnspacing=1.0, handlelength=1.8,
+                  title=f"mean ± 95 % CI over episodes ({episodes_note(curves)})", title_fontsize=6.5)
         return style.save(fig, out_dir, name)
 
 

@@ -43,7 +43,8 @@ def plot_trajectories(source, out_dir=DEFAULT_OUT, episode: int = 0, method: str
             ax.plot(path["x_m"].iloc[0], path["y_m"].iloc[0], "o", mfc="white", mec=color, ms=4, zorder=4)
             ax.plot(path["x_m"].iloc[-1], path["y_m"].iloc[-1], "s", color=color, ms=4, zorder=4)
             if not served.empty:
-                ax.plot(served["mu_x_m"].mean(), served["mu_y_m"].mean(), "X", mfc=color, mec="k", mew=0.6, ms=7, zorder=5)
+                ax.plot(served["mu_x_m"].mean(), served["mu_y_m"].mean(), "X", mfc=color, mec="k", mew=0.6, ms=7,
+                        zorder=5)
         handles, labels = ax.get_legend_handles_labels()
         from matplotlib.lines import Line2D
 

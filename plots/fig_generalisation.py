@@ -49,7 +49,7 @@ def plot_generalisation(csv_path, out_dir=DEFAULT_OUT, trained_mus: int | None =
             ax.text(trained_mus, 0.02, " trained", transform=ax.get_xaxis_transform(), fontsize=6.5, color="0.3")
         ax.set_xlabel("number of MUs $U$")
         ax.set_ylabel("utility $-\\Sigma_v c_v$ per slot")
-        ax.legend(ncols=2)
+        ax.legend(ncols=3, loc="lower center", bbox_to_anchor=(0.5, 1.0), columnspacing=1.0, handlelength=1.8)
         return style.save(fig, out_dir, name)
 
 

@@ -82,7 +82,7 @@ def test_pettingzoo_parallel_seed():
 
 
 def test_pettingzoo_agents_and_rewards():
-    env = MecUavParallelEnv(overrides=SMALL)
+    env = MecUavParallelEnv(overrides={**SMALL, "reward.basis": "delta"})
     obs, _ = env.reset(seed=0)
     p = env.params
     assert len(env.agents) == p.scenario.num_uavs * 5

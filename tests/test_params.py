@@ -51,7 +51,7 @@ def test_preset_covers_every_run_field():
     ("uav.rotor_solidity", 0.05), ("uav.rotor_area_m2", 0.503),
     ("uav.fixed_wing_c1", 9.26e-4), ("uav.fixed_wing_c2", 2250.0),
     ("objective.eta", 0.05), ("scenario.placement", "clusters"), ("scenario.association", "cluster"),
-    ("reward.basis", "delta"),
+    ("reward.basis", "utility"),
 ])
 def test_paper_preset_matches_spec_table(key, value):
     section, name = key.split(".")
@@ -89,11 +89,11 @@ def test_overrides_as_dict_and_strings_agree():
 
 def test_string_coercion():
     p = load_params("paper", ["scenario.num_uavs=4", "scenario.num_mus=60", "compute.cpu_mu_max_hz=2e9",
-                              "uav.flight_model=paper", "reward.basis=utility", "scenario.num_slots=10.0"])
+                              "uav.flight_model=paper", "reward.basis=delta", "scenario.num_slots=10.0"])
     assert p.scenario.num_uavs == 4 and type(p.scenario.num_uavs) is int        # "3"-style → int
     assert p.compute.cpu_mu_max_hz == 2e9 and type(p.compute.cpu_mu_max_hz) is float  # "2e9" → float
     assert p.scenario.num_slots == 10 and type(p.scenario.num_slots) is int     # integral float → int
-    assert p.uav.flight_model == "paper" and p.reward.basis == "utility"
+    assert p.uav.flight_model == "paper" and p.reward.basis == "delta"
     q = load_params("paper", {"channel.rate_floor_bps": "1e9", "objective.eta": "0", "scenario.num_mus": "51"})
     assert q.channel.rate_floor_bps == 1e9 and type(q.channel.rate_floor_bps) is float
     assert q.objective.eta == 0.0 and type(q.objective.eta) is float             # "0" → float for a float field

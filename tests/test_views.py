@@ -195,7 +195,7 @@ def make_result(p, seed=0, all_ones=False, close_pair=False):
 
 
 def test_delta_reward_zero_first_then_difference():
-    p = small_params()
+    p = small_params("reward.basis=delta")
     _, r1 = make_result(p, seed=3)
     _, r2 = make_result(p, seed=4)
     np.testing.assert_array_equal(views.reward(r1, None, ("alpha",), p), np.zeros((K, 3)))

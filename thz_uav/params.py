@@ -166,8 +166,9 @@ class ObjectiveParams:
 class RewardParams:
     """Per-agent rewards (paper §IV-B, sign fixed so that lower cost is rewarded)."""
 
-    basis: str = "delta"
-    """``delta``: c_v(n−1) − c_v(n) (the paper's; 0 at the first slot); ``utility``: −c_v(n) / cost_scale."""
+    basis: str = "utility"
+    """``utility``: −c_v(n) / cost_scale (default, trains better); ``delta``: c_v(n−1) − c_v(n) (the paper's;
+    0 at the first slot)."""
     cost_scale: float = 10.0
     """Divisor of the cost in the ``utility`` basis."""
     zeta_ul: float = 1.0

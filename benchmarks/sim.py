@@ -4,7 +4,8 @@
 
 Everything is measured side by side in one run on the paper preset and printed as a table.
 Throughput counts scenario-slots per second (K scenarios advanced by one slot = K scenario-slots),
-for ``core.step`` alone and for ``core.step`` plus the agents' observations (what a training tick needs).
+for ``core.step`` alone and for ``core.step`` plus the agents' observations (what a training tick needs),
+from the median time per slot (robust to other load on a shared machine).
 """
 from __future__ import annotations
 
@@ -34,17 +35,16 @@ def bench_throughput(num_scenarios: int, num_slots: int, seed: int = 0) -> dict[
     timings = {}
     for with_obs in (False, True):
         core.reset(seed=seed)
-        done, elapsed = 0, 0.0
-        while done < num_slots:
+        samples = []
+        for done in range(num_slots):
             if core.truncated:
                 core.reset()
             start = time.perf_counter()
             core.step(actions[done % len(actions)])
             if with_obs:
                 views.observe(core)
-            elapsed += time.perf_counter() - start
-            done += 1
-        timings["step+obs" if with_obs else "step"] = elapsed / num_slots
+            samples.append(time.perf_counter() - start)
+        timings["step+obs" if with_obs else "step"] = float(np.median(samples))  # robust to a shared machine
     return {"K": K, "ms_per_slot": 1e3 * timings["step"], "ms_per_slot_obs": 1e3 * timings["step+obs"],
             "scenario_slots_per_s": K / timings["step"], "scenario_slots_per_s_obs": K / timings["step+obs"]}
 

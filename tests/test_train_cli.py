@@ -93,3 +93,25 @@ def test_evaluate_runs_and_baselines_with_common_random_numbers(tmp_path):
     out2 = tmp_path / "ev2"
     assert evaluate.main([str(run), "--episodes", "2", "--out", str(out2)]) == 0
     assert json.loads((out2 / "summary.json").read_text()) == summary  # evaluating twice: identical
+
+
+def test_ctrl_c_writes_a_checkpoint_and_resume_finishes(tmp_path):
+    import signal
+    import time
+
+    run = tmp_path / "interrupted"
+    argv = [a if a != "36" else "100000" for a in TINY]  # a budget far beyond what runs before the signal
+    proc = subprocess.Popen([sys.executable, "train.py", *argv, "--run-dir", str(run)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((run / "checkpoints").glob("checkpoint_*.pt")):
+        time.sleep(0.5)  # wait until training is under way (the first periodic checkpoint)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "continue with: python train.py --resume" in out
+    newest = sorted((run / "checkpoints").glob("checkpoint_*.pt"))[-1]
+    steps = int(newest.stem.split("_")[1])
+    assert 0 < steps < 100000 and (run / "history.csv").exists()
+    assert train.main(["--resume", str(run), "--total-steps", str(steps + 24), "--no-progress"]) == 0
+    assert (run / "models" / "w_ul.zip").exists()

@@ -31,10 +31,20 @@ def thz_rate_bps(share, bandwidth_hz, power_w, distance_m_, gain_ref_lin, absorp
     distance_m_: [...] in m; noise_w_per_hz: σ² in W/Hz. Returns [...] in bit/s.
     Limits: ω = 0 or p = 0 gives 0 (the limit ω log(1 + c/ω) → 0); never NaN for finite inputs.
     """
+    return rate_from_gain_bps(share, bandwidth_hz, power_w, path_gain_lin(distance_m_, gain_ref_lin, absorption_per_m),
+                              noise_w_per_hz)
+
+
+def rate_from_gain_bps(share, bandwidth_hz, power_w, gain_lin, noise_w_per_hz):
+    r"""The rate of :func:`thz_rate_bps` from a precomputed channel gain :math:`g = g_0 / (d^2 e^{a d})`:
+    :math:`R = \omega B \log_2(1 + p g / (\omega B \sigma^2))` (the uplink and downlink share one gain).
+
+    share [...] ω ≥ 0; bandwidth_hz B; power_w [...] ≥ 0; gain_lin [...] linear; noise_w_per_hz σ². Returns bit/s.
+    """
     share = np.maximum(np.asarray(share, dtype=np.float64), 0.0)
     power_w = np.maximum(np.asarray(power_w, dtype=np.float64), 0.0)
     band_hz = share * bandwidth_hz
-    received_w = power_w * path_gain_lin(distance_m_, gain_ref_lin, absorption_per_m)
+    received_w = power_w * gain_lin
     active = (band_hz > 0) & (received_w > 0)
     # ω B σ² underflows for subnormal shares: floor the noise and cap the SNR so the rate stays finite
     # (and → 0 as ω → 0); for any physical input neither bound is reached.

@@ -240,13 +240,16 @@ class SimCore:
         mask = self.mu_mask
 
         def clean(x, hi, shape):
-            x = np.broadcast_to(np.asarray(x, dtype=np.float64), shape)
-            x = np.nan_to_num(x, nan=0.0, posinf=hi, neginf=0.0)
-            return np.clip(x, 0.0, hi)
+            x = np.asarray(x, dtype=np.float64)
+            if not np.isfinite(x).all():  # the common case skips nan_to_num's extra passes
+                x = np.nan_to_num(x, nan=0.0, posinf=hi, neginf=0.0)
+            return np.broadcast_to(np.clip(x, 0.0, hi), shape)
 
         move = np.broadcast_to(np.asarray(actions.move_m, dtype=np.float64), (K, V, 2))
         big_m = 1e3 * p.scenario.area_side_m
-        move = np.clip(np.nan_to_num(move, nan=0.0, posinf=big_m, neginf=-big_m), -big_m, big_m)
+        if not np.isfinite(move).all():
+            move = np.nan_to_num(move, nan=0.0, posinf=big_m, neginf=-big_m)
+        move = np.clip(move, -big_m, big_m)
         return PhysicalActions(
             w_ul=np.where(mask, clean(actions.w_ul, BOUND_SHARE, (K, V, M)), 0.0),
             w_dl=np.where(mask, clean(actions.w_dl, BOUND_SHARE, (K, V, M)), 0.0),
@@ -279,10 +282,10 @@ class SimCore:
         # 4. links at the new positions
         mu_xy_m = self.padded_mu_xy_m
         dist_m = channel.distance_m(self.uav_xy_m[:, :, None, :], mu_xy_m, s.altitude_m)
-        link = dict(distance_m_=dist_m, gain_ref_lin=ch.gain_ref_lin, absorption_per_m=ch.absorption_per_m,
-                    noise_w_per_hz=ch.noise_w_per_hz)
-        rate_ul = channel.thz_rate_bps(w_ul, ch.bandwidth_ul_hz, np.where(mask, ch.power_ul_w, 0.0), **link)
-        rate_dl = channel.thz_rate_bps(w_dl, ch.bandwidth_dl_hz, p_dl_w, **link)
+        gain_lin = channel.path_gain_lin(dist_m, ch.gain_ref_lin, ch.absorption_per_m)  # same both ways
+        rate_ul = channel.rate_from_gain_bps(w_ul, ch.bandwidth_ul_hz, np.where(mask, ch.power_ul_w, 0.0), gain_lin,
+                                             ch.noise_w_per_hz)
+        rate_dl = channel.rate_from_gain_bps(w_dl, ch.bandwidth_dl_hz, p_dl_w, gain_lin, ch.noise_w_per_hz)
         task_bits = self.task_bits
         bits_local = computation.local_bits(task_bits, a.alpha)
         bits_mec = computation.offloaded_bits(task_bits, a.alpha)
@@ -290,7 +293,7 @@ class SimCore:
         t_dl = computation.transmit_delay_s(computation.result_bits(bits_mec, c.result_ratio), rate_dl, ch.rate_floor_bps)
 
         # P1.1: CPU frequencies for this slot's split
-        c_local, c_mec = self._p11.solve(bits_local, bits_mec, mask, t_ul + t_dl)
+        c_local, c_mec = self._p11.solve(bits_local, bits_mec, mask, t_ul + t_dl, check_inputs=False)
 
         # 5. delays and energies
         t_local = computation.compute_delay_s(bits_local, c.cycles_per_bit_mu, c_local)

@@ -285,7 +285,7 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
 
 
 def solve_p11_exact(bits_local, bits_offload, mask, compute: ComputeParams, eta: float,
-                    tol: float = 1e-12, max_iter: int = 100):
+                    tol: float = 1e-12, max_iter: int = 100, check_inputs: bool = True):
     r"""Exact P1.1 (sequential delay model), vectorised over every leading dimension.
 
     Local part: :math:`c_{in}^*` = :func:`local_cpu_hz` for every active MU. UAV part: the one-multiplier
@@ -296,7 +296,10 @@ def solve_p11_exact(bits_local, bits_offload, mask, compute: ComputeParams, eta:
     Returns (c_in_hz, c_mec_hz), both [..., M] float64 in Hz, 0 on padded slots.
     Raises ValueError if a UAV has more active MUs than its budget can give C_min each.
     """
-    d_in, d_mec, m = _as_inputs(bits_local, bits_offload, mask)
+    if check_inputs:
+        d_in, d_mec, m = _as_inputs(bits_local, bits_offload, mask)
+    else:  # the simulator's hot path: it hands over sanitised float64 arrays of one shape
+        d_mec, m = bits_offload, mask
     shape = m.shape
     M = shape[-1]
     c_in = np.where(m, local_cpu_hz(eta, compute), 0.0)
@@ -514,10 +517,11 @@ class P11Solver:
             self._cvxpy[M] = CvxpyP11Solver(M, self.compute, self.eta, self.delay_model)
         return self._cvxpy[M]
 
-    def solve(self, bits_local, bits_offload, mask, t_comm_s=None):
-        """(c_in_hz, c_mec_hz) [..., M] in Hz for [..., M] inputs; see :func:`solve_p11_exact`."""
+    def solve(self, bits_local, bits_offload, mask, t_comm_s=None, check_inputs: bool = True):
+        """(c_in_hz, c_mec_hz) [..., M] in Hz for [..., M] inputs; see :func:`solve_p11_exact`
+        (``check_inputs=False``: the caller guarantees float64 bits ≥ 0 and a bool mask of one shape)."""
         if self.method == "exact":
-            return solve_p11_exact(bits_local, bits_offload, mask, self.compute, self.eta)
+            return solve_p11_exact(bits_local, bits_offload, mask, self.compute, self.eta, check_inputs=check_inputs)
         M = np.shape(mask)[-1]
         return self.cvxpy_solver(M).solve(bits_local, bits_offload, mask, t_comm_s)
 

@@ -285,7 +285,7 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
 
 
 def solve_p11_exact(bits_local, bits_offload, mask, compute: ComputeParams, eta: float,
-                    tol: float = 1e-12, max_iter: int = 100, check_inputs: bool = True):
+                    tol: float = 1e-10, max_iter: int = 100, check_inputs: bool = True):
     r"""Exact P1.1 (sequential delay model), vectorised over every leading dimension.
 
     Local part: :math:`c_{in}^*` = :func:`local_cpu_hz` for every active MU. UAV part: the one-multiplier

@@ -56,8 +56,10 @@ GRID = [("rmappo", []), ("gmappo", []), ("fairness_w", []), ("fairness_p", []),
         ("fixed_alpha_0.3", ["train.algo=fixed_alpha", "train.fixed_alpha=0.3"]),
         ("fixed_alpha_0.5", ["train.algo=fixed_alpha", "train.fixed_alpha=0.5"]),
         ("fixed_alpha_0.7", ["train.algo=fixed_alpha", "train.fixed_alpha=0.7"]),
-        ("rmappo_mean", ["train.pooling=mean"])]
-"""(label, extra overrides) of every trained method; the label doubles as ``train.algo`` when no override sets it."""
+        ("rmappo_mean", ["train.pooling=mean", f"scenario.max_mus_per_uav={math.ceil(80 / 3)}"])]
+"""(label, extra overrides) of every trained method; the label doubles as ``train.algo`` when no override sets it.
+The pooled-encoder runs get M = 27 MU slots, enough for U = 80 with V = 3: the encoder takes any number of MUs,
+but the per-MU action heads fix M at training time."""
 
 BASELINES = ["fairness_all", "random", "optimization"]
 
@@ -158,22 +160,26 @@ def evaluate(run_dirs: list[Path], out: Path, episodes: int, overrides: list[str
     return json.loads((out / "summary.json").read_text())
 
 
-def generalisation(jobs: list[Job], out: Path, episodes: int, num_mus: list[int]) -> Path:
+def generalisation(jobs: list[Job], out: Path, episodes: int, num_mus: list[int], base_overrides: list[str]) -> Path:
     rows = []
     for u in num_mus:
         m = max(20, math.ceil(u / 3))
         sets = [f"scenario.num_mus={u}", f"scenario.max_mus_per_uav={m}"]
-        groups = {"rmappo_mean": [j.run_dir for j in jobs if j.name.startswith("rmappo_mean") and j.finished]}
+        groups = {}
+        if u <= 80:  # the pooled runs keep their M = 27 slots
+            groups["rmappo_mean"] = ([j.run_dir for j in jobs if j.name.startswith("rmappo_mean") and j.finished],
+                                     [f"scenario.num_mus={u}"])
         if m == 20:  # the concat encoder's M is fixed at training time
-            groups["rmappo"] = [j.run_dir for j in jobs if j.name.startswith("rmappo__") and j.finished]
-        for label, dirs in groups.items():
+            groups["rmappo"] = ([j.run_dir for j in jobs if j.name.startswith("rmappo__") and j.finished], sets)
+        for label, (dirs, run_sets) in groups.items():
             if not dirs:
                 continue
-            summary = evaluate(dirs, out / f"U{u}_{label}", episodes, sets, baselines=[])
+            summary = evaluate(dirs, out / f"U{u}_{label}", episodes, run_sets, baselines=[])
             body = next(iter(summary["methods"].values()))
             rows.append({"method": label, "num_mus": u, "utility_mean": body["utility"]["mean"],
                          "utility_ci95": body["utility"]["ci95"], "cost_per_mu": body["cost"]["mean"] / u})
-        summary = evaluate([], out / f"U{u}_baselines", episodes, sets, baselines=["fairness_all", "optimization"])
+        summary = evaluate([], out / f"U{u}_baselines", episodes, base_overrides + sets,
+                           baselines=["fairness_all", "optimization"])
         for label, body in summary["methods"].items():
             rows.append({"method": label, "num_mus": u, "utility_mean": body["utility"]["mean"],
                          "utility_ci95": body["utility"]["ci95"], "cost_per_mu": body["cost"]["mean"] / u})
@@ -331,7 +337,7 @@ def main(argv=None) -> int:
     sim_overrides = [o for o in budget["overrides"] if not o.startswith(("train.", "eval."))]
     main_runs = [j.run_dir for j in done if not j.name.startswith("rmappo_mean")]
     eval_summary = evaluate(main_runs, out / "eval", budget["eval_episodes"], [])
-    generalisation(jobs, out / "generalisation", budget["eval_episodes"], budget["num_mus"])
+    generalisation(jobs, out / "generalisation", budget["eval_episodes"], budget["num_mus"], sim_overrides)
     tradeoff(out / "tradeoff", budget["eval_episodes"], budget["etas"], sim_overrides)
     from plots import all as all_plots
 

@@ -62,7 +62,7 @@ import numpy as np
 
 from thz_uav import channel, computation, views
 from thz_uav.baselines import BaselinePolicy, _budget_action
-from thz_uav.core import BOUND_SHARE, _scale_to_budget
+from thz_uav.core import BOUND_SHARE, _scale_to_budget, mu_slot_quantities
 from thz_uav.mobility import limit_move_m
 from thz_uav.p11 import local_cpu_hz, make_p11_solver, solve_p11_exact
 from thz_uav.params import Params, validate
@@ -103,25 +103,11 @@ def slot_cost(params: Params, distance_m, task_bits, mask, w_ul, w_dl, p_dl_w, a
     alpha = clean(alpha, 1.0)
     task_bits = np.where(mask, np.asarray(task_bits, dtype=np.float64), 0.0)
     distance_m = np.where(mask, np.asarray(distance_m, dtype=np.float64), params.scenario.altitude_m)  # padded: any
-    link = dict(distance_m_=distance_m, gain_ref_lin=ch.gain_ref_lin,
-                absorption_per_m=ch.absorption_per_m, noise_w_per_hz=ch.noise_w_per_hz)
-    rate_ul = channel.thz_rate_bps(w_ul, ch.bandwidth_ul_hz, np.where(mask, ch.power_ul_w, 0.0), **link)
-    rate_dl = channel.thz_rate_bps(w_dl, ch.bandwidth_dl_hz, p_dl_w, **link)
-    bits_local = computation.local_bits(task_bits, alpha)
-    bits_mec = computation.offloaded_bits(task_bits, alpha)
-    t_ul = computation.transmit_delay_s(bits_mec, rate_ul, ch.rate_floor_bps)
-    t_dl = computation.transmit_delay_s(computation.result_bits(bits_mec, c.result_ratio), rate_dl, ch.rate_floor_bps)
     if c_local_hz is None or c_mec_hz is None:
         p11 = make_p11_solver(params) if p11 is None else p11
-        c_local_hz, c_mec_hz = p11.solve(bits_local, bits_mec, mask, t_ul + t_dl)
-    t_local = computation.compute_delay_s(bits_local, c.cycles_per_bit_mu, c_local_hz)
-    t_mec = computation.compute_delay_s(bits_mec, c.cycles_per_bit_uav, c_mec_hz)
-    delay = np.where(mask, computation.task_delay_s(t_local, t_ul, t_mec, t_dl, c.delay_model), 0.0)
-    e_local = computation.compute_energy_j(bits_local, c.cycles_per_bit_mu, c_local_hz, c.capacitance_mu)
-    e_mec = computation.compute_energy_j(bits_mec, c.cycles_per_bit_uav, c_mec_hz, c.capacitance_uav)
-    e_ul = computation.transmit_energy_j(t_ul, ch.power_ul_w)
-    e_dl = computation.transmit_energy_j(t_dl, p_dl_w)
-    energy_j = np.sum(e_local + e_ul + e_mec + e_dl, axis=-1)
+    q = mu_slot_quantities(params, distance_m, task_bits, mask, w_ul, w_dl, p_dl_w, alpha, p11, c_local_hz, c_mec_hz)
+    energy_j = np.sum(q["e_local_j"] + q["e_ul_j"] + q["e_mec_j"] + q["e_dl_j"], axis=-1)
+    delay = q["delay_s"]
     return computation.uav_cost(eta, energy_j, delay.sum(axis=-1))
 
 

@@ -97,6 +97,39 @@ class SlotResult:
         return -self.cost.sum(axis=-1)
 
 
+def mu_slot_quantities(params: Params, distance_m: np.ndarray, task_bits: np.ndarray, mask: np.ndarray,
+                       w_ul: np.ndarray, w_dl: np.ndarray, p_dl_w: np.ndarray, alpha: np.ndarray, p11_solver,
+                       c_local_hz: np.ndarray | None = None, c_mec_hz: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Every per-MU quantity of one slot ``[..., M]`` from feasible allocations (budgets already met).
+
+    Rates at the given distances, the task split, transmission delays (with the rate floor), the CPU
+    frequencies from P1.1 (unless given), computation delays, the task delay and the four energies; 0 in
+    padded slots. Shared by :meth:`SimCore.step` and the optimisation reference, so both see one model.
+    """
+    ch, c = params.channel, params.compute
+    gain_lin = channel.path_gain_lin(distance_m, ch.gain_ref_lin, ch.absorption_per_m)  # same both ways
+    rate_ul = channel.rate_from_gain_bps(w_ul, ch.bandwidth_ul_hz, np.where(mask, ch.power_ul_w, 0.0), gain_lin,
+                                         ch.noise_w_per_hz)
+    rate_dl = channel.rate_from_gain_bps(w_dl, ch.bandwidth_dl_hz, p_dl_w, gain_lin, ch.noise_w_per_hz)
+    bits_local = computation.local_bits(task_bits, alpha)
+    bits_mec = computation.offloaded_bits(task_bits, alpha)
+    t_ul = computation.transmit_delay_s(bits_mec, rate_ul, ch.rate_floor_bps)
+    t_dl = computation.transmit_delay_s(computation.result_bits(bits_mec, c.result_ratio), rate_dl, ch.rate_floor_bps)
+    if c_local_hz is None or c_mec_hz is None:  # P1.1 for this slot's split
+        c_local_hz, c_mec_hz = p11_solver.solve(bits_local, bits_mec, mask, t_ul + t_dl, check_inputs=False)
+    t_local = computation.compute_delay_s(bits_local, c.cycles_per_bit_mu, c_local_hz)
+    t_mec = computation.compute_delay_s(bits_mec, c.cycles_per_bit_uav, c_mec_hz)
+    return {
+        "rate_ul_bps": rate_ul, "rate_dl_bps": rate_dl, "c_local_hz": c_local_hz, "c_mec_hz": c_mec_hz,
+        "t_local_s": t_local, "t_ul_s": t_ul, "t_mec_s": t_mec, "t_dl_s": t_dl,
+        "delay_s": np.where(mask, computation.task_delay_s(t_local, t_ul, t_mec, t_dl, c.delay_model), 0.0),
+        "e_local_j": computation.compute_energy_j(bits_local, c.cycles_per_bit_mu, c_local_hz, c.capacitance_mu),
+        "e_mec_j": computation.compute_energy_j(bits_mec, c.cycles_per_bit_uav, c_mec_hz, c.capacitance_uav),
+        "e_ul_j": computation.transmit_energy_j(t_ul, ch.power_ul_w),
+        "e_dl_j": computation.transmit_energy_j(t_dl, p_dl_w),
+    }
+
+
 def _scale_to_budget(amount: np.ndarray, budget: float) -> tuple[np.ndarray, np.ndarray]:
     """Scale ``[..., M]`` amounts so their sum is ≤ budget; return (scaled, excess ``[...]`` ≥ 0)."""
     total = amount.sum(axis=-1)
@@ -282,27 +315,11 @@ class SimCore:
         # 4. links at the new positions
         mu_xy_m = self.padded_mu_xy_m
         dist_m = channel.distance_m(self.uav_xy_m[:, :, None, :], mu_xy_m, s.altitude_m)
-        gain_lin = channel.path_gain_lin(dist_m, ch.gain_ref_lin, ch.absorption_per_m)  # same both ways
-        rate_ul = channel.rate_from_gain_bps(w_ul, ch.bandwidth_ul_hz, np.where(mask, ch.power_ul_w, 0.0), gain_lin,
-                                             ch.noise_w_per_hz)
-        rate_dl = channel.rate_from_gain_bps(w_dl, ch.bandwidth_dl_hz, p_dl_w, gain_lin, ch.noise_w_per_hz)
         task_bits = self.task_bits
-        bits_local = computation.local_bits(task_bits, a.alpha)
-        bits_mec = computation.offloaded_bits(task_bits, a.alpha)
-        t_ul = computation.transmit_delay_s(bits_mec, rate_ul, ch.rate_floor_bps)
-        t_dl = computation.transmit_delay_s(computation.result_bits(bits_mec, c.result_ratio), rate_dl, ch.rate_floor_bps)
-
-        # P1.1: CPU frequencies for this slot's split
-        c_local, c_mec = self._p11.solve(bits_local, bits_mec, mask, t_ul + t_dl, check_inputs=False)
-
-        # 5. delays and energies
-        t_local = computation.compute_delay_s(bits_local, c.cycles_per_bit_mu, c_local)
-        t_mec = computation.compute_delay_s(bits_mec, c.cycles_per_bit_uav, c_mec)
-        delay = np.where(mask, computation.task_delay_s(t_local, t_ul, t_mec, t_dl, c.delay_model), 0.0)
-        e_local = computation.compute_energy_j(bits_local, c.cycles_per_bit_mu, c_local, c.capacitance_mu)
-        e_mec = computation.compute_energy_j(bits_mec, c.cycles_per_bit_uav, c_mec, c.capacitance_uav)
-        e_ul = computation.transmit_energy_j(t_ul, ch.power_ul_w)
-        e_dl = computation.transmit_energy_j(t_dl, p_dl_w)
+        q = mu_slot_quantities(p, dist_m, task_bits, mask, w_ul, w_dl, p_dl_w, a.alpha, self._p11)
+        c_local, c_mec, rate_ul, rate_dl = q["c_local_hz"], q["c_mec_hz"], q["rate_ul_bps"], q["rate_dl_bps"]
+        t_local, t_ul, t_mec, t_dl, delay = q["t_local_s"], q["t_ul_s"], q["t_mec_s"], q["t_dl_s"], q["delay_s"]
+        e_local, e_ul, e_mec, e_dl = q["e_local_j"], q["e_ul_j"], q["e_mec_j"], q["e_dl_j"]
         e_fly = energy.flight_energy_j(speed_mps, u, s.slot_s)
         energy_j = e_fly + np.sum(e_local + e_ul + e_mec + e_dl, axis=-1)
         delay_sum = delay.sum(axis=-1)

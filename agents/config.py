@@ -56,7 +56,7 @@ class TrainParams:
     """Gradient clipping norm."""
     log_std_init: float = -2.0
     """Initial log standard deviation of the Gaussian policies (SB3's default 0 explores with std 1, which
-    with per-MU shares mapped to [0, 1] starts far over budget; measured worse, see the README)."""
+    with per-MU shares mapped to [0, 1] starts far over budget; −1 and −2 compared in the README)."""
     hidden_units: int = 256
     """Units per hidden layer of the policy and value heads (Table II)."""
     hidden_layers: int = 2

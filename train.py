@@ -3,15 +3,14 @@
     python train.py                                   # RMAPPO on configs/paper.yaml, seed 0
     python train.py --algo gmappo --seed 1
     python train.py --algo fixed_alpha --alpha 0.3
-    python train.py --set train.total_steps=20000 --set reward.basis=utility
+    python train.py --set train.total_steps=20000 --set reward.basis=delta
     python train.py --resume runs/rmappo__s0__20261214-170000  # continue an interrupted run
 
 The run folder (default ``runs/{algo}__s{seed}__{time}``) receives ``config.yaml`` (everything
-resolved), ``tb/`` (TensorBoard: ``tensorboard --logdir runs``), ``checkpoints/``, ``models/<agent>.zip``
+resolved), ``tb/`` (TensorBoard: ``tensorboard --logdir runs``), ``checkpoints/``, ``models/<agent>.zip``,
 ``history.csv`` (one row per training episode: each agent's reward and penalty, the network's utility,
 energy, delay, QoS and violation rates) and ``eval/`` (``summary.json`` and per-slot traces of the final
-policies). Ctrl-C writes a checkpoint
-and exits; ``--resume`` continues the same run to its budget.
+policies). Ctrl-C writes a checkpoint and exits; ``--resume`` continues the same run to its budget.
 """
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """Reproduce §V of the paper and go past it: train the grid, evaluate, draw every figure, write RESULTS.md.
 
     python reproduce.py --budget smoke                 # a few minutes (what CI runs)
-    python reproduce.py --budget quick --jobs 2        # the whole grid, 3 seeds, under an hour on 2 cores
+    python reproduce.py --budget quick --jobs 2        # the whole grid, 3 seeds, 100,000 steps, under an hour on 2 cores
     python reproduce.py --budget paper --seeds 5       # the paper's 200,000-step budget
     python reproduce.py --budget quick --backend ray   # the same jobs on a Ray cluster (RAY_ADDRESS)
 
@@ -45,7 +45,7 @@ BUDGETS = {
     "smoke": {"overrides": ["scenario.num_slots=10", "train.total_steps=480", "train.rollout_transitions=240",
                             "train.batch_size=48", "eval.episodes=2"],
               "seeds": 1, "eval_episodes": 2, "num_mus": [20, 50, 80], "etas": [0.05, 0.5]},
-    "quick": {"overrides": ["train.total_steps=50000"], "seeds": 3, "eval_episodes": 10,
+    "quick": {"overrides": ["train.total_steps=100000"], "seeds": 3, "eval_episodes": 10,
               "num_mus": [20, 35, 50, 65, 80], "etas": [0.01, 0.05, 0.2, 0.5, 0.9]},
     "paper": {"overrides": [], "seeds": 3, "eval_episodes": 20,
               "num_mus": [20, 35, 50, 65, 80], "etas": [0.01, 0.05, 0.2, 0.5, 0.9]},
@@ -82,7 +82,10 @@ class Job:
 
     @property
     def finished(self) -> bool:
-        return (self.run_dir / "eval" / "summary.json").exists()
+        """Trained and evaluated with exactly these arguments (a budget change re-runs the job)."""
+        spec = self.run_dir / "job.json"
+        return ((self.run_dir / "eval" / "summary.json").exists() and spec.exists()
+                and json.loads(spec.read_text()) == self.args)
 
 
 def make_jobs(budget: str, seeds: int, runs_root: Path, logs: Path) -> list[Job]:
@@ -115,8 +118,10 @@ def run_jobs(jobs: list[Job], workers: int, backend: str) -> None:
         return
     for j in pending:
         j.log.parent.mkdir(parents=True, exist_ok=True)
-        if j.run_dir.exists():  # an unfinished attempt: start it afresh (a resume would need its checkpoint)
+        if j.run_dir.exists():  # an unfinished or outdated attempt: start it afresh
             shutil.rmtree(j.run_dir)
+        j.run_dir.mkdir(parents=True)
+        (j.run_dir / "job.json").write_text(json.dumps(j.args))
     print(f"running {len(pending)} job(s) ({len(jobs) - len(pending)} already finished) on {backend} with {workers} worker(s)")
     if backend == "ray":
         import ray

@@ -59,9 +59,14 @@ def make_all(run_dirs=(), eval_dir=None, out_dir=DEFAULT_OUT, generalisation_csv
         return path
 
     def need_runs():
-        if not trained:
-            raise FileNotFoundError("no run folder with history.csv given")
-        return trained
+        """Fig. 6 shows RMAPPO's five agents and GMAPPO's (the paper's encoder: concat pooling)."""
+        from thz_uav.params import read_yaml
+
+        runs = [r for r in trained if run_method(r) in ("rmappo", "gmappo")
+                and read_yaml(r / "config.yaml").get("train", {}).get("pooling", "concat") == "concat"]
+        if not runs:
+            raise FileNotFoundError("no RMAPPO or GMAPPO run folder with history.csv given")
+        return runs
 
     jobs = {
         "fig06_rewards": lambda: plot_rewards(need_runs(), out_dir),

@@ -232,6 +232,11 @@ def _paired(per_slot, ours: str, other: str, metric: str, higher_is_better: bool
     return mean_ci95(values)
 
 
+def _budget_steps(budget: str) -> str:
+    steps = [o.split("=", 1)[1] for o in BUDGETS[budget]["overrides"] if o.startswith("train.total_steps=")]
+    return f"{int(steps[0]):,}" if steps else "200,000"
+
+
 def _fmt(result) -> str:
     if result is None:
         return "n/a"
@@ -246,7 +251,8 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
     per_slot = pd.read_csv(out / "eval" / "per_slot.csv")
     methods = eval_summary["methods"]
     lines = [f"# Results ({budget} budget, {seeds} training seed(s))", "",
-             f"Produced by `{command}` in {minutes:.0f} minutes on a 2-core CPU machine. "
+             f"Produced by `{command}` in {minutes:.0f} minutes on a 2-core CPU machine, "
+             f"{_budget_steps(budget)} training steps per run (the paper: 200,000). "
              f"Evaluation: {eval_summary['episodes_per_seed']} episodes × seeds {eval_summary['seeds']}, the same "
              "episodes for every method (common random numbers). ± is a 95 % confidence half-width over "
              "episodes (paired differences for the improvements).", ""]
@@ -280,11 +286,16 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
     for alpha, claim in (("0.3", "+30.45 %"), ("0.5", "+13.97 %"), ("0.7", "+5.22 %")):
         row(f"utility vs fixed α = {alpha}", claim, _paired(per_slot, "rmappo", f"fixed_alpha_{alpha}", "cost", False))
     gap = _paired(per_slot, "optimization", "rmappo", "cost", False)
+    if gap is None:
+        gap_text = "not evaluated"
+    elif gap[0] > 0:
+        gap_text = (f"the reference's cost is {gap[0]:.2f} % ± {gap[1]:.2f} below RMAPPO's, although it hovers at the "
+                    "cluster centroid (168.5 W) while a learned trajectory may fly at the rotary wing's economical speed")
+    else:
+        gap_text = (f"RMAPPO's cost is {-gap[0]:.2f} % ± {gap[1]:.2f} below the reference's: the reference hovers at the "
+                    "centroid (168.5 W) while the learned trajectory flies at the rotary wing's economical speed")
     lines += ["", "## Beyond the paper", "",
-              f"- **Gap to the optimisation reference** (centroid trajectory, BCD over ω, p, α, c each slot): the "
-              f"reference's cost is {_fmt(gap)} lower than RMAPPO's (negative: RMAPPO is better, which happens "
-              "because the reference hovers at the centroid while a learned trajectory can fly at the rotary "
-              "wing's most economical speed)."]
+              f"- **Gap to the optimisation reference** (centroid trajectory, BCD over ω, p, α, c each slot): {gap_text}."]
     hist = []
     for j in jobs:
         if j.name.startswith("rmappo__") and (j.run_dir / "history.csv").exists():

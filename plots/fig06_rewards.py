@@ -2,7 +2,7 @@
 
     python -m plots.fig06_rewards runs/rmappo__s0__* runs/rmappo__s1__* runs/gmappo__s0__* [--cumulative]
 
-Reads ``history.csv`` (``<agent>/reward``: the agent's mean reward per transition in that training episode).
+Reads ``history.csv`` (``<agent>/reward``: the agent's episode return, summed over the episode's slots and averaged over the UAV rows).
 Runs of one algorithm are aligned on the episode index and drawn as mean ± 95 % CI across runs.
 """
 from __future__ import annotations
@@ -75,7 +75,7 @@ def plot_rewards(run_dirs, out_dir=DEFAULT_OUT, smooth: int = 10, cumulative: bo
                 if len(values) > 1:
                     ax.fill_between(episodes, mean - half, mean + half, color=color, alpha=style.BAND_ALPHA, lw=0)
         ax.set_xlabel("training episode")
-        what = "cumulative reward" if cumulative else "reward per transition"
+        what = "cumulative episode reward" if cumulative else "episode reward per UAV"
         ax.set_ylabel(what + (f"\n({smooth}-episode moving mean)" if smooth > 1 and not cumulative else ""))
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         note = ", ".join(f"{style.method_label(m)}: {runs[m]} run{'s' if runs[m] > 1 else ''}" for m in methods)

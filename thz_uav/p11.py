@@ -252,6 +252,19 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
     # λ = w((1−η)/r² − 2ηq r), and max(C_min, ·) keeps convexity), so every Newton point
     # λ − (S(λ) − C)/S'(λ) is a lower bound of λ*, from either side; iterates approach λ* from below.
     lam = np.ones_like(s0)  # λ / λ0; λ0 is an upper bound of λ* (S ≤ C there), exact for η = 0
+    if eta > 0 and math.isfinite(c_free):
+        # One Newton step in s on the first-order model r_u ≈ s k_u (1 − ρ_u³ / 2), ρ_u = s k_u / c_free
+        # (x³ + x²/ρ² = 1 gives x ≈ ρ (1 − ρ³ / 2)): the start's error drops from O(ρ³) to O(ρ⁶), which
+        # saves one of the (costly) root evaluations below. Only a starting point: the loop is unchanged.
+        sk = k * s0[:, None]
+        free = a & (sk > cmin)
+        rho3 = np.where(free, (sk / c_free) ** 3, 0.0)
+        g = -0.5 * np.sum(sk * rho3, axis=-1)
+        dg = np.sum(np.where(free, k * (1.0 - 2.0 * rho3), 0.0), axis=-1)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            s1 = s0 - g / dg
+            start = (s0 / s1) ** 2
+        lam = np.where(np.isfinite(start) & (start > 0) & (start <= 1.0) & (dg > 0), start, lam)
     lo = np.zeros_like(lam)  # evaluated bracket: S(lo) > C (lo = 0: not slack), S(hi) < C
     hi = np.full_like(lam, np.inf)
     if eta > 0:  # tangent at λ = 0: S(0) = n c_free, S'(0) = −Σ 1 / (6 η q_v w_u); best near slack
@@ -285,7 +298,7 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
 
 
 def solve_p11_exact(bits_local, bits_offload, mask, compute: ComputeParams, eta: float,
-                    tol: float = 1e-10, max_iter: int = 100, check_inputs: bool = True):
+                    tol: float = 1e-9, max_iter: int = 100, check_inputs: bool = True):
     r"""Exact P1.1 (sequential delay model), vectorised over every leading dimension.
 
     Local part: :math:`c_{in}^*` = :func:`local_cpu_hz` for every active MU. UAV part: the one-multiplier

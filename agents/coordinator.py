@@ -182,10 +182,12 @@ class Coordinator:
                    policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0)
 
     # ------------------------------------------------------------------ acting
-    def act(self, raw_obs: dict[str, np.ndarray], deterministic: bool = False):
+    def act(self, raw_obs: dict[str, np.ndarray], deterministic: bool = False,
+            norm_obs: dict[str, np.ndarray] | None = None):
         """Every agent's action for the observation rows: (blocks for the core, per-agent rollout data)."""
         K, V = self.core.num_scenarios, self.params.scenario.num_uavs
-        norm_obs = self.normalizer(raw_obs) if self.models else None
+        if norm_obs is None and self.models:
+            norm_obs = self.normalizer(raw_obs)
         blocks, rollout = {}, {}
         for spec in self.specs:
             if spec.learnable:
@@ -205,14 +207,16 @@ class Coordinator:
     def tick(self) -> None:
         """One slot of every scenario: act, step the core, store each model's transition."""
         p = self.params
-        blocks, rollout = self.act(self._raw_obs)
+        # the models' _last_obs is this tick's observation, already normalised at the end of the last tick
+        last_obs = next(iter(self.models.values()))._last_obs if self.models else None
+        blocks, rollout = self.act(self._raw_obs, norm_obs=last_obs)
         start = time.perf_counter()
         result = self.core.step(views.to_physical(blocks, p))
         self.sim_seconds += time.perf_counter() - start
         rewards = {}
+        base = views.base_reward(result, self._prev_cost, p)  # shared by every agent
         for spec in self.specs:
             if spec.learnable:
-                base = views.base_reward(result, self._prev_cost, p)
                 pen = views.penalty(result, spec.resources, p)
                 rewards[spec.name] = (base - pen).reshape(-1).astype(np.float32)
                 self._episode_rewards[spec.name] += rewards[spec.name]

@@ -174,10 +174,11 @@ class MecUavParallelEnv(ParallelEnv):
         self._prev_cost = result.cost
         rewards, infos = {}, {}
         info = slot_info(result, p)
+        penalties = {r: views.penalty(result, (r,), p)[0] for r in views.RESOURCES}  # once per resource
         for agent in self.agents:
             v_str, r = agent[3:].split("_", 1)
             v = int(v_str)
-            rewards[agent] = float(base[0, v] - views.penalty(result, (r,), p)[0, v])
+            rewards[agent] = float(base[0, v] - penalties[r][v])
             infos[agent] = info
         truncated = bool(result.truncated)
         terminations = {a: False for a in self.agents}

@@ -10,8 +10,16 @@ def distance_m(uav_xy_m, mu_xy_m, altitude_m):
     uav_xy_m, mu_xy_m: [..., 2] horizontal positions in m (broadcast against each other).
     altitude_m: scalar H in m. Returns [...] in m, always ≥ H.
     """
-    delta = np.asarray(uav_xy_m, dtype=np.float64) - np.asarray(mu_xy_m, dtype=np.float64)
-    return np.sqrt(altitude_m**2 + np.sum(delta**2, axis=-1))
+    uav_xy_m = np.asarray(uav_xy_m, dtype=np.float64)
+    mu_xy_m = np.asarray(mu_xy_m, dtype=np.float64)
+    # component by component: a numpy sum over an axis of length 2 costs ~5x these few passes
+    dx = uav_xy_m[..., 0] - mu_xy_m[..., 0]
+    dy = uav_xy_m[..., 1] - mu_xy_m[..., 1]
+    dx *= dx
+    dy *= dy
+    dx += dy
+    dx += float(altitude_m) ** 2
+    return np.sqrt(dx)
 
 
 def path_gain_lin(distance_m_, gain_ref_lin, absorption_per_m):

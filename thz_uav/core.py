@@ -208,7 +208,7 @@ class SimCore:
         # per-UAV padded views, gathered once per episode (positions again after each MU move)
         self._tasks_padded = np.where(self.mu_mask[:, None], self._gather(self._tasks_bits.transpose(0, 2, 1))
                                       .transpose(0, 3, 1, 2), 0.0)  # [K, N + 1, V, M]
-        self._mu_xy_padded = self._gather(self.mu_xy_m)
+        self._mu_xy_padded = self._padded_positions()
         self.slot = 0
         self._reset_done = True
 
@@ -252,6 +252,12 @@ class SimCore:
         idx = np.where(self.mu_mask, self.slot_mu, 0)
         return per_mu[np.arange(K)[:, None, None], idx]
 
+    def _padded_positions(self) -> np.ndarray:
+        """MU positions ``[K, V, M, 2]`` in m along ``slot_mu``, 0 in padded slots (read-only: results share it)."""
+        xy = np.where(self.mu_mask[..., None], self._gather(self.mu_xy_m), 0.0)
+        xy.flags.writeable = False
+        return xy
+
     @property
     def task_bits(self) -> np.ndarray:
         """Current slot's task sizes D_pre ``[K, V, M]`` in bits (0 in padded slots)."""
@@ -259,8 +265,8 @@ class SimCore:
 
     @property
     def padded_mu_xy_m(self) -> np.ndarray:
-        """MU positions ``[K, V, M, 2]`` in m (padded slots hold their UAV's position)."""
-        return np.where(self.mu_mask[..., None], self._mu_xy_padded, self.uav_xy_m[:, :, None, :])
+        """MU positions ``[K, V, M, 2]`` in m (0 in padded slots; read-only)."""
+        return self._mu_xy_padded
 
     @property
     def truncated(self) -> bool:
@@ -313,8 +319,9 @@ class SimCore:
         close = mobility.too_close(self.uav_xy_m, u.separation_min_m)
 
         # 4. links at the new positions
-        mu_xy_m = self.padded_mu_xy_m
-        dist_m = channel.distance_m(self.uav_xy_m[:, :, None, :], mu_xy_m, s.altitude_m)
+        mu_xy_m = self._mu_xy_padded
+        # padded slots: the distance to the point under the UAV (H), so that every gain stays finite
+        dist_m = np.where(mask, channel.distance_m(self.uav_xy_m[:, :, None, :], mu_xy_m, s.altitude_m), s.altitude_m)
         task_bits = self.task_bits
         q = mu_slot_quantities(p, dist_m, task_bits, mask, w_ul, w_dl, p_dl_w, a.alpha, self._p11)
         c_local, c_mec, rate_ul, rate_dl = q["c_local_hz"], q["c_mec_hz"], q["rate_ul_bps"], q["rate_dl_bps"]
@@ -340,7 +347,7 @@ class SimCore:
         self.slot += 1
         if s.mobility == "random_walk":
             self.mu_xy_m = np.clip(self.mu_xy_m + self._mu_walk_m[:, self.slot], 0.0, s.area_side_m)
-            self._mu_xy_padded = self._gather(self.mu_xy_m)
+            self._mu_xy_padded = self._padded_positions()
         result.truncated = self.truncated
         return result
 

@@ -4,13 +4,19 @@ from __future__ import annotations
 import numpy as np
 
 
+def norm_xy(xy) -> np.ndarray:
+    """Euclidean norm of [..., 2] vectors -> [...] (component by component, faster than a length-2 reduction)."""
+    xy = np.asarray(xy, dtype=np.float64)
+    return np.sqrt(xy[..., 0] * xy[..., 0] + xy[..., 1] * xy[..., 1])
+
+
 def limit_move_m(move_m, max_step_m):
     r"""Scale each displacement down to at most ``max_step_m`` = V_max τ (C15), keeping its direction.
 
     move_m: [..., 2] requested (Δx, Δy) in m. Returns [..., 2] with ‖·‖ ≤ max_step_m.
     """
     move_m = np.asarray(move_m, dtype=np.float64)
-    norm_m = np.linalg.norm(move_m, axis=-1, keepdims=True)
+    norm_m = norm_xy(move_m)[..., None]
     scale = np.where(norm_m > max_step_m, max_step_m / np.where(norm_m > 0, norm_m, 1.0), 1.0)
     return move_m * scale
 
@@ -21,7 +27,7 @@ def move_uavs_m(uav_xy_m, move_m, max_step_m, area_side_m):
     Returns (new_xy_m, travelled_m), travelled_m [...] the distance actually flown (≤ max_step_m).
     """
     new_xy_m = np.clip(np.asarray(uav_xy_m, dtype=np.float64) + limit_move_m(move_m, max_step_m), 0.0, area_side_m)
-    travelled_m = np.linalg.norm(new_xy_m - uav_xy_m, axis=-1)
+    travelled_m = norm_xy(new_xy_m - uav_xy_m)
     return new_xy_m, travelled_m
 
 
@@ -29,7 +35,7 @@ def pairwise_distance_m(uav_xy_m):
     """Horizontal distances between UAVs: [..., V, 2] -> [..., V, V] in m (UAVs share the altitude)."""
     uav_xy_m = np.asarray(uav_xy_m, dtype=np.float64)
     delta = uav_xy_m[..., :, None, :] - uav_xy_m[..., None, :, :]
-    return np.sqrt(np.sum(delta**2, axis=-1))
+    return norm_xy(delta)
 
 
 def too_close(uav_xy_m, separation_min_m):

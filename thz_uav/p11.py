@@ -44,7 +44,10 @@ _SMOOTH_MIN_P = 2.45
 """Exponent of the smooth-min start of the cubic's Newton iterations (exact at ρ = 1 to 3 digits)."""
 
 _CUBIC_NEWTON_STEPS = 3
-"""Newton steps of the per-user cubic; from the smooth-min start 3 reach ~1e-16 for any ρ."""
+"""Newton steps of the per-user cubic; from the smooth-min start (≤ 1.3 % off) 3 reach ~3e-16 for any ρ."""
+
+_RHO_MIN, _RHO_MAX = 1e-50, 1e50
+"""ρ range of the Newton iterations; outside it the root is x = ρ (below) or x = 1 (above) to double precision."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -166,31 +169,48 @@ def _project_budget(c_mec, mask, cpu_min_hz: float, cpu_max_hz: float):
     return c_mec
 
 
-def _cubic_root(t, eta: float, c_free: float):
-    r"""Positive root r of :math:`2\eta q r^3 + r^2 / t^2 = 1 - \eta` and :math:`s\,dr/ds = r / (1.5 x \rho^2 + 1)`.
+def _cubic_root(rho_true):
+    r"""Positive root x of :math:`x^3 + x^2/\rho^2 = 1` and :math:`\rho\,dx/d\rho = x / (1.5 x \rho^2 + 1)`.
 
-    t = s σ_u [Hz] (s = λ^{-1/2}, σ_u = (β_v D_mec)^{1/2}) > 0, any shape. In x = r / c_free,
-    ρ = (1 − η)^{1/2} t / c_free the equation is x³ + x²/ρ² = 1 (unique positive root, below min(1, ρ));
-    Newton from a smooth-min start, a fixed number of vectorised steps. η = 0: r = t exactly.
+    ρ ≥ 0, any shape (ρ = 0 gives x = 0). The root is unique, below min(1, ρ); it is found by Newton from a
+    smooth-min start, a fixed number of vectorised steps written in as few array operations as possible
+    (this is the simulator's innermost loop). The caller scales: r = c_free x solves
+    :math:`2\eta q r^3 + r^2 / t^2 = 1 - \eta` for ρ = (1 − η)^{1/2} t / c_free.
     """
-    if eta == 0.0:
-        return t, t
-    rho_true = math.sqrt(1.0 - eta) * t / c_free
     # Far tails: ρ < 1e-50 gives x = ρ (the cubic term is < 1e-150 of the quadratic one), ρ > 1e50 gives
-    # x = 1 to double precision; clamping keeps 1/ρ and ρ² finite for absurd inputs.
-    rho = np.clip(rho_true, 1e-50, 1e50)
+    # x = 1 to double precision; clamping keeps 1/ρ² and ρ² finite for any input.
+    rho = np.maximum(rho_true, _RHO_MIN)
+    above = rho.max(initial=0.0) > _RHO_MAX
+    if above:
+        rho = np.minimum(rho, _RHO_MAX)
     inv = 1.0 / rho
-    small = np.minimum(rho, inv)
-    x = np.minimum(rho, 1.0) * (1.0 + small**_SMOOTH_MIN_P) ** (-1.0 / _SMOOTH_MIN_P)
-    for _ in range(_CUBIC_NEWTON_STEPS):
-        xi = x * inv
-        h = x * x * x + xi * xi - 1.0
-        dh = 3.0 * x * x + 2.0 * xi * inv
-        x = x - h / dh
-    tiny = rho_true < 1e-50
-    r = np.where(tiny, math.sqrt(1.0 - eta) * t, c_free * x)
-    sdr = np.where(tiny, r, r / (1.5 * x * rho * rho + 1.0))
-    return r, sdr
+    b = inv * inv  # 1/ρ²
+    x = np.minimum(rho, inv)
+    x **= _SMOOTH_MIN_P
+    x += 1.0
+    x **= -1.0 / _SMOOTH_MIN_P
+    x *= np.minimum(rho, 1.0)
+    two_b = b + b
+    h = np.empty_like(x)
+    dh = np.empty_like(x)
+    for _ in range(_CUBIC_NEWTON_STEPS):  # h = x²(x + b) − 1, h' = x(3x + 2b)
+        np.add(x, b, out=h)
+        h *= x
+        h *= x
+        h -= 1.0
+        np.multiply(x, 3.0, out=dh)
+        dh += two_b
+        dh *= x
+        h /= dh
+        x -= h
+    x *= rho_true / rho  # exact below ρ = 1e-50 (x = ρ there), a factor of exactly 1 elsewhere
+    if above:
+        x = np.where(rho_true > _RHO_MAX, 1.0, x)
+    np.multiply(rho, rho, out=dh)
+    dh *= x
+    dh *= 1.5
+    dh += 1.0
+    return x, np.divide(x, dh, out=dh)
 
 
 def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max_iter: int):
@@ -243,10 +263,24 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
     t0 = sigma * s0[:, None]  # [Hz]; the iterate is λ normalised by λ0 = s0^{-2}, so t = t0 / sqrt(λ / λ0)
     target_tol = tol * cmax
 
-    def evaluate(lam_):
-        r, sdr = _cubic_root(t0 / np.sqrt(lam_)[:, None], eta, c_free)
-        cu = np.where(a, np.maximum(r, cmin), 0.0)
-        return cu, np.where(a & (r > cmin), sdr, 0.0).sum(axis=-1), cu.sum(axis=-1) - cr
+    # The roots in units of c_free: x_u = r_u / c_free solves x³ + x²/ρ_u² = 1 with ρ_u = (1 − η)^{1/2} t_u / c_free
+    # (η = 0: r_u = t_u, unit 1 Hz). Unused slots get ρ = 0, hence x = 0 < C_min: max(x, C_min) counts
+    # C_min for each of them, subtracted once in the budget below, so the loop needs no mask.
+    if math.isfinite(c_free):
+        unit = c_free
+        rho0 = np.where(a, (math.sqrt(1.0 - eta) / c_free) * t0, 0.0)
+
+        def roots(rho):
+            return _cubic_root(rho)
+    else:
+        unit = 1.0
+        rho0 = np.where(a, t0, 0.0)
+
+        def roots(rho):
+            return rho, rho
+    x_min = cmin / unit
+    budget_x = (cr + (k.shape[-1] - na) * cmin) / unit  # c_rem plus C_min per unused slot, in units
+    tol_x = target_tol / unit
 
     # S(λ) = Σ c_u(λ) is convex and decreasing in λ (each r_u is the inverse of the convex decreasing
     # λ = w((1−η)/r² − 2ηq r), and max(C_min, ·) keeps convexity), so every Newton point
@@ -273,11 +307,22 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
             tangent_lo = 6.0 * eta * compute.capacitance_uav * (na * c_free - cr) / inv_w_norm
     else:
         tangent_lo = np.zeros_like(lam)
-    for _ in range(max_iter):
-        cu, deriv, f = evaluate(lam)
-        done = np.abs(f) <= target_tol
+
+    # Rows leave the iteration as they converge (all computations are per row), so late iterations
+    # only pay for the few rows still moving.
+    cu_x = np.empty_like(rho0)  # max(x_u, C_min / unit) of the last evaluation, per row
+    todo = np.arange(lam.size)
+    for it in range(max_iter + 1):
+        x, sdx = roots(rho0 / np.sqrt(lam)[:, None])
+        cu = np.maximum(x, x_min)
+        cu_x[todo] = cu
+        if it == max_iter:  # not converged: keep this last evaluation (the budget is projected below)
+            break
+        f = cu.sum(axis=-1) - budget_x
+        done = np.abs(f) <= tol_x
         if done.all():
             break
+        deriv = np.where(x > x_min, sdx, 0.0).sum(axis=-1)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             lam_newton = lam * (1.0 + 2.0 * f / deriv)  # S'(λ) = −deriv s² / 2, deriv = s S'(s)
         above = f > 0
@@ -287,11 +332,12 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
         proposal = np.where(above, lam_newton, np.fmax(lam_newton, tangent_lo))
         ok = (proposal > lo) & (proposal < hi)  # False on NaN
         bisect = np.where(np.isfinite(hi), 0.5 * (lo + hi), 2.0 * lam)
-        lam = np.where(done, lam, np.where(ok, proposal, bisect))
-    else:
-        cu, _, _ = evaluate(lam)
-    c[rows] = np.where(a, cu, c[rows])
-    sub = c[rows]
+        lam = np.where(ok, proposal, bisect)
+        if done.any():
+            keep = ~done
+            todo, rho0, budget_x, lam, lo, hi, tangent_lo = (
+                todo[keep], rho0[keep], budget_x[keep], lam[keep], lo[keep], hi[keep], tangent_lo[keep])
+    sub = np.where(a, np.maximum(unit * cu_x, cmin), c[rows])  # C_min exactly, whatever the rounding of unit
     _project_budget(sub, mask[rows], cmin, cmax)
     c[rows] = sub
     return c

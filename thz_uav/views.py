@@ -36,6 +36,7 @@ from typing import Mapping, Sequence
 import numpy as np
 from gymnasium import spaces
 
+from thz_uav import channel
 from thz_uav.core import PhysicalActions, SimCore, SlotResult
 from thz_uav.params import Params
 
@@ -97,8 +98,9 @@ def observe(core: SimCore) -> dict[str, np.ndarray]:
     uav_feat = np.concatenate([own, rel_uav, slot], axis=-1)
 
     mask = core.mu_mask
-    rel_mu = (core.padded_mu_xy_m - uav_xy[:, :, None, :]) / area
-    dist = np.sqrt(s.altitude_m**2 + np.sum((rel_mu * area) ** 2, axis=-1)) / area
+    mu_xy = core.padded_mu_xy_m
+    rel_mu = (mu_xy - uav_xy[:, :, None, :]) / area
+    dist = channel.distance_m(uav_xy[:, :, None, :], mu_xy, s.altitude_m) / area
     task = core.task_bits / s.task_bits_max
     cmin = np.full((K, V, M), p.compute.cpu_min_hz / p.compute.cpu_mu_max_hz)
     mus = np.concatenate([rel_mu, dist[..., None], task[..., None], cmin[..., None]], axis=-1)

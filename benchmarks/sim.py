@@ -5,7 +5,8 @@
 Everything is measured side by side in one run on the paper preset and printed as a table.
 Throughput counts scenario-slots per second (K scenarios advanced by one slot = K scenario-slots),
 for ``core.step`` alone and for ``core.step`` plus the agents' observations (what a training tick needs),
-from the median time per slot (robust to other load on a shared machine).
+from the median time per slot over blocks of slots, the K values taken in turn (robust to other load on
+a shared machine, which then falls on every K alike).
 """
 from __future__ import annotations
 
@@ -23,30 +24,46 @@ from thz_uav.core import SimCore  # noqa: E402
 from thz_uav.params import load_params  # noqa: E402
 
 
-def bench_throughput(num_scenarios: int, num_slots: int, seed: int = 0) -> dict[str, float]:
-    """Scenario-slots/s of ``step`` and of ``step`` + ``observe`` with random Box(−1, 1) actions."""
+def bench_throughput(scenario_counts=(1, 8, 64), num_slots: int = 300, seed: int = 0,
+                     block: int = 10) -> list[dict[str, float]]:
+    """Scenario-slots/s of ``step`` and of ``step`` + ``observe`` for each K, with random Box(−1, 1) actions.
+
+    The K values are measured interleaved, in blocks of ``block`` timed slots taken in turn (each after
+    one untimed slot that brings that K's arrays back into the caches), so that load from other work on
+    a shared machine falls on all of them alike; each figure is the median over blocks.
+    """
     params = load_params("paper")
-    core = SimCore(params, num_scenarios)
     rng = np.random.default_rng(seed)
-    K, V, M = core.shape
     size = views.action_space(params, views.RESOURCES).shape[0]
-    actions = [views.to_physical(views.split_action(rng.uniform(-1, 1, (K, V, size)), views.RESOURCES, params), params)
-               for _ in range(16)]
-    timings = {}
+    cores, actions = [], []
+    for K in scenario_counts:
+        core = SimCore(params, K)
+        V = core.shape[1]
+        cores.append(core)
+        actions.append([views.to_physical(views.split_action(rng.uniform(-1, 1, (K, V, size)), views.RESOURCES, params),
+                                          params) for _ in range(16)])
+    samples = {(i, obs): [] for i in range(len(cores)) for obs in (False, True)}
     for with_obs in (False, True):
-        core.reset(seed=seed)
-        samples = []
-        for done in range(num_slots):
-            if core.truncated:
-                core.reset()
-            start = time.perf_counter()
-            core.step(actions[done % len(actions)])
-            if with_obs:
-                views.observe(core)
-            samples.append(time.perf_counter() - start)
-        timings["step+obs" if with_obs else "step"] = float(np.median(samples))  # robust to a shared machine
-    return {"K": K, "ms_per_slot": 1e3 * timings["step"], "ms_per_slot_obs": 1e3 * timings["step+obs"],
-            "scenario_slots_per_s": K / timings["step"], "scenario_slots_per_s_obs": K / timings["step+obs"]}
+        for core in cores:
+            core.reset(seed=seed)
+        for start in range(0, num_slots, block):
+            for i, core in enumerate(cores):
+                for done in range(start, start + block + 1):
+                    if done == start + 1:  # the first slot of a block warms the caches up, untimed
+                        t0 = time.perf_counter()
+                    if core.truncated:
+                        core.reset()
+                    core.step(actions[i][done % 16])
+                    if with_obs:
+                        views.observe(core)
+                samples[i, with_obs].append((time.perf_counter() - t0) / block)
+    results = []
+    for i, core in enumerate(cores):
+        step, step_obs = float(np.median(samples[i, False])), float(np.median(samples[i, True]))
+        K = core.num_scenarios
+        results.append({"K": K, "ms_per_slot": 1e3 * step, "ms_per_slot_obs": 1e3 * step_obs,
+                        "scenario_slots_per_s": K / step, "scenario_slots_per_s_obs": K / step_obs})
+    return results
 
 
 def main(argv=None) -> None:
@@ -59,8 +76,8 @@ def main(argv=None) -> None:
     print(f"Slot throughput, paper preset (V = {s.num_uavs}, U = {s.num_mus}, M = {s.max_mus_per_uav}), random actions")
     print(f"{'K':>4} {'ms/slot':>9} {'ms/slot+obs':>12} {'scen-slots/s':>13} {'+obs':>10} {'vs K=1':>8}")
     base = None
-    for K in (1, 8, 64):
-        r = bench_throughput(K, args.slots)
+    for r in bench_throughput((1, 8, 64), args.slots):
+        K = r["K"]
         base = base or r["scenario_slots_per_s"]
         print(f"{K:>4} {r['ms_per_slot']:>9.3f} {r['ms_per_slot_obs']:>12.3f} {r['scenario_slots_per_s']:>13.0f} "
               f"{r['scenario_slots_per_s_obs']:>10.0f} {r['scenario_slots_per_s'] / base:>7.1f}x")

@@ -475,3 +475,20 @@ def test_static_mus_do_not_move():
     for _ in range(p.scenario.num_slots):
         core.step(zero_actions(core))
     np.testing.assert_array_equal(core.mu_xy_m, start)
+
+
+def test_padded_positions_are_zero_and_results_cannot_corrupt_the_core():
+    p = small_params("scenario.mobility=random_walk")
+    core = SimCore(p, K)
+    core.reset(seed=3)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        before = core.mu_xy_m.copy()  # the positions this slot uses (the walk applies after it)
+        res = core.step(random_actions(p, rng))
+        assert np.all(res.mu_xy_m[~res.mu_mask] == 0.0)
+        assert np.all(res.distance_m[~res.mu_mask] == p.scenario.altitude_m)  # the point under the UAV
+        mu = np.where(res.mu_mask, res.mu_index, 0)
+        np.testing.assert_array_equal(res.mu_xy_m[res.mu_mask], before[np.arange(K)[:, None, None], mu][res.mu_mask])
+        with pytest.raises(ValueError):  # shared with the core: read-only
+            res.mu_xy_m[0, 0, 0, 0] = 1.0
+    assert np.all(core.padded_mu_xy_m[~core.mu_mask] == 0.0)

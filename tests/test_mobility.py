@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from thz_uav.mobility import limit_move_m, move_uavs_m, pairwise_distance_m, too_close
+from thz_uav.mobility import limit_move_m, move_uavs_m, norm_xy, pairwise_distance_m, too_close
 
 MAX_STEP = 20.0   # V_max τ = 20 m/s · 1 s
 AREA = 500.0
@@ -136,3 +136,13 @@ def test_too_close_invariants(xy, l_min):
     assert flags.sum() != 1
     if l_min == 0.0:
         assert not flags.any()
+
+
+# --------------------------------------------------------------------------- norm_xy
+
+def test_norm_xy_by_hand_and_against_numpy():
+    assert norm_xy([3.0, 4.0]) == 5.0
+    assert norm_xy([0.0, -2.0]) == 2.0
+    xy = np.random.default_rng(0).normal(0.0, 1e3, (4, 3, 5, 2))
+    np.testing.assert_allclose(norm_xy(xy), np.linalg.norm(xy, axis=-1), rtol=1e-15)
+    assert norm_xy(xy).shape == (4, 3, 5)

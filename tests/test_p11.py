@@ -21,7 +21,7 @@ except ImportError:  # plain `pytest` from anywhere: the package sits beside tes
 import cvxpy as cp
 
 from thz_uav.params import load_params
-from thz_uav.p11 import (CvxpyP11Solver, P11Solver, local_cpu_hz, make_p11_solver, p11_objective,
+from thz_uav.p11 import (CvxpyP11Solver, P11Solver, _cubic_root, local_cpu_hz, make_p11_solver, p11_objective,
                          solve_p11_exact)
 
 PARAMS = load_params("paper")
@@ -267,8 +267,9 @@ def test_vectorised_equals_per_uav():
     for k in range(K):
         for v in range(V):
             ci, cm = solve_p11_exact(d_in[k, v], d_mec[k, v], mask[k, v], COMPUTE, ETA)
-            np.testing.assert_allclose(c_in[k, v], ci, rtol=1e-13, atol=0)
-            np.testing.assert_allclose(c_mec[k, v], cm, rtol=1e-13, atol=0)
+            # bit for bit: each UAV's arithmetic depends on its own inputs alone
+            np.testing.assert_array_equal(c_in[k, v], ci)
+            np.testing.assert_array_equal(c_mec[k, v], cm)
 
 
 @settings(max_examples=150, deadline=None)
@@ -425,3 +426,65 @@ def test_factory_dispatch_and_pickle():
                                cvx_solver(32, COMPUTE, ETA).solve(d_in[0], d_mec[0], mask[0])[1], rtol=1e-9)
     with pytest.raises(ValueError, match="max_mus"):
         clone.solve(d_in[0, :, :8], d_mec[0, :, :8], mask[0, :, :8])
+
+
+def _cubic_reference(rho):
+    """Root of x³ + x²/ρ² = 1 in extended precision (bisection-safe Newton from above, 200 steps)."""
+    r = np.asarray(rho, dtype=np.longdouble)
+    x = np.ones_like(r)  # h(1) ≥ 0 and h is convex on x > 0: Newton from above decreases monotonically
+    for _ in range(200):
+        x = x - (x**3 + x**2 / r**2 - 1) / (3 * x**2 + 2 * x / r**2)
+    return x
+
+
+RHO_GRID = np.logspace(-45, 45, 901)  # where 1/ρ² stays finite in extended precision
+
+
+def test_cubic_root_cold_start_is_exact_with_its_derivative():
+    x, sdx, _ = _cubic_root(RHO_GRID[None, :])
+    ref = _cubic_reference(RHO_GRID)
+    np.testing.assert_allclose(x[0], ref.astype(float), rtol=4e-16, atol=0)
+    # ρ dx/dρ by implicit differentiation: x / (1.5 x ρ² + 1); also a central difference in log ρ
+    np.testing.assert_allclose(sdx[0], x[0] / (1.5 * x[0] * RHO_GRID**2 + 1.0), rtol=1e-15)
+    eps = 1e-6  # (for ρ ≫ 1, x → 1 and the difference cancels: checked by the formula above only)
+    mid = (RHO_GRID > 1e-6) & (RHO_GRID < 1e3)
+    fd = (_cubic_reference(RHO_GRID[mid] * (1 + eps)) - _cubic_reference(RHO_GRID[mid] * (1 - eps))) / (2 * eps)
+    np.testing.assert_allclose(sdx[0, mid], fd.astype(float), rtol=1e-8)
+    # limits: x = ρ far below 1, x = 1 far above, 0 at ρ = 0, and the clamped tails
+    x, _, _ = _cubic_root(np.array([[0.0, 1e-300, 1e-60, 1e60, 1e300, np.inf]]))
+    np.testing.assert_allclose(x[0], [0.0, 1e-300, 1e-60, 1.0, 1.0, 1.0], rtol=1e-15)
+
+
+@pytest.mark.parametrize("step", [1e-2, -1e-2, 1e-4, -1e-6, 0.0])
+def test_cubic_root_warm_start_is_as_exact_as_cold(step):
+    rho_prev = RHO_GRID[:900].reshape(9, -1)
+    ratio = np.full((9, 1), 1.0 + step)
+    _, _, warm = _cubic_root(rho_prev)
+    x, sdx, _ = _cubic_root(rho_prev * ratio, warm, ratio)
+    np.testing.assert_allclose(x, _cubic_reference(rho_prev * ratio).astype(float), rtol=4e-16, atol=0)
+
+
+def test_cubic_root_mixed_rows_are_row_independent():
+    """Rows far from their previous ρ restart cold; every row equals its own single-row evaluation."""
+    rho_prev = RHO_GRID[:800].reshape(8, -1)
+    ratio = np.array([1.0, 1.5, 1.0 + 1e-3, 0.2, 1.0 - 1e-2, 1.0 + 2e-2, 1.0, 3.0])[:, None]
+    _, _, warm = _cubic_root(rho_prev)
+    x, sdx, _ = _cubic_root(rho_prev * ratio, warm, ratio)
+    np.testing.assert_allclose(x, _cubic_reference(rho_prev * ratio).astype(float), rtol=4e-16, atol=0)
+    for i in range(8):
+        _, _, w1 = _cubic_root(rho_prev[i:i + 1])
+        x1, s1, _ = _cubic_root(rho_prev[i:i + 1] * ratio[i:i + 1], w1, ratio[i:i + 1])
+        np.testing.assert_array_equal(x1[0], x[i])
+        np.testing.assert_array_equal(s1[0], sdx[i])
+
+
+def test_cubic_root_uses_the_warm_start_when_close():
+    """A deliberately poor warm state (1e-3 off) is visible in the result: the warm path really runs."""
+    rho = RHO_GRID[300:600].reshape(3, -1)
+    x, sdx, _ = _cubic_root(rho)
+    ratio = np.ones((3, 1))
+    poor, _, _ = _cubic_root(rho, (x * (1 + 1e-3), sdx), ratio)
+    assert 1e-13 < np.max(np.abs(poor / x - 1)) < 1e-9
+    ratio[1] = 1.5  # far: that row restarts cold and is exact again
+    mixed, _, _ = _cubic_root(rho * ratio, (x * (1 + 1e-3), sdx), ratio)
+    np.testing.assert_allclose(mixed[1], _cubic_reference(rho[1] * 1.5).astype(float), rtol=4e-16, atol=0)

@@ -46,6 +46,12 @@ _SMOOTH_MIN_P = 2.45
 _CUBIC_NEWTON_STEPS = 3
 """Newton steps of the per-user cubic; from the smooth-min start (≤ 1.3 % off) 3 reach ~3e-16 for any ρ."""
 
+_WARM_MAX_STEP = 1e-2
+"""Largest per-row relative change of ρ for which the cubic is warm-started from the previous roots."""
+
+_WARM_NEWTON_STEPS = 2
+"""Newton steps from a warm start (its error ≤ 0.44 · 1e-4 at the largest step: 2 steps reach ~3e-16)."""
+
 _RHO_MIN, _RHO_MAX = 1e-50, 1e50
 """ρ range of the Newton iterations; outside it the root is x = ρ (below) or x = 1 (above) to double precision."""
 
@@ -169,31 +175,24 @@ def _project_budget(c_mec, mask, cpu_min_hz: float, cpu_max_hz: float):
     return c_mec
 
 
-def _cubic_root(rho_true):
-    r"""Positive root x of :math:`x^3 + x^2/\rho^2 = 1` and :math:`\rho\,dx/d\rho = x / (1.5 x \rho^2 + 1)`.
-
-    ρ ≥ 0, any shape (ρ = 0 gives x = 0). The root is unique, below min(1, ρ); it is found by Newton from a
-    smooth-min start, a fixed number of vectorised steps written in as few array operations as possible
-    (this is the simulator's innermost loop). The caller scales: r = c_free x solves
-    :math:`2\eta q r^3 + r^2 / t^2 = 1 - \eta` for ρ = (1 − η)^{1/2} t / c_free.
-    """
-    # Far tails: ρ < 1e-50 gives x = ρ (the cubic term is < 1e-150 of the quadratic one), ρ > 1e50 gives
-    # x = 1 to double precision; clamping keeps 1/ρ² and ρ² finite for any input.
-    rho = np.maximum(rho_true, _RHO_MIN)
-    above = rho.max(initial=0.0) > _RHO_MAX
-    if above:
-        rho = np.minimum(rho, _RHO_MAX)
-    inv = 1.0 / rho
-    b = inv * inv  # 1/ρ²
-    x = np.minimum(rho, inv)
+def _cubic_start(rho):
+    """Smooth-min start min(ρ, 1) (1 + min(ρ, 1/ρ)^p)^{-1/p} of the cubic's Newton iterations (≤ 1.3 % off)."""
+    x = np.minimum(rho, 1.0 / rho)
     x **= _SMOOTH_MIN_P
     x += 1.0
     x **= -1.0 / _SMOOTH_MIN_P
     x *= np.minimum(rho, 1.0)
+    return x
+
+
+def _cubic_newton(rho, x, steps: int):
+    """``steps`` Newton steps on h(x) = x²(x + 1/ρ²) − 1 from x (updated in place; ρ within the clamp range)."""
+    b = 1.0 / rho
+    b *= b  # 1/ρ²
     two_b = b + b
     h = np.empty_like(x)
     dh = np.empty_like(x)
-    for _ in range(_CUBIC_NEWTON_STEPS):  # h = x²(x + b) − 1, h' = x(3x + 2b)
+    for _ in range(steps):  # h' = x(3x + 2/ρ²)
         np.add(x, b, out=h)
         h *= x
         h *= x
@@ -203,14 +202,52 @@ def _cubic_root(rho_true):
         dh *= x
         h /= dh
         x -= h
-    x *= rho_true / rho  # exact below ρ = 1e-50 (x = ρ there), a factor of exactly 1 elsewhere
+    return x
+
+
+def _cubic_root(rho_true, warm=None, ratio=None):
+    r"""Positive root x of :math:`x^3 + x^2/\rho^2 = 1` and :math:`\rho\,dx/d\rho = x / (1.5 x \rho^2 + 1)`.
+
+    ρ ≥ 0, shape [B, M] (ρ = 0 gives x = 0). The root is unique, below min(1, ρ); it is found by Newton,
+    a fixed number of vectorised steps written in as few array operations as possible (this is the
+    simulator's innermost loop). The caller scales: r = c_free x solves
+    :math:`2\eta q r^3 + r^2 / t^2 = 1 - \eta` for ρ = (1 − η)^{1/2} t / c_free.
+
+    Cold start (``warm`` None): :func:`_cubic_start`, 3 steps. Warm start: ``warm`` is the third output
+    of a previous call at ρ_prev, ``ratio`` [B, 1] = ρ / ρ_prev per row; the tangent x + ρ x' (ratio − 1)
+    is ≤ 0.44 δ² off for |ratio − 1| ≤ δ, so rows with δ ≤ 1e-2 take 2 steps from it (≤ 3e-16), the
+    others a cold start. Each row's arithmetic depends on that row alone, so a result does not depend
+    on which other rows share the batch.
+
+    Returns (x, ρ dx/dρ, warm) with ``warm`` to pass to the next call.
+    """
+    # Far tails: ρ < 1e-50 gives x = ρ (the cubic term is < 1e-150 of the quadratic one), ρ > 1e50 gives
+    # x = 1 to double precision; clamping keeps 1/ρ² and ρ² finite for any input. Newton works on the
+    # clamped ρ_c; the result is rescaled by ρ / ρ_c (exactly 1 inside the range).
+    rho = np.maximum(rho_true, _RHO_MIN)
+    above = rho.max(initial=0.0) > _RHO_MAX
     if above:
-        x = np.where(rho_true > _RHO_MAX, 1.0, x)
-    np.multiply(rho, rho, out=dh)
-    dh *= x
-    dh *= 1.5
-    dh += 1.0
-    return x, np.divide(x, dh, out=dh)
+        rho = np.minimum(rho, _RHO_MAX)
+    near = None if warm is None else np.abs(ratio[:, 0] - 1.0) <= _WARM_MAX_STEP
+    if near is None or not near.any():
+        x = _cubic_newton(rho, _cubic_start(rho), _CUBIC_NEWTON_STEPS)
+    elif near.all():
+        x = _cubic_newton(rho, warm[0] + warm[1] * (ratio - 1.0), _WARM_NEWTON_STEPS)
+    else:
+        x = np.empty_like(rho)
+        far = ~near
+        x[near] = _cubic_newton(rho[near], warm[0][near] + warm[1][near] * (ratio[near] - 1.0), _WARM_NEWTON_STEPS)
+        x[far] = _cubic_newton(rho[far], _cubic_start(rho[far]), _CUBIC_NEWTON_STEPS)
+    sdx = rho * rho  # ρ_c dx/dρ_c = x / (1.5 x ρ_c² + 1)
+    sdx *= x
+    sdx *= 1.5
+    sdx += 1.0
+    np.divide(x, sdx, out=sdx)
+    scale = rho_true / rho  # exact below ρ = 1e-50 (x = ρ there), exactly 1 elsewhere
+    x_out, sdx_out = x * scale, sdx * scale
+    if above:
+        x_out = np.where(rho_true > _RHO_MAX, 1.0, x_out)
+    return x_out, sdx_out, (x, sdx)
 
 
 def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max_iter: int):
@@ -270,14 +307,14 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
         unit = c_free
         rho0 = np.where(a, (math.sqrt(1.0 - eta) / c_free) * t0, 0.0)
 
-        def roots(rho):
-            return _cubic_root(rho)
+        def roots(rho, warm, ratio):
+            return _cubic_root(rho, warm, ratio)
     else:
         unit = 1.0
         rho0 = np.where(a, t0, 0.0)
 
-        def roots(rho):
-            return rho, rho
+        def roots(rho, warm, ratio):
+            return rho, rho, None
     x_min = cmin / unit
     budget_x = (cr + (k.shape[-1] - na) * cmin) / unit  # c_rem plus C_min per unused slot, in units
     tol_x = target_tol / unit
@@ -310,10 +347,16 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
 
     # Rows leave the iteration as they converge (all computations are per row), so late iterations
     # only pay for the few rows still moving.
+    # Each evaluation after the first starts Newton from the previous roots' tangent: ρ moves by the
+    # factor (λ_prev / λ)^{1/2} per row, small once λ's Newton iteration has settled.
     cu_x = np.empty_like(rho0)  # max(x_u, C_min / unit) of the last evaluation, per row
     todo = np.arange(lam.size)
+    warm = inv_s_prev = None
     for it in range(max_iter + 1):
-        x, sdx = roots(rho0 / np.sqrt(lam)[:, None])
+        inv_s = 1.0 / np.sqrt(lam)  # (λ0 / λ)^{1/2} = s / s0 per row
+        ratio = None if warm is None else (inv_s / inv_s_prev)[:, None]
+        x, sdx, warm = roots(rho0 * inv_s[:, None], warm, ratio)
+        inv_s_prev = inv_s
         cu = np.maximum(x, x_min)
         cu_x[todo] = cu
         if it == max_iter:  # not converged: keep this last evaluation (the budget is projected below)
@@ -335,8 +378,10 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
         lam = np.where(ok, proposal, bisect)
         if done.any():
             keep = ~done
-            todo, rho0, budget_x, lam, lo, hi, tangent_lo = (
-                todo[keep], rho0[keep], budget_x[keep], lam[keep], lo[keep], hi[keep], tangent_lo[keep])
+            todo, rho0, budget_x, lam, lo, hi, tangent_lo, inv_s_prev = (
+                todo[keep], rho0[keep], budget_x[keep], lam[keep], lo[keep], hi[keep], tangent_lo[keep], inv_s_prev[keep])
+            if warm is not None:
+                warm = (warm[0][keep], warm[1][keep])
     sub = np.where(a, np.maximum(unit * cu_x, cmin), c[rows])  # C_min exactly, whatever the rounding of unit
     _project_budget(sub, mask[rows], cmin, cmax)
     c[rows] = sub

@@ -451,8 +451,9 @@ def test_cubic_root_cold_start_is_exact_with_its_derivative():
     fd = (_cubic_reference(RHO_GRID[mid] * (1 + eps)) - _cubic_reference(RHO_GRID[mid] * (1 - eps))) / (2 * eps)
     np.testing.assert_allclose(sdx[0, mid], fd.astype(float), rtol=1e-8)
     # limits: x = ρ far below 1, x = 1 far above, 0 at ρ = 0, and the clamped tails
-    x, _, _ = _cubic_root(np.array([[0.0, 1e-300, 1e-60, 1e60, 1e300, np.inf]]))
+    x, sdx, _ = _cubic_root(np.array([[0.0, 1e-300, 1e-60, 1e60, 1e300, np.inf]]))
     np.testing.assert_allclose(x[0], [0.0, 1e-300, 1e-60, 1.0, 1.0, 1.0], rtol=1e-15)
+    np.testing.assert_allclose(sdx[0], [0.0, 1e-300, 1e-60, 0.0, 0.0, 0.0], rtol=1e-15, atol=1e-100)
 
 
 @pytest.mark.parametrize("step", [1e-2, -1e-2, 1e-4, -1e-6, 0.0])

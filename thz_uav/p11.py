@@ -245,8 +245,9 @@ def _cubic_root(rho_true, warm=None, ratio=None):
     np.divide(x, sdx, out=sdx)
     scale = rho_true / rho  # exact below ρ = 1e-50 (x = ρ there), exactly 1 elsewhere
     x_out, sdx_out = x * scale, sdx * scale
-    if above:
+    if above:  # x = 1 and ρ dx/dρ ≈ 2 / (3 ρ²) < 1e-100 there (the rescaling above is only right below)
         x_out = np.where(rho_true > _RHO_MAX, 1.0, x_out)
+        sdx_out = np.where(rho_true > _RHO_MAX, 0.0, sdx_out)
     return x_out, sdx_out, (x, sdx)
 
 
@@ -256,10 +257,11 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
     KKT: for multiplier λ ≥ 0 of :math:`\sum_u c_u \le C_v^{max}`, each active MU with D_mec > 0 takes
     c_u(λ) = max(C_min, r_u(λ)), r_u the positive root of :math:`2\eta q_v c^3 + (λ / (\beta_v D_{mec})) c^2 = 1-\eta`.
     λ = 0 if Σ c_u(0) ≤ budget (slack); otherwise Σ c_u(λ) = budget (convex decreasing in λ) is solved
-    by safeguarded Newton in λ (bisection bracket), all rows at once with a per-row convergence mask,
+    by safeguarded Newton in λ (bisection bracket), all rows at once, each row leaving as it converges,
     starting from the exact solution of the linear model c_u ≈ max(C_min, ((1−η) β_v D_mec / λ)^{1/2})
     (water-filling; exact for η = 0), and also using the tangent at λ = 0 (best near slack). The roots
-    r_u are computed in s = λ^{-1/2}, where they are nearly linear (:func:`_cubic_root`).
+    r_u are computed in s = λ^{-1/2}, where they are nearly linear (:func:`_cubic_root`), each evaluation
+    after the first warm-started from the previous one's roots.
     """
     cmin, cmax = compute.cpu_min_hz, compute.cpu_uav_max_hz
     n_mask = mask.sum(axis=-1)

@@ -1,8 +1,10 @@
 """Simulator benchmark: slot throughput for K = 1, 8, 64 and the exact P1.1 solver against CVXPY.
 
-    python benchmarks/sim.py [--slots 300] [--instances 200]
+    python benchmarks/sim.py [--slots 300] [--instances 200] [--cvxpy-slots 20]
 
-Everything is measured side by side in one run on the paper preset and printed as a table.
+Everything is measured side by side in one run on the paper preset and printed as tables: the slot
+throughput under the sequential delay model (the default) and under the parallel one (exact P1.1 for
+K = 1, 8, 64, and CVXPY P1.1 at K = 8), then both delay models' P1.1 solvers against CVXPY.
 Throughput counts scenario-slots per second (K scenarios advanced by one slot = K scenario-slots),
 for ``core.step`` alone and for ``core.step`` plus the agents' observations (what a training tick needs),
 from the median time per slot over blocks of slots, the K values taken in turn (robust to other load on
@@ -25,14 +27,15 @@ from thz_uav.params import load_params  # noqa: E402
 
 
 def bench_throughput(scenario_counts=(1, 8, 64), num_slots: int = 300, seed: int = 0,
-                     block: int = 10) -> list[dict[str, float]]:
+                     block: int = 10, overrides=()) -> list[dict[str, float]]:
     """Scenario-slots/s of ``step`` and of ``step`` + ``observe`` for each K, with random Box(−1, 1) actions.
 
     The K values are measured interleaved, in blocks of ``block`` timed slots taken in turn (each after
     one untimed slot that brings that K's arrays back into the caches), so that load from other work on
-    a shared machine falls on all of them alike; each figure is the median over blocks.
+    a shared machine falls on all of them alike; each figure is the median over blocks. ``overrides``:
+    ``key=value`` settings on top of the paper preset.
     """
-    params = load_params("paper")
+    params = load_params("paper", list(overrides))
     rng = np.random.default_rng(seed)
     size = views.action_space(params, views.RESOURCES).shape[0]
     cores, actions = [], []
@@ -66,25 +69,36 @@ def bench_throughput(scenario_counts=(1, 8, 64), num_slots: int = 300, seed: int
     return results
 
 
+def print_throughput(results: list[dict[str, float]]) -> None:
+    print(f"{'K':>4} {'ms/slot':>9} {'ms/slot+obs':>12} {'scen-slots/s':>13} {'+obs':>10} {'vs K=1':>8}")
+    base = results[0]["scenario_slots_per_s"]
+    for r in results:
+        print(f"{r['K']:>4} {r['ms_per_slot']:>9.3f} {r['ms_per_slot_obs']:>12.3f} {r['scenario_slots_per_s']:>13.0f} "
+              f"{r['scenario_slots_per_s_obs']:>10.0f} {r['scenario_slots_per_s'] / base:>7.1f}x")
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--slots", type=int, default=300, help="slots timed per K")
     parser.add_argument("--instances", type=int, default=200, help="random P1.1 instances for the solver comparison")
+    parser.add_argument("--cvxpy-slots", type=int, default=20, help="slots timed with CVXPY P1.1 (parallel model, K = 8)")
     args = parser.parse_args(argv)
 
     s = load_params("paper").scenario
     print(f"Slot throughput, paper preset (V = {s.num_uavs}, U = {s.num_mus}, M = {s.max_mus_per_uav}), random actions")
-    print(f"{'K':>4} {'ms/slot':>9} {'ms/slot+obs':>12} {'scen-slots/s':>13} {'+obs':>10} {'vs K=1':>8}")
-    base = None
-    for r in bench_throughput((1, 8, 64), args.slots):
-        K = r["K"]
-        base = base or r["scenario_slots_per_s"]
-        print(f"{K:>4} {r['ms_per_slot']:>9.3f} {r['ms_per_slot_obs']:>12.3f} {r['scenario_slots_per_s']:>13.0f} "
-              f"{r['scenario_slots_per_s_obs']:>10.0f} {r['scenario_slots_per_s'] / base:>7.1f}x")
+    print_throughput(bench_throughput((1, 8, 64), args.slots))
+    print()
+    parallel = ["compute.delay_model=parallel"]
+    print("Slot throughput, parallel delay model, exact P1.1")
+    print_throughput(bench_throughput((1, 8, 64), args.slots, overrides=parallel))
+    slow = bench_throughput((8,), args.cvxpy_slots, block=2, overrides=parallel + ["compute.p11_solver=cvxpy"])[0]
+    print(f"   8 {slow['ms_per_slot']:>9.3f}   (CVXPY P1.1, {args.cvxpy_slots} slots)")
     print()
     from p11_bench import bench_p11, print_p11  # noqa: E402  (same folder)
 
     print_p11(bench_p11(num_instances=args.instances))
+    print()
+    print_p11(bench_p11(num_instances=args.instances, delay_model="parallel"))
 
 
 if __name__ == "__main__":

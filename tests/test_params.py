@@ -192,8 +192,6 @@ def test_boundary_values_accepted():
     ({"scenario.task_bits_min": 4e9},
      r"scenario\.task_bits_min: 4000000000\.0 > scenario\.task_bits_max = 3000000000\.0; swap them"),
     ({"compute.result_ratio": 1.5}, r"compute\.result_ratio: δ = 1\.5 must lie in \(0, 1\]"),
-    ({"compute.delay_model": "parallel"},
-     r"compute\.p11_solver: the exact P1\.1 solver implements the sequential delay model only"),
     ({"uav.separation_min_m": 300}, r"uav\.separation_min_m: L_min = 300\.0 m does not fit the 500\.0 m area"),
     ({"channel.absorbtion_per_m": 0.01},
      r"unknown configuration key 'channel\.absorbtion_per_m'; did you mean 'channel\.absorption_per_m'\?"),

@@ -408,8 +408,6 @@ def validate(params: Params) -> Params:
              f"{c.cpu_uav_max_hz:.4g} Hz; raise compute.cpu_uav_max_hz to at least {need * c.cpu_min_hz:.4g} or lower compute.cpu_min_hz")
     _require(c.result_ratio <= 1, "compute.result_ratio", f"δ = {c.result_ratio} must lie in (0, 1]")
     _require(math.isfinite(o.eta) and 0.0 <= o.eta <= 1.0, "objective.eta", f"η = {o.eta} must lie in [0, 1]")
-    _require(not (c.delay_model == "parallel" and c.p11_solver == "exact"), "compute.p11_solver",
-             "the exact P1.1 solver implements the sequential delay model only; with compute.delay_model=parallel set compute.p11_solver=cvxpy")
     _require(u.separation_min_m * 2 < s.area_side_m, "uav.separation_min_m",
              f"L_min = {u.separation_min_m} m does not fit the {s.area_side_m} m area; lower it")
     return params

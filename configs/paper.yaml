@@ -38,7 +38,7 @@ compute:
   capacitance_mu: 1.0e-28     # q_u [-]                     common in the cited MEC works
   capacitance_uav: 1.0e-28    # q_v [-]                     common in the cited MEC works
   result_ratio: 0.2           # δ [-]                       chosen
-  delay_model: sequential     # T = t_loc + t_ul + t_mec + t_dl   paper
+  delay_model: sequential     # T = t_loc + t_ul + t_mec + t_dl   paper (parallel: T = max(t_loc, t_ul + t_mec + t_dl))
   p11_solver: exact           # closed form + KKT (cvxpy: reference)   ours
 
 uav:

@@ -117,7 +117,7 @@ class ComputeParams:
     delay_model: str = "sequential"
     """``sequential`` (paper: T = t_loc + t_ul + t_mec + t_dl) or ``parallel`` (T = max(t_loc, t_ul + t_mec + t_dl))."""
     p11_solver: str = "exact"
-    """P1.1 solver: ``exact`` (closed form + KKT) or ``cvxpy`` (reference, slow)."""
+    """P1.1 solver: ``exact`` (closed form + KKT, for either delay model) or ``cvxpy`` (reference, slow)."""
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,27 @@
+"""The benchmark scripts run and report what they claim (tiny sizes; no timing is asserted)."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+from p11_bench import bench_p11  # noqa: E402
+from sim import bench_throughput  # noqa: E402
+
+
+def test_sim_throughput_reports_every_k():
+    results = bench_throughput((1, 2), num_slots=4, block=2, overrides=["scenario.num_slots=3"])
+    assert [r["K"] for r in results] == [1, 2]
+    for r in results:
+        assert r["ms_per_slot"] > 0 and r["scenario_slots_per_s"] == pytest.approx(r["K"] / (r["ms_per_slot"] / 1e3))
+
+
+@pytest.mark.parametrize("delay_model", ["sequential", "parallel"])
+def test_p11_bench_compares_the_exact_solver_with_cvxpy(delay_model):
+    r = bench_p11(num_instances=3, max_mus=8, delay_model=delay_model)
+    assert r["delay_model"] == delay_model and r["cvxpy_n_solves"] == 3 and r["cvxpy_n_fallbacks"] == 0
+    assert r["max_budget_use"] <= 1.0 + 1e-12
+    assert r["min_rel_gap"] > -1e-6  # the exact solver is never materially worse than CVXPY

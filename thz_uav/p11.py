@@ -157,6 +157,14 @@ def p11_objective(c_in_hz, c_mec_hz, bits_local, bits_offload, mask, compute: Co
 # Exact solver
 # ---------------------------------------------------------------------------------------------
 
+def _check_feasible(n_mask, cmin: float, cmax: float) -> None:
+    """Raise if a UAV has more active MUs (``n_mask`` per row) than its budget can give C_min each."""
+    if np.any(n_mask * cmin > cmax * (1.0 + _BUDGET_RTOL)):
+        worst = int(n_mask.max())
+        raise ValueError(f"infeasible P1.1: a UAV has {worst} active MUs, {worst} × C_min = {worst * cmin:.4g} Hz "
+                         f"> compute.cpu_uav_max_hz = {cmax:.4g} Hz")
+
+
 def _project_budget(c_mec, mask, cpu_min_hz: float, cpu_max_hz: float):
     r"""Scale the part above C_min down where :math:`\sum_u c_{mec,u} > C_v^{max}` (in place, [B, M]).
 
@@ -267,10 +275,7 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
     """
     cmin, cmax = compute.cpu_min_hz, compute.cpu_uav_max_hz
     n_mask = mask.sum(axis=-1)
-    if np.any(n_mask * cmin > cmax * (1.0 + _BUDGET_RTOL)):
-        worst = int(n_mask.max())
-        raise ValueError(f"infeasible P1.1: a UAV has {worst} active MUs, {worst} × C_min = {worst * cmin:.4g} Hz "
-                         f"> compute.cpu_uav_max_hz = {cmax:.4g} Hz")
+    _check_feasible(n_mask, cmin, cmax)
     act = mask & (d_mec > 0)
     n_act = act.sum(axis=-1)
     c = np.where(mask, cmin, 0.0)
@@ -535,13 +540,10 @@ def solve_p11_parallel_exact(bits_local, bits_offload, mask, t_comm_s, compute: 
     cmin, cmax = c.cpu_min_hz, c.cpu_uav_max_hz
     shape = m.shape
     M = shape[-1]
-    d_in, d_mec, m, t_comm = (np.asarray(a, dtype=float if a is not m else bool).reshape(-1, M)
-                              for a in (d_in, d_mec, m, t_comm))
+    d_in, d_mec, t_comm = (np.asarray(x, dtype=np.float64).reshape(-1, M) for x in (d_in, d_mec, t_comm))
+    m = np.asarray(m, dtype=bool).reshape(-1, M)
     n_mask = m.sum(axis=-1)
-    if np.any(n_mask * cmin > cmax * (1.0 + _BUDGET_RTOL)):
-        worst = int(n_mask.max())
-        raise ValueError(f"infeasible P1.1: a UAV has {worst} active MUs, {worst} × C_min = {worst * cmin:.4g} Hz "
-                         f"> compute.cpu_uav_max_hz = {cmax:.4g} Hz")
+    _check_feasible(n_mask, cmin, cmax)
     w_in = np.where(m, c.cycles_per_bit_mu * d_in, 0.0)
     w_m = np.where(m, c.cycles_per_bit_uav * d_mec, 0.0)
     t = np.where(m, t_comm, 0.0)
@@ -552,8 +554,10 @@ def solve_p11_parallel_exact(bits_local, bits_offload, mask, t_comm_s, compute: 
     c_in = np.where(m, c_in, 0.0)
     c_m = np.where(m, cmin, 0.0)
     act = m & (w_m > 0)
-    if eta == 1.0 or not act.any():  # η = 1: delay ignored, every frequency at C_min
-        return np.where(m, c_star, 0.0).reshape(shape) if eta == 1.0 else c_in.reshape(shape), c_m.reshape(shape)
+    if eta == 1.0:  # delay ignored: every frequency at C_min
+        return np.where(m, c_star, 0.0).reshape(shape), c_m.reshape(shape)
+    if not act.any():
+        return c_in.reshape(shape), c_m.reshape(shape)
 
     rows = np.flatnonzero(act.any(axis=-1))
     a = act[rows]
@@ -562,14 +566,8 @@ def solve_p11_parallel_exact(bits_local, bits_offload, mask, t_comm_s, compute: 
     budget = cmax - (n_mask[rows] - a.sum(axis=-1)) * cmin  # left for the MUs that offload
     target_tol = tol * cmax
 
-    def evaluate(lam):
-        ci, cm, dcm = _parallel_given_lambda(lam[:, None], wi, wm, tt, c, eta)
-        f = np.where(a, cm, 0.0).sum(axis=-1) - budget
-        return ci, cm, np.where(a, dcm, 0.0).sum(axis=-1), f
-
-    lam = np.zeros(rows.size)
-    ci, cm, deriv, f = evaluate(lam)
-    out_ci, out_cm = ci.copy(), cm.copy()
+    out_ci, out_cm, _ = _parallel_given_lambda(np.zeros((rows.size, 1)), wi, wm, tt, c, eta)  # λ = 0
+    f = np.where(a, out_cm, 0.0).sum(axis=-1) - budget
     todo = np.flatnonzero(~(f <= 0))  # rows whose budget binds (S = inf at λ = 0 for η = 0)
     if todo.size:
         sub_a, sub_wi, sub_wm, sub_tt, sub_b = a[todo], wi[todo], wm[todo], tt[todo], budget[todo]
@@ -604,12 +602,10 @@ def solve_p11_parallel_exact(bits_local, bits_offload, mask, t_comm_s, compute: 
         else:  # not converged within max_iter: the feasible side of the bracket
             ci_t, cm_t, _ = _parallel_given_lambda(hi[:, None], sub_wi, sub_wm, sub_tt, c, eta)
             out_ci[todo], out_cm[todo] = ci_t, cm_t
-    sel = a  # offloading MUs of the solved rows
-    full_ci, full_cm = c_in[rows], c_m[rows]
-    full_ci = np.where(sel & (w_in[rows] > 0), out_ci, full_ci)
+    full_ci = np.where(a & (w_in[rows] > 0), out_ci, c_in[rows])
     # a c_mec that is not finite (λ = 0 or underflowed, η = 0) asks for everything: the projection then
     # shares the budget out
-    full_cm = np.where(sel, np.where(np.isfinite(out_cm), out_cm, cmax), full_cm)
+    full_cm = np.where(a, np.where(np.isfinite(out_cm), out_cm, cmax), c_m[rows])
     _project_budget(full_cm, m[rows], cmin, cmax)
     c_in[rows], c_m[rows] = full_ci, full_cm
     return c_in.reshape(shape), c_m.reshape(shape)
@@ -630,7 +626,7 @@ class CvxpyP11Solver:
     r"""CVXPY reference of P1.1: one parametrised (DPP) problem for M slots, solved per UAV with CLARABEL.
 
     Variables are in GHz (x = c / 1e9) and the weights are divided by the objective at the exact
-    solution of the delay model (a per-UAV scale, which leaves the minimiser unchanged) so that the objective is
+    sequential solution (a per-UAV scale, which leaves the minimiser unchanged) so that the objective is
     O(1) whatever the task sizes, η and budget:
     :math:`\sum_u e_{in} x_{in}^2 + e_{mec} x_{mec}^2 + \text{delay}`, with e = η q β D 1e18 and
     d = (1 − η) β D 1e-9; delay = d_in / x_in + d_mec / x_mec (``sequential``) or
@@ -703,7 +699,7 @@ class CvxpyP11Solver:
         self._build()
 
     def _exact(self, d_in, d_mec, m, t_comm):
-        """The exact solver of this delay model (the fallback and the objective's scale)."""
+        """The exact solver of this delay model (the fallback)."""
         if self.delay_model == "parallel":
             return solve_p11_parallel_exact(d_in, d_mec, m, t_comm, self.compute, self.eta)
         return solve_p11_exact(d_in, d_mec, m, self.compute, self.eta)
@@ -730,10 +726,10 @@ class CvxpyP11Solver:
         d_mec_w = (1.0 - eta) * w_mec / _GHZ
         t_w = np.where(m, (1.0 - eta) * t_comm, 0.0)
         # Normalise the objective (the minimiser is unchanged) by its value at a feasible point near the
-        # optimum, the exact solution, so that it is O(1) whatever the task sizes, η and
+        # optimum, the exact sequential-model solution (independent of the parallel solver this checks), so that it is O(1) whatever the task sizes, η and
         # budget: CLARABEL's absolute gap tolerance then acts as a relative one. (Equal-split or all-C_min
         # points are off by orders of magnitude at η → 0 or 1 with a large budget.)
-        c_ref_in, c_ref_mec = self._exact(d_in, d_mec, m, t_comm)
+        c_ref_in, c_ref_mec = solve_p11_exact(d_in, d_mec, m, c, eta)  # feasible for both models, and cheap
         scale = float(p11_objective(c_ref_in, c_ref_mec, d_in, d_mec, m, c, eta, t_comm, self.delay_model))
         scale = scale if np.isfinite(scale) and scale > 0 else 1.0
         self._e_in.value = e_in / scale

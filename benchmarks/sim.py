@@ -30,9 +30,10 @@ def bench_throughput(scenario_counts=(1, 8, 64), num_slots: int = 300, seed: int
                      block: int = 10, overrides=()) -> list[dict[str, float]]:
     """Scenario-slots/s of ``step`` and of ``step`` + ``observe`` for each K, with random Box(−1, 1) actions.
 
-    The K values are measured interleaved, in blocks of ``block`` timed slots taken in turn (each after
-    one untimed slot that brings that K's arrays back into the caches), so that load from other work on
-    a shared machine falls on all of them alike; each figure is the median over blocks. ``overrides``:
+    The K values (and, for each, ``step`` alone and ``step`` + ``observe``) are measured interleaved, in
+    blocks of ``block`` timed slots taken in turn (each after one untimed slot that brings that K's arrays
+    back into the caches), so that load from other work on a shared machine falls on all of them alike;
+    each figure is the median over blocks. ``overrides``:
     ``key=value`` settings on top of the paper preset.
     """
     params = load_params("paper", list(overrides))
@@ -46,11 +47,11 @@ def bench_throughput(scenario_counts=(1, 8, 64), num_slots: int = 300, seed: int
         actions.append([views.to_physical(views.split_action(rng.uniform(-1, 1, (K, V, size)), views.RESOURCES, params),
                                           params) for _ in range(16)])
     samples = {(i, obs): [] for i in range(len(cores)) for obs in (False, True)}
-    for with_obs in (False, True):
-        for core in cores:
-            core.reset(seed=seed)
-        for start in range(0, num_slots, block):
-            for i, core in enumerate(cores):
+    for core in cores:
+        core.reset(seed=seed)
+    for start in range(0, num_slots, block):
+        for i, core in enumerate(cores):
+            for with_obs in (False, True):
                 for done in range(start, start + block + 1):
                     if done == start + 1:  # the first slot of a block warms the caches up, untimed
                         t0 = time.perf_counter()

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from thz_uav.params import (ChannelParams, ComputeParams, ConfigError, ObjectiveParams, Params, RewardParams,
+from thz_uav.params import (ActionParams, ChannelParams, ComputeParams, ConfigError, ObjectiveParams, Params, RewardParams,
                             ScenarioParams, UavParams, apply_overrides, from_dict, parse_overrides, preset_path,
                             read_yaml, validate)
 
@@ -104,6 +104,7 @@ class RunConfig:
     uav: UavParams = field(default_factory=UavParams)
     objective: ObjectiveParams = field(default_factory=ObjectiveParams)
     reward: RewardParams = field(default_factory=RewardParams)
+    actions: ActionParams = field(default_factory=ActionParams)
     train: TrainParams = field(default_factory=TrainParams)
     eval: EvalParams = field(default_factory=EvalParams)
 
@@ -111,7 +112,7 @@ class RunConfig:
     def params(self) -> Params:
         """The simulator's part."""
         return Params(scenario=self.scenario, channel=self.channel, compute=self.compute, uav=self.uav,
-                      objective=self.objective, reward=self.reward)
+                      objective=self.objective, reward=self.reward, actions=self.actions)
 
     @property
     def rows(self) -> int:
@@ -170,6 +171,17 @@ def load_run_config(preset: str | Path = "paper", overrides: Mapping[str, Any] |
     return validate_run(apply_overrides(cfg, overrides))
 
 
+LEGACY_DEFAULTS = {"actions": {"budget": "penalty", "alpha": "box"}, "reward": {"credit": "shared"}}
+"""What a run folder written before a key existed ran with (the paper's maps and rewards), so that its
+models are evaluated and resumed as they were trained, not under today's defaults."""
+
+
 def run_config_from_dict(data: Mapping[str, Any]) -> RunConfig:
-    """Rebuild a run config from ``config.yaml`` of a run folder (or a checkpoint)."""
+    """Rebuild a run config from ``config.yaml`` of a run folder (or a checkpoint); sections or keys it
+    lacks because it predates them take :data:`LEGACY_DEFAULTS`."""
+    data = dict(data)
+    for section, keys in LEGACY_DEFAULTS.items():
+        given = dict(data.get(section) or {})
+        if section not in data or not given.keys() & keys.keys():
+            data[section] = {**keys, **given}
     return validate_run(from_dict(RunConfig, data))

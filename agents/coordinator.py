@@ -36,6 +36,7 @@ from torch.utils.tensorboard import SummaryWriter
 from thz_uav import views
 from thz_uav.core import SimCore
 from thz_uav.metrics import slot_metrics
+from thz_uav.rewards import RewardModel
 
 from agents.algorithms import AgentSpec, agent_specs
 from agents.attention import MuAttentionExtractor
@@ -118,6 +119,9 @@ class Coordinator:
         self.rows = cfg.rows
         self.n_steps = cfg.n_steps
         self.core = SimCore(self.params, cfg.train.num_scenarios)
+        # how each resource's block is read: the configured maps for learned agents, linear for fixed policies
+        self.encoding_of = {r: views.encoding(r, self.params, spec.learnable) for spec in self.specs for r in spec.resources}
+        self.rewards = RewardModel(self.params, {s.name: s.resources for s in self.specs if s.learnable})
         self.obs_space = views.observation_space(self.params)
         self.normalizer = ObsNormalizer(self.obs_space["uav"].shape[0], self.obs_space["mus"].shape[1],
                                         enabled=cfg.train.normalize_obs)
@@ -147,7 +151,6 @@ class Coordinator:
         self.rollout_pos = 0
         self.episodes_done = 0
         self.core.reset(seed=cfg.seed)
-        self._prev_cost = None
         self._raw_obs = views.rows(views.observe(self.core))
         self.normalizer.update(self._raw_obs)
         last_obs = self.normalizer(self._raw_obs)
@@ -211,19 +214,15 @@ class Coordinator:
         last_obs = next(iter(self.models.values()))._last_obs if self.models else None
         blocks, rollout = self.act(self._raw_obs, norm_obs=last_obs)
         start = time.perf_counter()
-        result = self.core.step(views.to_physical(blocks, p))
+        result = self.core.step(views.to_physical(blocks, p, self.core.mu_mask, self.encoding_of))
         self.sim_seconds += time.perf_counter() - start
-        rewards = {}
-        base = views.base_reward(result, self._prev_cost, p)  # shared by every agent
-        for spec in self.specs:
-            if spec.learnable:
-                pen = views.penalty(result, spec.resources, p)
-                rewards[spec.name] = (base - pen).reshape(-1).astype(np.float32)
-                self._episode_rewards[spec.name] += rewards[spec.name]
-                self._episode_penalties[spec.name] += pen.reshape(-1)
+        rewards, penalties = self.rewards(result, blocks, self.encoding_of)
+        for name in rewards:
+            rewards[name] = rewards[name].reshape(-1).astype(np.float32)
+            self._episode_rewards[name] += rewards[name]
+            self._episode_penalties[name] += penalties[name].reshape(-1)
         for key, value in slot_metrics(result, p).items():
             self._episode_metrics[key].append(value)
-        self._prev_cost = result.cost
         truncated = result.truncated
         for name in self.models:
             rewards[name] = self.reward_scalers[name](rewards[name], truncated)
@@ -236,7 +235,7 @@ class Coordinator:
                 rewards[name] = rewards[name] + model.gamma * terminal_value.cpu().numpy().reshape(-1).astype(np.float32)
             self._end_episode()
             self.core.reset()
-            self._prev_cost = None
+            self.rewards.reset()
 
         self._raw_obs = views.rows(views.observe(self.core))
         self.normalizer.update(self._raw_obs)
@@ -357,7 +356,7 @@ class Coordinator:
             "version": CHECKPOINT_VERSION, "config": self.cfg.to_dict(), "agents": [s.name for s in self.specs],
             "num_timesteps": self.num_timesteps, "rollout_pos": self.rollout_pos, "episodes_done": self.episodes_done,
             "core": self.core.state_dict(), "normalizer": self.normalizer.state_dict(),
-            "prev_cost": None if self._prev_cost is None else self._prev_cost.copy(),
+            "prev_cost": self.rewards.state_dict()["prev_cost"],
             "raw_obs": {k: v.copy() for k, v in self._raw_obs.items()},
             "episode_rewards": {k: v.copy() for k, v in self._episode_rewards.items()},
             "episode_penalties": {k: v.copy() for k, v in self._episode_penalties.items()},
@@ -376,7 +375,7 @@ class Coordinator:
         self.episodes_done = state["episodes_done"]
         self.core.load_state_dict(state["core"])
         self.normalizer.load_state_dict(state["normalizer"])
-        self._prev_cost = state["prev_cost"]
+        self.rewards.load_state_dict({"prev_cost": state["prev_cost"]})
         self._raw_obs = state["raw_obs"]
         self._episode_rewards, self._episode_penalties = state["episode_rewards"], state["episode_penalties"]
         self._episode_metrics = defaultdict(list, state["episode_metrics"])

@@ -56,7 +56,9 @@ def run_episodes(params: Params, agents: Sequence[tuple[tuple[str, ...], Predict
                  trace_dir: str | Path | None = None, trace_episodes: int = 1) -> dict[str, np.ndarray]:
     """Run ``episodes`` seeded episodes side by side (K = episodes) under the given agents.
 
-    ``agents``: (resources, predict) pairs covering every resource once. Returns per-slot metrics
+    ``agents``: (resources, predict) pairs of fixed policies (their actions in the ``linear`` encoding of
+    :mod:`thz_uav.views`) or (resources, predict, learned) triples, covering every resource once; a learned
+    agent's actions are read with the configured maps (``actions`` section). Returns per-slot metrics
     ``{name: [episodes, N]}`` (see :data:`thz_uav.metrics.METRICS`) plus ``rate_ul_bps`` / ``rate_dl_bps``
     ``[episodes, N, V, M]`` (NaN in padded slots) for the rate figures.
     """
@@ -66,14 +68,16 @@ def run_episodes(params: Params, agents: Sequence[tuple[tuple[str, ...], Predict
     writer = TraceWriter(trace_dir, params, scenarios=list(range(min(trace_episodes, K)))) if trace_dir else None
     per_slot: dict[str, list[np.ndarray]] = {k: [] for k in METRICS}
     rates_ul, rates_dl = [], []
+    agents = [tuple(a) if len(a) == 3 else (a[0], a[1], False) for a in agents]
+    encoding_of = {r: views.encoding(r, params, learned) for resources, _, learned in agents for r in resources}
     with torch.no_grad():
         while not core.truncated:
             obs = views.rows(views.observe(core))
             blocks = {}
-            for resources, predict in agents:
+            for resources, predict, _ in agents:
                 action = np.asarray(predict(obs)).reshape(K, V, -1)
                 blocks.update(views.split_action(action, resources, params))
-            result = core.step(views.to_physical(blocks, params))
+            result = core.step(views.to_physical(blocks, params, core.mu_mask, encoding_of))
             for key, value in slot_metrics(result, params).items():
                 per_slot[key].append(value)
             rates_ul.append(np.where(result.mu_mask, result.rate_ul_bps, np.nan))
@@ -86,6 +90,12 @@ def run_episodes(params: Params, agents: Sequence[tuple[tuple[str, ...], Predict
     out["rate_ul_bps"] = np.stack(rates_ul, axis=1)
     out["rate_dl_bps"] = np.stack(rates_dl, axis=1)
     return out
+
+
+def physics(params: Params) -> dict:
+    """The sections of ``params`` that define the simulated network (not the agents' maps or rewards)."""
+    d = params.to_dict()
+    return {k: v for k, v in d.items() if k not in ("reward", "actions")}
 
 
 def method_label(cfg) -> str:
@@ -122,25 +132,32 @@ def load_run(run_dir: str | Path, overrides: Sequence[str] = ()):
             path = run_dir / "models" / f"{spec.name}.zip"
             if not path.exists():
                 raise FileNotFoundError(f"{path} is missing: did the run finish? (python train.py --resume {run_dir})")
-            agents.append((spec.resources, model_predict(PPO.load(path, device="cpu"), normalizer)))
+            agents.append((spec.resources, model_predict(PPO.load(path, device="cpu"), normalizer), True))
         else:
             agents.append((spec.resources, fixed_predict(spec.policy)))
     return cfg, agents
 
 
-def baseline_agents(name: str, params: Params, seed: int = 0):
-    """Agents of a non-learning method: ``fairness_all``, ``random`` or ``optimization`` (the BCD reference)."""
-    from thz_uav.baselines import random_allocation
+BASELINES = ("fairness_all", "fairness_all_orbit", "random", "optimization", "optimization_hover")
+"""Non-learning methods: Fairness_All (hovering at the centroid, the paper's) and flown on the economical
+orbit; random allocation; the optimisation reference flying the orbit (the yardstick) and hovering."""
 
-    if name == "optimization":
+
+def baseline_agents(name: str, params: Params, seed: int = 0):
+    """Agents of a non-learning method of :data:`BASELINES`."""
+    from thz_uav.baselines import fairness_all_orbit, random_allocation
+
+    if name in ("optimization", "optimization_hover"):
         from agents.optimization import optimization_agents
 
-        return optimization_agents(params)
+        return optimization_agents(params, trajectory="orbit" if name == "optimization" else "centroid")
     if name == "fairness_all":
         return [(views.RESOURCES, fixed_predict(fairness_all(params)))]
+    if name == "fairness_all_orbit":
+        return [(views.RESOURCES, fixed_predict(fairness_all_orbit(params)))]
     if name == "random":
         return [(views.RESOURCES, fixed_predict(random_allocation(params, seed=seed)))]
-    raise ValueError(f"unknown baseline '{name}'; choose fairness_all, random or optimization")
+    raise ValueError(f"unknown baseline '{name}'; choose from {', '.join(BASELINES)}")
 
 
 def mean_ci95(values: np.ndarray) -> tuple[float, float]:
@@ -176,7 +193,7 @@ def evaluate_coordinator(coordinator, episodes: int, seed: int, out_dir: str | P
     agents = []
     for spec in coordinator.specs:
         if spec.learnable:
-            agents.append((spec.resources, model_predict(coordinator.models[spec.name], coordinator.normalizer)))
+            agents.append((spec.resources, model_predict(coordinator.models[spec.name], coordinator.normalizer), True))
         else:
             agents.append((spec.resources, fixed_predict(spec.policy)))
     out_dir = Path(out_dir) if out_dir is not None else None

@@ -274,10 +274,13 @@ class OptimizationReference:
         alpha_move: run block 5 (joint moves of the offloading set); False gives the plain blocks 1-4.
         moves: candidate sets of block 5: ``chain`` (default) and/or ``flips`` (single flips of the current
             set; slower, and no better in our tests).
+        trajectory: ``orbit`` (default: circle the centroid at the economical speed, the flying reference)
+            or ``centroid`` (fly to the centroid and hover, the hovering reference); see
+            :mod:`thz_uav.baselines`.
     """
 
     def __init__(self, params: Params, tol: float = 1e-6, max_iter: int = 50, alpha_move: bool = True,
-                 moves: tuple[str, ...] = ("chain",)):
+                 moves: tuple[str, ...] = ("chain",), trajectory: str = "orbit"):
         self.params = validate(params)
         if self.params.compute.delay_model != "sequential":
             raise ValueError("the optimisation reference implements the sequential delay model only")
@@ -288,8 +291,11 @@ class OptimizationReference:
             raise ValueError(f"moves {moves} must be a non-empty subset of ('chain', 'flips')")
         self.score_share_iter = 0  # Newton steps of the share solver when scoring candidates (0: equal shares)
         self.final_window = 2  # chain sizes within this of the current set's in the convergence checks
-        self._centroid = BaselinePolicy(self.params, resources=("move",), trajectory="centroid")
-        self._fair = BaselinePolicy(self.params, allocation="fair", alpha=0.5, trajectory="centroid")
+        if trajectory not in ("orbit", "centroid"):
+            raise ValueError(f"trajectory '{trajectory}' is not 'orbit' or 'centroid'")
+        self.trajectory = trajectory
+        self._centroid = BaselinePolicy(self.params, resources=("move",), trajectory=trajectory)
+        self._fair = BaselinePolicy(self.params, allocation="fair", alpha=0.5, trajectory=trajectory)
         ch, c = self.params.channel, self.params.compute
         self._eta = float(self.params.objective.eta)
         self._c_in = local_cpu_hz(self._eta, c)
@@ -596,8 +602,9 @@ def _rate(share, bandwidth_hz, snr_full):
     return np.where(active, w * bandwidth_hz * np.log1p(snr_full / w) / _LN2, 0.0)
 
 
-def optimization_agents(params: Params):
-    """Agents of the optimisation reference for :func:`agents.evaluation.run_episodes`."""
+def optimization_agents(params: Params, trajectory: str = "orbit"):
+    """Agents of the optimisation reference for :func:`agents.evaluation.run_episodes` (``orbit``: the
+    flying reference; ``centroid``: the hovering one)."""
     from agents.evaluation import fixed_predict
 
-    return [(views.RESOURCES, fixed_predict(OptimizationReference(params)))]
+    return [(views.RESOURCES, fixed_predict(OptimizationReference(params, trajectory=trajectory)))]

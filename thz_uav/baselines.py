@@ -10,7 +10,11 @@ in for any learned agent, and Fairness_All is the five of them together.
   budgets are met exactly; α uniform in [0, 1]; moves uniform in the V_max disc's square.
 - α fixed to a value (``alpha=0.5`` for Fairness_All, 0.3 / 0.5 / 0.7 for the paper's fixed-α runs).
 - ``centroid`` trajectory: fly straight to the centroid of the UAV's MUs at V_max and hover there;
-  ``hover``: stay put.
+  ``orbit``: fly straight towards the centroid at V_max, then circle it at the flight model's economical
+  speed v* (the minimum of the flight power, :func:`thz_uav.energy.economical_speed_mps`: 126 W at
+  ≈ 10.2 m/s against 168.5 W hovering, rotary model) on a circle of radius R = v*²/a, a = ``uav.accel_max_mps2``
+  (5 m/s² when no limit is set), so the centripetal acceleration is a: each slot the UAV flies the chord
+  v* τ of the circle, and its velocity turns by 2 arcsin(v* τ / 2R); ``hover``: stay put.
 """
 from __future__ import annotations
 
@@ -18,8 +22,20 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from thz_uav.energy import economical_speed_mps
 from thz_uav.params import Params
 from thz_uav.views import RESOURCES, check_resources
+
+ORBIT_ACCEL_MPS2 = 5.0
+"""Centripetal acceleration of the ``orbit`` trajectory when ``uav.accel_max_mps2`` sets no limit."""
+
+
+def orbit_geometry(params: Params) -> tuple[float, float]:
+    """(speed v* in m/s, radius R in m) of the ``orbit`` trajectory (see the module docstring)."""
+    u = params.uav
+    speed = economical_speed_mps(u, params.scenario.slot_s)
+    accel = u.accel_max_mps2 if u.accel_max_mps2 > 0 else ORBIT_ACCEL_MPS2
+    return speed, max(speed**2 / accel, speed * params.scenario.slot_s / 2.0)
 
 
 class BaselinePolicy:
@@ -30,7 +46,7 @@ class BaselinePolicy:
         resources: the resources it controls (any of :data:`thz_uav.views.RESOURCES`).
         allocation: ``fair`` or ``random`` for ``w_ul``, ``w_dl``, ``power``.
         alpha: the fixed offloaded fraction, or ``None`` for uniform random α.
-        trajectory: ``centroid``, ``hover`` or ``random``.
+        trajectory: ``centroid``, ``orbit``, ``hover`` or ``random``.
         seed: seed of the generator used by the random choices.
     """
 
@@ -38,8 +54,8 @@ class BaselinePolicy:
                  alpha: float | None = 0.5, trajectory: str = "centroid", seed: int | None = 0):
         if allocation not in ("fair", "random"):
             raise ValueError(f"allocation '{allocation}' is not 'fair' or 'random'")
-        if trajectory not in ("centroid", "hover", "random"):
-            raise ValueError(f"trajectory '{trajectory}' is not 'centroid', 'hover' or 'random'")
+        if trajectory not in ("centroid", "orbit", "hover", "random"):
+            raise ValueError(f"trajectory '{trajectory}' is not 'centroid', 'orbit', 'hover' or 'random'")
         if alpha is not None and not 0.0 <= alpha <= 1.0:
             raise ValueError(f"alpha = {alpha} must lie in [0, 1] (or None for random α)")
         self.params = params
@@ -74,7 +90,17 @@ class BaselinePolicy:
         step_m = u.speed_max_mps * s.slot_s
         dist_m = np.linalg.norm(centroid_m, axis=-1, keepdims=True)
         scale = np.minimum(1.0, step_m / np.where(dist_m > 0, dist_m, 1.0))
-        return np.where(count[:, None] > 0, centroid_m * scale / step_m, 0.0)
+        straight = centroid_m * scale
+        if self.trajectory == "orbit":
+            speed, radius = orbit_geometry(self.params)
+            turn = 2.0 * np.arcsin(min(1.0, speed * s.slot_s / (2.0 * radius)))
+            angle = np.arctan2(-centroid_m[:, 1], -centroid_m[:, 0]) + turn  # the UAV's bearing from the centroid, advanced
+            on_circle = centroid_m + radius * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+            straight = np.where(dist_m > radius + step_m, centroid_m * (1.0 - radius / np.where(dist_m > 0, dist_m, 1.0))
+                                * np.minimum(1.0, step_m / np.maximum(dist_m - radius, 1e-12)), on_circle)
+            norm = np.linalg.norm(straight, axis=-1, keepdims=True)
+            straight = straight * np.minimum(1.0, step_m / np.where(norm > 0, norm, 1.0))
+        return np.where(count[:, None] > 0, straight / step_m, 0.0)
 
     def predict(self, obs: Mapping[str, np.ndarray], state=None, episode_start=None, deterministic: bool = True):
         """Actions ``[B, D]`` in Box(−1, 1) for observation rows ``{key: [B, ...]}``; SB3-compatible signature."""
@@ -106,6 +132,11 @@ def _budget_action(fraction: np.ndarray) -> np.ndarray:
 def fairness_all(params: Params, resources: Sequence[str] = RESOURCES) -> BaselinePolicy:
     """Fairness_All: equal shares and power, α = 0.5, straight to the cluster centroid at V_max."""
     return BaselinePolicy(params, resources, allocation="fair", alpha=0.5, trajectory="centroid")
+
+
+def fairness_all_orbit(params: Params, resources: Sequence[str] = RESOURCES) -> BaselinePolicy:
+    """Fairness_All flown economically: equal shares and power, α = 0.5, the ``orbit`` trajectory."""
+    return BaselinePolicy(params, resources, allocation="fair", alpha=0.5, trajectory="orbit")
 
 
 def random_allocation(params: Params, resources: Sequence[str] = RESOURCES, seed: int | None = 0) -> BaselinePolicy:

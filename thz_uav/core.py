@@ -81,6 +81,8 @@ class SlotResult:
     e_dl_j: np.ndarray
     uav_xy_m: np.ndarray
     speed_mps: np.ndarray
+    accel_mps2: np.ndarray
+    """|v(n) − v(n−1)| per UAV in m/s² (velocity = displacement / τ; v(−1) = 0 at the episode start)."""
     e_fly_j: np.ndarray
     energy_j: np.ndarray
     delay_sum_s: np.ndarray
@@ -209,6 +211,7 @@ class SimCore:
         self._tasks_padded = np.where(self.mu_mask[:, None], self._gather(self._tasks_bits.transpose(0, 2, 1))
                                       .transpose(0, 3, 1, 2), 0.0)  # [K, N + 1, V, M]
         self._mu_xy_padded = self._padded_positions()
+        self._prev_move_m = np.zeros((K, V, 2))  # the UAVs start at rest
         self.slot = 0
         self._reset_done = True
 
@@ -314,7 +317,14 @@ class SimCore:
         p_dl_w, excess_p = _scale_to_budget(a.p_dl_w, ch.power_dl_max_w)
 
         # 3. UAV moves (C15, area) and separation (C14)
-        self.uav_xy_m, travelled_m = mobility.move_uavs_m(self.uav_xy_m, a.move_m, u.speed_max_mps * s.slot_s, s.area_side_m)
+        move_m = a.move_m
+        if u.accel_max_mps2 > 0:
+            move_m = mobility.limit_accel_m(move_m, self._prev_move_m, u.accel_max_mps2 * s.slot_s**2)
+        old_xy_m = self.uav_xy_m
+        self.uav_xy_m, travelled_m = mobility.move_uavs_m(old_xy_m, move_m, u.speed_max_mps * s.slot_s, s.area_side_m)
+        flown_m = self.uav_xy_m - old_xy_m
+        accel_mps2 = mobility.norm_xy(flown_m - self._prev_move_m) / s.slot_s**2
+        self._prev_move_m = flown_m
         speed_mps = travelled_m / s.slot_s
         close = mobility.too_close(self.uav_xy_m, u.separation_min_m)
 
@@ -338,7 +348,7 @@ class SimCore:
             c_local_hz=c_local, c_mec_hz=c_mec, rate_ul_bps=rate_ul, rate_dl_bps=rate_dl,
             t_local_s=t_local, t_ul_s=t_ul, t_mec_s=t_mec, t_dl_s=t_dl, delay_s=delay,
             e_local_j=e_local, e_ul_j=e_ul, e_mec_j=e_mec, e_dl_j=e_dl,
-            uav_xy_m=self.uav_xy_m.copy(), speed_mps=speed_mps, e_fly_j=e_fly, energy_j=energy_j,
+            uav_xy_m=self.uav_xy_m.copy(), speed_mps=speed_mps, accel_mps2=accel_mps2, e_fly_j=e_fly, energy_j=energy_j,
             delay_sum_s=delay_sum, cost=cost, excess_w_ul=excess_ul, excess_w_dl=excess_dl,
             excess_power_w=excess_p, too_close=close, truncated=False,
         )
@@ -355,7 +365,7 @@ class SimCore:
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue bit-identically (arrays copied)."""
         keys = ("uav_xy_m", "mu_xy_m", "mu_uav", "_tasks_bits", "_mu_walk_m", "cluster_centre_m", "slot_mu", "mu_mask",
-                "_tasks_padded", "_mu_xy_padded")
+                "_tasks_padded", "_mu_xy_padded", "_prev_move_m")
         state = {k: getattr(self, k).copy() for k in keys if hasattr(self, k)}
         state.update(seed_entropy=self._seed_entropy, episode=self._episode, slot=self.slot, reset_done=self._reset_done,
                      params=dataclasses.asdict(self.params), num_scenarios=self.num_scenarios)

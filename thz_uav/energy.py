@@ -50,3 +50,24 @@ def flight_energy_j(speed_mps, uav_params, slot_s):
     if u.flight_model == "paper":
         return paper_flight_energy_j(speed_mps, slot_s, u.fixed_wing_c1, u.fixed_wing_c2, u.speed_floor_mps)
     raise ValueError(f"uav.flight_model '{u.flight_model}' is not 'rotary' or 'paper'")
+
+
+def economical_speed_mps(uav_params, slot_s: float = 1.0) -> float:
+    r"""The speed in [0, V_max] that minimises the flight power, :math:`\arg\min_v E_{fly}(v)/\tau`.
+
+    Golden-section search on the (unimodal) power curve after a grid of 201 speeds; ≈ 10.2 m/s for the
+    rotary model of the paper preset (126 W against 168.5 W hovering), V_max for the printed model.
+    """
+    v_max = float(uav_params.speed_max_mps)
+    grid = np.linspace(0.0, v_max, 201)
+    power = flight_energy_j(grid, uav_params, slot_s)
+    i = int(np.argmin(power))
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    ratio = (np.sqrt(5.0) - 1.0) / 2.0
+    for _ in range(60):
+        a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+        if flight_energy_j(a, uav_params, slot_s) <= flight_energy_j(b, uav_params, slot_s):
+            hi = b
+        else:
+            lo = a
+    return float(0.5 * (lo + hi))

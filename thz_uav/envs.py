@@ -20,6 +20,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from thz_uav import views
+from thz_uav.rewards import RewardModel
 from thz_uav.core import SimCore, SlotResult
 from thz_uav.metrics import slot_metrics
 from thz_uav.params import Params, load_params
@@ -44,7 +45,8 @@ class MecUavEnv(gym.Env):
     ratios and move; the CPU frequencies come from P1.1; the step returns the network's reward.
 
     **Action space.** ``Box(−1, 1, (V · (4M + 2),))``: per UAV, in order, the blocks ``w_ul`` (M),
-    ``w_dl`` (M), ``power`` (M), ``alpha`` (M), ``move`` (2), mapped as in :mod:`thz_uav.views`.
+    ``w_dl`` (M), ``power`` (M), ``alpha`` (M), ``move`` (2), mapped as in :mod:`thz_uav.views` (the
+    configured ``actions`` maps; under the binary α map an α entry above 0 offloads the MU).
 
     **Observation space.** ``Dict`` of the per-UAV views (:mod:`thz_uav.views`) stacked over UAVs and
     flattened to 1-D, so SB3's ``MultiInputPolicy`` takes it as is (reshape to recover the structure):
@@ -57,8 +59,8 @@ class MecUavEnv(gym.Env):
     ``mu_mask`` (V·M,)        1 for a present MU, 0 for padding
     ==========  ============  ==========================================================
 
-    **Reward.** Σ_v of the base reward (``reward.basis``: Δ cost or −cost / scale) minus every penalty
-    (budget excesses and the separation indicator).
+    **Reward.** Σ_v of the basis (``reward.basis``: Δ cost or −cost / scale) minus every penalty
+    (budget excesses and the separation indicator); one agent of everything has no counterfactual credit.
 
     **Starting state.** MUs in V Gaussian clusters, each cluster served by a random UAV; UAVs uniform in
     the area at least L_min apart; task sizes U[D_min, D_max] per MU and slot. All from ``reset(seed)``.
@@ -82,7 +84,7 @@ class MecUavEnv(gym.Env):
             for key, box in per_uav.spaces.items()})
         self._per_uav_actions = views.action_space(self.params, views.RESOURCES).shape[0]
         self.action_space = spaces.Box(-1.0, 1.0, shape=(s.num_uavs * self._per_uav_actions,), dtype=np.float32)
-        self._prev_cost = None
+        self.rewards = RewardModel(self.params, {"network": views.RESOURCES})
 
     def _obs(self) -> dict[str, np.ndarray]:
         return {k: v[0].reshape(-1) for k, v in views.observe(self.core).items()}
@@ -92,16 +94,15 @@ class MecUavEnv(gym.Env):
         if seed is None and self.core.episode < 0:
             seed = int(self.np_random.integers(2**63 - 1))
         self.core.reset(seed=seed)
-        self._prev_cost = None
+        self.rewards.reset()
         return self._obs(), {}
 
     def step(self, action):
         V = self.params.scenario.num_uavs
         action = np.asarray(action, dtype=np.float64).reshape(1, V, self._per_uav_actions)
         blocks = views.split_action(action, views.RESOURCES, self.params)
-        result = self.core.step(views.to_physical(blocks, self.params))
-        reward = views.reward(result, self._prev_cost, views.RESOURCES, self.params)
-        self._prev_cost = result.cost
+        result = self.core.step(views.to_physical(blocks, self.params, self.core.mu_mask))
+        reward = self.rewards(result, blocks)[0]["network"]
         return self._obs(), float(reward.sum()), False, bool(result.truncated), slot_info(result, self.params)
 
 
@@ -113,8 +114,9 @@ class MecUavParallelEnv(ParallelEnv):
     """PettingZoo ``ParallelEnv``: one agent per (UAV, resource), ``uav{v}_{resource}``.
 
     Every agent of UAV v observes UAV v's view (:func:`thz_uav.views.observation_space`); its action is
-    its resource's block (Box(−1, 1), M entries, or 2 for ``move``); its reward is the base reward of
-    UAV v minus the penalty of its own resource (paper §IV-B). All agents are truncated after N slots.
+    its resource's block (Box(−1, 1), M entries, or 2 for ``move``; ``MultiBinary(M)`` for α under the
+    binary map); its reward is UAV v's reward of its resource (:class:`thz_uav.rewards.RewardModel`:
+    the counterfactual gain or the basis, minus the penalty of its own resource, paper §IV-B). All agents are truncated after N slots.
     """
 
     metadata = {"render_modes": [], "name": "thz_uav_mec_uav_v0", "is_parallelizable": True}
@@ -128,7 +130,7 @@ class MecUavParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         self._obs_space = views.observation_space(self.params)
         self._act_spaces = {r: views.action_space(self.params, (r,)) for r in views.RESOURCES}
-        self._prev_cost = None
+        self.rewards = RewardModel(self.params, {r: (r,) for r in views.RESOURCES})
         self._np_random = None
 
     @functools.lru_cache(maxsize=None)
@@ -152,7 +154,7 @@ class MecUavParallelEnv(ParallelEnv):
             seed = int(np.random.SeedSequence().entropy % (2**63))
         self.core.reset(seed=seed)
         self.agents = list(self.possible_agents)
-        self._prev_cost = None
+        self.rewards.reset()
         return self._observations(), {a: {} for a in self.agents}
 
     def step(self, actions: dict[str, np.ndarray]):
@@ -169,16 +171,13 @@ class MecUavParallelEnv(ParallelEnv):
                 else:
                     block[0, v] = -1.0 if r != "move" else 0.0  # an absent agent allocates nothing, hovers
             blocks[r] = block
-        result = self.core.step(views.to_physical(blocks, p))
-        base = views.base_reward(result, self._prev_cost, p)
-        self._prev_cost = result.cost
+        result = self.core.step(views.to_physical(blocks, p, self.core.mu_mask))
+        per_resource = self.rewards(result, blocks)[0]  # once per resource, [1, V] each
         rewards, infos = {}, {}
         info = slot_info(result, p)
-        penalties = {r: views.penalty(result, (r,), p)[0] for r in views.RESOURCES}  # once per resource
         for agent in self.agents:
             v_str, r = agent[3:].split("_", 1)
-            v = int(v_str)
-            rewards[agent] = float(base[0, v] - penalties[r][v])
+            rewards[agent] = float(per_resource[r][0, int(v_str)])
             infos[agent] = info
         truncated = bool(result.truncated)
         terminations = {a: False for a in self.agents}

@@ -7,7 +7,8 @@ from thz_uav.core import SlotResult
 from thz_uav.params import Params
 
 METRICS = ("utility", "cost", "energy_j", "delay_s", "mean_rate_ul_bps", "mean_rate_dl_bps", "qos_ul", "qos_dl",
-           "violation_w_ul", "violation_w_dl", "violation_power", "violation_separation")
+           "violation_w_ul", "violation_w_dl", "violation_power", "violation_separation", "e_fly_j", "accel_mps2",
+           "alpha_mean")
 """Names returned by :func:`slot_metrics`."""
 
 
@@ -16,7 +17,8 @@ def slot_metrics(result: SlotResult, params: Params) -> dict[str, np.ndarray]:
 
     utility = −Σ_v c_v; cost = Σ_v c_v; energy_j = Σ_v E_v; delay_s = Σ_v Σ_u T_u; mean rates over present
     MUs; qos_ul / qos_dl = share of present MUs with R ≥ R_min (C3 / C4); violation_* = share of UAVs whose
-    requested uplink shares, downlink shares, powers exceeded the budget, or that were closer than L_min.
+    requested uplink shares, downlink shares, powers exceeded the budget, or that were closer than L_min;
+    e_fly_j = Σ_v E_fly; accel_mps2 = mean over UAVs of |v(n) − v(n−1)|; alpha_mean = mean α over present MUs.
     """
     mask = result.mu_mask
     count = np.maximum(mask.sum(axis=(1, 2)), 1)
@@ -38,4 +40,7 @@ def slot_metrics(result: SlotResult, params: Params) -> dict[str, np.ndarray]:
         "violation_w_dl": (result.excess_w_dl > 0).mean(axis=-1),
         "violation_power": (result.excess_power_w > 0).mean(axis=-1),
         "violation_separation": result.too_close.mean(axis=-1),
+        "e_fly_j": result.e_fly_j.sum(axis=-1),
+        "accel_mps2": result.accel_mps2.mean(axis=-1),
+        "alpha_mean": mu_mean(result.alpha),
     }

@@ -21,6 +21,18 @@ def limit_move_m(move_m, max_step_m):
     return move_m * scale
 
 
+def limit_accel_m(move_m, prev_move_m, max_change_m):
+    r"""Limit the change of displacement between slots, :math:`\lVert\Delta_n - \Delta_{n-1}\rVert \le a_{max} τ^2`.
+
+    With slots of length τ, Δ/τ is the velocity, so this is the acceleration limit
+    :math:`\lVert v(n) - v(n-1)\rVert \le a_{max} τ`. move_m, prev_move_m: [..., 2] in m;
+    max_change_m = a_max τ² in m. Returns [..., 2]: prev + the change scaled down to at most max_change_m.
+    """
+    move_m = np.asarray(move_m, dtype=np.float64)
+    change_m = move_m - prev_move_m
+    return prev_move_m + limit_move_m(change_m, max_change_m)
+
+
 def move_uavs_m(uav_xy_m, move_m, max_step_m, area_side_m):
     """New positions: the move limited to V_max τ, then clipped to the square [0, area]². Shapes [..., 2].
 

@@ -152,6 +152,9 @@ class UavParams:
     """c2 of the printed model, in kg m³/s⁴."""
     speed_floor_mps: float = 1.0
     """Speed floor of the printed model, which is infinite at v = 0."""
+    accel_max_mps2: float = 0.0
+    """a_max, UAV acceleration limit: |v(n) − v(n−1)| ≤ a_max τ, applied before the speed limit (0: no
+    limit). The energy model has no acceleration term; with this limit no path reverses for free."""
 
 
 @dataclass(frozen=True)
@@ -179,6 +182,32 @@ class RewardParams:
     """ν, penalty per watt of downlink power in excess of P_max."""
     xi: float = 1.0
     """ξ, penalty of the trajectory agent when its UAV is closer than L_min to another (C14)."""
+    credit: str = "counterfactual"
+    """``counterfactual`` (ours, default): an agent of per-MU resources (shares, power, α) is rewarded with
+    (c_v with its own resources at their idle action − c_v) / cost_scale, the same slot re-evaluated, which
+    removes the other agents' and the tasks' noise from its signal; the trajectory agent (whose moves
+    shape later slots) keeps the basis. ``shared``: every agent gets the basis (the paper's)."""
+
+
+@dataclass(frozen=True)
+class ActionParams:
+    """How an agent's Box(−1, 1) action becomes physics (see :mod:`thz_uav.views`)."""
+
+    budget: str = "softmax"
+    """Shares and powers: ``softmax`` (ours, default): a masked softmax over the UAV's present MUs with
+    logits ``softmax_scale · a``, feasible by construction, the zero action is the equal split and an
+    action at −1 gives the MU nothing; ``penalty`` (the paper's): x = (a + 1)/2 of the budget per MU,
+    sums over budget scaled back by the core and penalised."""
+    softmax_scale: float = 3.0
+    """Logit per unit of action in the ``softmax`` map (shares of two MUs differ at most e^{2·scale}-fold)."""
+    share_weight: str = "equal"
+    """``equal``: the softmax is taken over the present MUs; ``offload``: each MU's weight is also
+    multiplied by its α of the slot, so the zero action splits the budget equally among the offloaders
+    (all MUs alike when none offloads)."""
+    alpha: str = "auto"
+    """Offloading: ``binary`` α ∈ {0, 1} (a MultiBinary Bernoulli policy for an agent of α alone, a
+    threshold at 0 inside a combined Box); ``box`` α = (a + 1)/2 (the paper's); ``auto``: binary under
+    the sequential delay model (whose optimal α per MU is 0 or 1), box under the parallel one."""
 
 
 @dataclass(frozen=True)
@@ -191,6 +220,7 @@ class Params:
     uav: UavParams = field(default_factory=UavParams)
     objective: ObjectiveParams = field(default_factory=ObjectiveParams)
     reward: RewardParams = field(default_factory=RewardParams)
+    actions: ActionParams = field(default_factory=ActionParams)
 
     def replace(self, **overrides: Any) -> "Params":
         """Copy with dotted overrides, validated: ``p.replace(**{"scenario.num_mus": 20})``."""
@@ -367,6 +397,7 @@ def validate(params: Params) -> Params:
         "uav.rotor_solidity": u.rotor_solidity, "uav.rotor_area_m2": u.rotor_area_m2,
         "uav.fixed_wing_c1": u.fixed_wing_c1, "uav.fixed_wing_c2": u.fixed_wing_c2,
         "uav.speed_floor_mps": u.speed_floor_mps, "reward.cost_scale": r.cost_scale,
+        "actions.softmax_scale": params.actions.softmax_scale,
     }
     for key, value in positive.items():
         _require(math.isfinite(value) and value > 0, key, f"must be positive and finite, got {value}; set {key}=<positive value>")
@@ -374,7 +405,7 @@ def validate(params: Params) -> Params:
         "scenario.cluster_std_m": s.cluster_std_m, "scenario.mu_speed_mps": s.mu_speed_mps,
         "channel.absorption_per_m": ch.absorption_per_m, "uav.separation_min_m": u.separation_min_m,
         "uav.fuselage_drag_ratio": u.fuselage_drag_ratio, "reward.zeta_ul": r.zeta_ul,
-        "reward.zeta_dl": r.zeta_dl, "reward.nu_per_w": r.nu_per_w, "reward.xi": r.xi,
+        "reward.zeta_dl": r.zeta_dl, "reward.nu_per_w": r.nu_per_w, "reward.xi": r.xi, "uav.accel_max_mps2": u.accel_max_mps2,
     }
     for key, value in non_negative.items():
         _require(math.isfinite(value) and value >= 0, key, f"must be ≥ 0 and finite, got {value}")
@@ -388,6 +419,10 @@ def validate(params: Params) -> Params:
         "compute.p11_solver": (c.p11_solver, ("exact", "cvxpy")),
         "uav.flight_model": (u.flight_model, ("rotary", "paper")),
         "reward.basis": (r.basis, ("delta", "utility")),
+        "reward.credit": (r.credit, ("counterfactual", "shared")),
+        "actions.budget": (params.actions.budget, ("softmax", "penalty")),
+        "actions.share_weight": (params.actions.share_weight, ("equal", "offload")),
+        "actions.alpha": (params.actions.alpha, ("auto", "binary", "box")),
     }
     for key, (value, allowed) in choices.items():
         _require(value in allowed, key, f"'{value}' is not one of {', '.join(allowed)}")

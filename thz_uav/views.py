@@ -31,6 +31,7 @@ key         shape             content
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -40,8 +41,49 @@ from thz_uav import channel
 from thz_uav.core import PhysicalActions, SimCore, SlotResult
 from thz_uav.params import Params
 
-RESOURCES: tuple[str, ...] = ("w_ul", "w_dl", "power", "alpha", "move")
+@dataclass(frozen=True)
+class Resource:
+    """One controllable resource: its size, budget, penalty and action maps (the one place they live)."""
+
+    name: str
+    per_mu: bool
+    """True: one entry per padded MU slot (M); False: the UAV's move (2 entries)."""
+    budget: str | None = None
+    """``share`` (Σ ≤ 1), ``power`` (Σ ≤ P_max) or None (no budget)."""
+    excess_field: str | None = None
+    """The :class:`~thz_uav.core.SlotResult` field holding the budget excess (None: no penalty of its own)."""
+    penalty_key: str | None = None
+    """The :class:`~thz_uav.params.RewardParams` field weighting that excess."""
+
+    def size(self, params: Params) -> int:
+        return params.scenario.max_mus_per_uav if self.per_mu else 2
+
+    def budget_value(self, params: Params) -> float:
+        return params.channel.power_dl_max_w if self.budget == "power" else 1.0
+
+
+REGISTRY: dict[str, Resource] = {r.name: r for r in (
+    Resource("w_ul", True, "share", "excess_w_ul", "zeta_ul"),
+    Resource("w_dl", True, "share", "excess_w_dl", "zeta_dl"),
+    Resource("power", True, "power", "excess_power_w", "nu_per_w"),
+    Resource("alpha", True),
+    Resource("move", False, None, "too_close", "xi"),
+)}
+"""Every resource by name; :data:`RESOURCES` is their order in a combined action vector."""
+
+RESOURCES: tuple[str, ...] = tuple(REGISTRY)
 """Every resource an agent can control, in the order of a combined action vector."""
+
+ENCODINGS = ("linear", "softmax", "binary", "move")
+"""How a block of Box(−1, 1) (or MultiBinary) actions is read:
+
+- ``linear``: x = (a + 1)/2 ∈ [0, 1] of the budget per MU (shares, powers) or α = x: the paper's map,
+  and the encoding of every fixed policy (:mod:`thz_uav.baselines`, the optimisation reference);
+- ``softmax``: shares or powers = budget · softmax over the present MUs of ``softmax_scale · a``, times
+  α under ``actions.share_weight=offload``; feasible by construction, zero action = equal split;
+- ``binary``: α = 1 if a > 0 else 0 (a MultiBinary action in {0, 1} reads the same);
+- ``move``: (Δx, Δy) = a · V_max τ.
+"""
 
 MU_FEATURES = 5
 """Features per MU slot in the observation."""
@@ -49,18 +91,47 @@ MU_FEATURES = 5
 
 def resource_size(resource: str, params: Params) -> int:
     """Action entries of ``resource`` per UAV: M for per-MU resources, 2 for ``move``."""
-    if resource not in RESOURCES:
+    return get_resource(resource).size(params)
+
+
+def get_resource(resource: str) -> Resource:
+    if resource not in REGISTRY:
         raise ValueError(f"unknown resource '{resource}'; choose from {', '.join(RESOURCES)}")
-    return 2 if resource == "move" else params.scenario.max_mus_per_uav
+    return REGISTRY[resource]
 
 
 def check_resources(resources: Sequence[str]) -> tuple[str, ...]:
     resources = tuple(resources)
     for r in resources:
-        resource_size(r, Params())  # raises on an unknown name
+        get_resource(r)  # raises on an unknown name
     if len(set(resources)) != len(resources) or not resources:
         raise ValueError(f"resources must be a non-empty tuple without repeats, got {resources}")
     return resources
+
+
+def alpha_map(params: Params) -> str:
+    """``binary`` or ``box``: ``actions.alpha`` with ``auto`` resolved by the delay model."""
+    choice = params.actions.alpha
+    if choice == "auto":
+        return "binary" if params.compute.delay_model == "sequential" else "box"
+    return choice
+
+
+def encoding(resource: str, params: Params, learned: bool = True) -> str:
+    """The encoding (:data:`ENCODINGS`) of a ``resource`` block: the configured map for a learned agent,
+    ``linear`` (or ``move``) for a fixed policy."""
+    r = get_resource(resource)
+    if not r.per_mu:
+        return "move"
+    if not learned:
+        return "linear"
+    if r.budget is not None:
+        return "softmax" if params.actions.budget == "softmax" else "linear"
+    return "binary" if alpha_map(params) == "binary" else "linear"
+
+
+def encodings(resources: Sequence[str], params: Params, learned: bool = True) -> dict[str, str]:
+    return {r: encoding(r, params, learned) for r in resources}
 
 
 def uav_feature_size(params: Params) -> int:
@@ -77,9 +148,13 @@ def observation_space(params: Params) -> spaces.Dict:
     })
 
 
-def action_space(params: Params, resources: Sequence[str]) -> spaces.Box:
-    """Box(−1, 1) of the concatenated action blocks of ``resources`` for one UAV."""
-    size = sum(resource_size(r, params) for r in check_resources(resources))
+def action_space(params: Params, resources: Sequence[str], learned: bool = True) -> spaces.Space:
+    """The action space of an agent controlling ``resources`` for one UAV: Box(−1, 1) of the concatenated
+    blocks, or ``MultiBinary(M)`` for a learned agent of α alone under the binary map (a Bernoulli policy)."""
+    resources = check_resources(resources)
+    if learned and resources == ("alpha",) and encoding("alpha", params) == "binary":
+        return spaces.MultiBinary(params.scenario.max_mus_per_uav)
+    size = sum(resource_size(r, params) for r in resources)
     return spaces.Box(-1.0, 1.0, shape=(size,), dtype=np.float32)
 
 
@@ -126,58 +201,118 @@ def split_action(action: np.ndarray, resources: Sequence[str], params: Params) -
     return out
 
 
-def to_physical(blocks: Mapping[str, np.ndarray], params: Params) -> PhysicalActions:
-    """Map normalised blocks ``{resource: [K, V, size]}`` covering all of :data:`RESOURCES` to physics."""
+def _masked_softmax(logits: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """Σ-to-1 fractions ``[..., M]`` ∝ weight · exp(logits) (weight ≥ 0, 0 in padded slots); 0 where Σ weight = 0."""
+    present = weight > 0
+    top = np.max(np.where(present, logits, -np.inf), axis=-1, keepdims=True)
+    top = np.where(np.isfinite(top), top, 0.0)
+    raw = np.where(present, weight * np.exp(np.where(present, logits - top, 0.0)), 0.0)
+    total = raw.sum(axis=-1, keepdims=True)
+    return raw / np.where(total > 0, total, 1.0)
+
+
+def share_weight(alpha: np.ndarray, mask: np.ndarray, params: Params) -> np.ndarray:
+    """Weights ``[..., M]`` of the softmax map: 1 per present MU (``equal``), or α per present MU
+    (``offload``; every present MU alike on a UAV where no MU offloads)."""
+    mask = np.asarray(mask, dtype=bool)
+    ones = mask.astype(np.float64)
+    if params.actions.share_weight == "equal":
+        return ones
+    w = np.where(mask, np.asarray(alpha, dtype=np.float64), 0.0)
+    return np.where(w.sum(axis=-1, keepdims=True) > 0, w, ones)
+
+
+def block_to_physical(resource: str, block: np.ndarray, enc: str, params: Params, mask: np.ndarray | None = None,
+                      alpha: np.ndarray | None = None) -> np.ndarray:
+    """One block ``[..., size]`` in encoding ``enc`` -> its physical value (shares, W, α or m).
+
+    ``mask`` (present MUs) and ``alpha`` (this slot's physical α, for ``share_weight=offload``) are needed
+    by the ``softmax`` encoding only."""
+    r = get_resource(resource)
+    a = np.asarray(block, dtype=np.float64)
+    if enc == "move":
+        return np.clip(np.nan_to_num(a), -1.0, 1.0) * params.uav.speed_max_mps * params.scenario.slot_s
+    if enc == "binary":
+        return (a > 0).astype(np.float64)
+    if enc == "linear":
+        return (np.clip(a, -1.0, 1.0) + 1.0) / 2.0 * r.budget_value(params)
+    if enc == "softmax":
+        if mask is None:
+            raise ValueError(f"the softmax map of '{resource}' needs the MU mask")
+        logits = params.actions.softmax_scale * np.clip(np.nan_to_num(a), -1.0, 1.0)
+        weight = share_weight(np.zeros(np.shape(mask)) if alpha is None else alpha, mask, params)
+        return _masked_softmax(logits, weight) * r.budget_value(params)
+    raise ValueError(f"unknown encoding '{enc}' of '{resource}'; choose from {', '.join(ENCODINGS)}")
+
+
+def to_physical(blocks: Mapping[str, np.ndarray], params: Params, mask: np.ndarray | None = None,
+                encoding_of: Mapping[str, str] | None = None) -> PhysicalActions:
+    """Map blocks ``{resource: [K, V, size]}`` covering all of :data:`RESOURCES` to physics.
+
+    ``encoding_of``: the encoding of each block (default: the learned agents' configured maps,
+    :func:`encoding`); ``mask`` ``[K, V, M]``: the present MUs (needed by the softmax map)."""
     missing = [r for r in RESOURCES if r not in blocks]
     if missing:
         raise ValueError(f"no agent controls {', '.join(missing)}: every resource needs an agent or a fixed policy")
-
-    def unit(r):
-        return (np.clip(np.asarray(blocks[r], dtype=np.float64), -1.0, 1.0) + 1.0) / 2.0
-
-    step_m = params.uav.speed_max_mps * params.scenario.slot_s
-    return PhysicalActions(
-        w_ul=unit("w_ul"), w_dl=unit("w_dl"), p_dl_w=unit("power") * params.channel.power_dl_max_w,
-        alpha=unit("alpha"), move_m=np.clip(np.asarray(blocks["move"], dtype=np.float64), -1.0, 1.0) * step_m,
-    )
+    enc = {r: encoding(r, params) for r in RESOURCES}
+    enc.update(encoding_of or {})
+    alpha = block_to_physical("alpha", blocks["alpha"], enc["alpha"], params)
+    phys = {r: block_to_physical(r, blocks[r], enc[r], params, mask, alpha) for r in ("w_ul", "w_dl", "power", "move")}
+    return PhysicalActions(w_ul=phys["w_ul"], w_dl=phys["w_dl"], p_dl_w=phys["power"], alpha=alpha, move_m=phys["move"])
 
 
-def from_physical(actions: PhysicalActions, params: Params) -> dict[str, np.ndarray]:
-    """Inverse of :func:`to_physical` (values outside the ranges are clipped)."""
-    step_m = params.uav.speed_max_mps * params.scenario.slot_s
+def block_from_physical(resource: str, value: np.ndarray, enc: str, params: Params,
+                        mask: np.ndarray | None = None) -> np.ndarray:
+    """Inverse of :func:`block_to_physical` (values outside the map's range are clipped; under ``softmax``
+    exact when the shares of a UAV differ at most e^{2·softmax_scale}-fold, with the equal weighting)."""
+    r = get_resource(resource)
+    x = np.asarray(value, dtype=np.float64)
+    if enc == "move":
+        return np.clip(x / (params.uav.speed_max_mps * params.scenario.slot_s), -1.0, 1.0)
+    if enc == "binary":
+        return np.where(x >= 0.5, 1.0, -1.0)
+    if enc == "linear":
+        return np.clip(2.0 * x / r.budget_value(params) - 1.0, -1.0, 1.0)
+    if enc == "softmax":
+        present = (np.ones(x.shape, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)) & (x > 0)
+        logx = np.log(np.where(present, x, 1.0))
+        count = np.maximum(present.sum(axis=-1, keepdims=True), 1)
+        centre = np.where(present, logx, 0.0).sum(axis=-1, keepdims=True) / count
+        return np.where(present, np.clip((logx - centre) / params.actions.softmax_scale, -1.0, 1.0), -1.0)
+    raise ValueError(f"unknown encoding '{enc}' of '{resource}'; choose from {', '.join(ENCODINGS)}")
 
-    def signed(x):
-        return np.clip(2.0 * np.asarray(x, dtype=np.float64) - 1.0, -1.0, 1.0)
 
-    return {"w_ul": signed(actions.w_ul), "w_dl": signed(actions.w_dl),
-            "power": signed(np.asarray(actions.p_dl_w) / params.channel.power_dl_max_w),
-            "alpha": signed(actions.alpha), "move": np.clip(np.asarray(actions.move_m) / step_m, -1.0, 1.0)}
+def from_physical(actions: PhysicalActions, params: Params, mask: np.ndarray | None = None,
+                  encoding_of: Mapping[str, str] | None = None) -> dict[str, np.ndarray]:
+    """Inverse of :func:`to_physical`: physical actions -> blocks in each resource's encoding (default
+    ``linear``, the fixed policies' encoding)."""
+    enc = {r: encoding(r, params, learned=False) for r in RESOURCES}
+    enc.update(encoding_of or {})
+    values = {"w_ul": actions.w_ul, "w_dl": actions.w_dl, "power": actions.p_dl_w, "alpha": actions.alpha,
+              "move": actions.move_m}
+    return {r: block_from_physical(r, values[r], enc[r], params, mask) for r in RESOURCES}
+
+
+def idle_physical(resource: str, params: Params, mask: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """The physical value of ``resource`` at its idle action, ``[..., M]``: the zero action of its map for
+    shares and powers (the equal split, or the α-weighted one), α = 1/2 for α (Fairness_All's)."""
+    r = get_resource(resource)
+    mask = np.asarray(mask, dtype=bool)
+    if not r.per_mu:
+        raise ValueError("the move has no per-slot idle action here (its effect outlives the slot)")
+    if r.budget is None:
+        return np.where(mask, 0.5, 0.0)
+    weight = share_weight(alpha, mask, params) if encoding(resource, params) == "softmax" else mask.astype(np.float64)
+    return _masked_softmax(np.zeros(mask.shape), weight) * r.budget_value(params)
 
 
 def penalty(result: SlotResult, resources: Sequence[str], params: Params) -> np.ndarray:
     """Constraint penalty ``[K, V]`` ≥ 0 of an agent controlling ``resources``:
     ζ_ul (Σω_ul − 1)⁺, ζ_dl (Σω_dl − 1)⁺, ν (Σp − P_max)⁺, ξ h_v (C14), for the resources it controls."""
-    r = params.reward
     total = np.zeros_like(result.cost)
-    if "w_ul" in resources:
-        total = total + r.zeta_ul * result.excess_w_ul
-    if "w_dl" in resources:
-        total = total + r.zeta_dl * result.excess_w_dl
-    if "power" in resources:
-        total = total + r.nu_per_w * result.excess_power_w
-    if "move" in resources:
-        total = total + r.xi * result.too_close
+    for name in resources:
+        r = get_resource(name)
+        if r.penalty_key is None:
+            continue
+        total = total + getattr(params.reward, r.penalty_key) * getattr(result, r.excess_field)
     return total
-
-
-def base_reward(result: SlotResult, prev_cost: np.ndarray | None, params: Params) -> np.ndarray:
-    """Shared part of every agent's reward ``[K, V]``: c_v(n−1) − c_v(n) (``delta``; 0 at the first
-    slot, ``prev_cost=None``) or −c_v(n) / cost_scale (``utility``)."""
-    if params.reward.basis == "delta":
-        return np.zeros_like(result.cost) if prev_cost is None else prev_cost - result.cost
-    return -result.cost / params.reward.cost_scale
-
-
-def reward(result: SlotResult, prev_cost: np.ndarray | None, resources: Sequence[str], params: Params) -> np.ndarray:
-    """Reward ``[K, V]`` of the agent controlling ``resources`` (paper §IV-B, penalties as violations)."""
-    return base_reward(result, prev_cost, params) - penalty(result, resources, params)

@@ -1,0 +1,123 @@
+r"""Per-agent rewards (paper §IV-B, sign fixed so that lower cost is rewarded), one object for every view.
+
+An agent controlling a tuple of resources receives, per UAV v and slot n,
+
+- ``reward.credit=shared`` (the paper's): the basis, :math:`c_v(n-1) - c_v(n)` (``reward.basis=delta``,
+  0 at an episode's first slot) or :math:`-c_v(n)/s` (``utility``, s = ``reward.cost_scale``);
+- ``reward.credit=counterfactual`` (ours, default) for an agent of per-MU resources only (shares, power,
+  α): the difference reward :math:`(c_v^{idle}(n) - c_v(n))/s`, where :math:`c_v^{idle}` is the same slot
+  (same UAV positions, tasks and every other agent's actions) with this agent's resources at their idle
+  action (:func:`thz_uav.views.idle_physical`: the equal split for shares and powers, α = 1/2). These
+  resources act on their own slot only, and :math:`c_v^{idle}` does not depend on the agent's action, so
+  maximising it is maximising −Σ c_v, with the other agents' and the tasks' noise taken out. An agent that
+  moves a UAV keeps the basis: a move shapes every later slot;
+
+minus its penalty :math:`ζ_{ul}(Σω_{ul} − 1)^+`, :math:`ζ_{dl}(Σω_{dl} − 1)^+`, :math:`ν(Σp − P_{max})^+`,
+:math:`ξ h_v` for the resources it controls (0 under the feasible softmax map, except the separation).
+"""
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from thz_uav import computation, views
+from thz_uav.core import SlotResult, _scale_to_budget, mu_slot_quantities
+from thz_uav.p11 import make_p11_solver
+from thz_uav.params import Params
+
+
+def counterfactual_allocations(blocks: Mapping[str, np.ndarray], encoding_of: Mapping[str, str], params: Params,
+                               mask: np.ndarray, idle: Sequence[str]) -> dict[str, np.ndarray]:
+    """Physical per-MU allocations ``{w_ul, w_dl, p_dl_w, alpha}`` ``[K, V, M]`` of the slot's action
+    ``blocks`` with the resources in ``idle`` at their idle action, within budget (scaled as the core does)."""
+    mask = np.asarray(mask, dtype=bool)
+    if "alpha" in idle:
+        alpha = views.idle_physical("alpha", params, mask, None)
+    else:
+        alpha = views.block_to_physical("alpha", blocks["alpha"], encoding_of["alpha"], params)
+    alpha = np.where(mask, np.clip(alpha, 0.0, 1.0), 0.0)
+    out = {"alpha": alpha}
+    for name, key in (("w_ul", "w_ul"), ("w_dl", "w_dl"), ("power", "p_dl_w")):
+        if name in idle:
+            value = views.idle_physical(name, params, mask, alpha)
+        else:
+            value = views.block_to_physical(name, blocks[name], encoding_of[name], params, mask, alpha)
+        value = np.where(mask, np.maximum(value, 0.0), 0.0)
+        out[key] = _scale_to_budget(value, views.get_resource(name).budget_value(params))[0]
+    return out
+
+
+def mu_cost(params: Params, result: SlotResult, alloc: Mapping[str, np.ndarray], p11_solver) -> np.ndarray:
+    """The MU part of c_v, η Σ_u E_u + (1 − η) Σ_u T_u ``[K, V]``, of ``result``'s slot (its distances after
+    the move, its tasks) under the allocations ``alloc`` (CPU frequencies by P1.1)."""
+    q = mu_slot_quantities(params, result.distance_m, result.task_bits, result.mu_mask, alloc["w_ul"], alloc["w_dl"],
+                           alloc["p_dl_w"], alloc["alpha"], p11_solver)
+    energy_j = np.sum(q["e_local_j"] + q["e_ul_j"] + q["e_mec_j"] + q["e_dl_j"], axis=-1)
+    return computation.uav_cost(params.objective.eta, energy_j, q["delay_s"].sum(axis=-1))
+
+
+class RewardModel:
+    """Rewards of a set of agents, with the state the ``delta`` basis needs (the previous slot's cost).
+
+    Args:
+        params: the simulator parameters (``reward`` and ``actions`` sections).
+        agents: ``{name: resources}`` of the agents to reward.
+        p11_solver: the P1.1 solver for the counterfactual slots (default: the configured one).
+    """
+
+    def __init__(self, params: Params, agents: Mapping[str, Sequence[str]], p11_solver=None):
+        self.params = params
+        self.agents = {name: views.check_resources(res) for name, res in agents.items()}
+        self._p11 = p11_solver if p11_solver is not None else make_p11_solver(params)
+        self.prev_cost: np.ndarray | None = None
+
+    def uses_counterfactual(self, name: str) -> bool:
+        """Whether agent ``name`` is rewarded with its counterfactual gain (per-MU resources only)."""
+        return self.params.reward.credit == "counterfactual" and "move" not in self.agents[name]
+
+    def reset(self) -> None:
+        """A new episode in every scenario: the ``delta`` basis starts at 0 again."""
+        self.prev_cost = None
+
+    def base(self, result: SlotResult) -> np.ndarray:
+        """The shared basis ``[K, V]`` of this slot (does not advance the state)."""
+        if self.params.reward.basis == "delta":
+            return np.zeros_like(result.cost) if self.prev_cost is None else self.prev_cost - result.cost
+        return -result.cost / self.params.reward.cost_scale
+
+    def counterfactual_gain(self, result: SlotResult, blocks: Mapping[str, np.ndarray],
+                            encoding_of: Mapping[str, str], resources: Sequence[str]) -> np.ndarray:
+        """(c_v with ``resources`` idle − c_v) / cost_scale ``[K, V]`` for the slot of ``result``."""
+        alloc = counterfactual_allocations(blocks, encoding_of, self.params, result.mu_mask, resources)
+        idle_cost = mu_cost(self.params, result, alloc, self._p11)
+        actual = result.cost - self.params.objective.eta * result.e_fly_j
+        return (idle_cost - actual) / self.params.reward.cost_scale
+
+    def __call__(self, result: SlotResult, blocks: Mapping[str, np.ndarray] | None = None,
+                 encoding_of: Mapping[str, str] | None = None) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """(rewards, penalties) ``{name: [K, V]}`` of the slot just simulated, then the state advances
+        (call :meth:`reset` after a truncation). ``blocks``: the agents' action blocks of the slot and
+        ``encoding_of`` their encodings (both needed by the counterfactual credit)."""
+        base = None
+        rewards, penalties = {}, {}
+        for name, resources in self.agents.items():
+            if self.uses_counterfactual(name):
+                if blocks is None:
+                    raise ValueError("the counterfactual credit needs the slot's action blocks")
+                enc = {r: views.encoding(r, self.params) for r in views.RESOURCES}
+                enc.update(encoding_of or {})
+                gain = self.counterfactual_gain(result, blocks, enc, resources)
+            else:
+                base = self.base(result) if base is None else base
+                gain = base
+            penalties[name] = views.penalty(result, resources, self.params)
+            rewards[name] = gain - penalties[name]
+        self.prev_cost = result.cost
+        return rewards, penalties
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"prev_cost": None if self.prev_cost is None else self.prev_cost.copy()}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.prev_cost = None if state["prev_cost"] is None else np.array(state["prev_cost"])

@@ -3,6 +3,7 @@
     python train.py                                   # RMAPPO on configs/paper.yaml, seed 0
     python train.py --algo gmappo --seed 1
     python train.py --algo fixed_alpha --alpha 0.3
+    python train.py --algo rmappo_opt                 # hybrid: α and trajectory learned, shares/powers solved
     python train.py --set train.total_steps=20000 --set reward.basis=delta
     python train.py --resume runs/rmappo__s0__20261214-170000  # continue an interrupted run
 

@@ -4,6 +4,8 @@
 algorithm             agents
 ====================  ===============================================================================
 ``rmappo``            five PPO agents: ``w_ul``, ``w_dl``, ``power``, ``alpha``, ``move`` (the paper's)
+``rmappo_opt``        hybrid (ours): ``alpha`` and ``move`` learned; shares and powers solved by the core
+                      for the slot's α (``actions.allocation=optimal``), the CPU by P1.1
 ``gmappo``            one PPO agent controlling all five resources, 3 hidden layers (Table II)
 ``fairness_w``        equal uplink/downlink shares fixed; ``power``, ``alpha``, ``move`` learned
 ``fairness_p``        equal power fixed; ``w_ul``, ``w_dl``, ``alpha``, ``move`` learned
@@ -56,6 +58,9 @@ def agent_specs(cfg: RunConfig) -> list[AgentSpec]:
 
     if algo == "rmappo":
         return learned(*RESOURCES)
+    if algo == "rmappo_opt":  # the core ignores the placeholder's shares and powers and solves them
+        solved = AgentSpec("solved_allocation", ("w_ul", "w_dl", "power"), BaselinePolicy(params, ("w_ul", "w_dl", "power")))
+        return [solved] + learned("alpha", "move")
     if algo == "gmappo":
         return [AgentSpec("gmappo", RESOURCES, hidden_layers=cfg.train.gmappo_hidden_layers)]
     if algo == "fairness_w":

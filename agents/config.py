@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from thz_uav.params import (ActionParams, ChannelParams, ComputeParams, ConfigError, ObjectiveParams, Params, RewardParams,
+from thz_uav.params import (ActionParams, ChannelParams, ObservationParams, ComputeParams, ConfigError, ObjectiveParams, Params, RewardParams,
                             ScenarioParams, UavParams, apply_overrides, from_dict, parse_overrides, preset_path,
                             read_yaml, validate)
 
-ALGOS = ("rmappo", "gmappo", "fairness_w", "fairness_p", "fixed_alpha", "fairness_all", "random")
+ALGOS = ("rmappo", "rmappo_opt", "gmappo", "fairness_w", "fairness_p", "fixed_alpha", "fairness_all", "random")
 """Algorithms as agent lists (see :mod:`agents.algorithms`); the last two learn nothing."""
 
 
@@ -105,14 +105,19 @@ class RunConfig:
     objective: ObjectiveParams = field(default_factory=ObjectiveParams)
     reward: RewardParams = field(default_factory=RewardParams)
     actions: ActionParams = field(default_factory=ActionParams)
+    observation: ObservationParams = field(default_factory=ObservationParams)
     train: TrainParams = field(default_factory=TrainParams)
     eval: EvalParams = field(default_factory=EvalParams)
 
     @property
     def params(self) -> Params:
-        """The simulator's part."""
+        """The simulator's part (``actions.allocation=optimal`` under the hybrid ``rmappo_opt``)."""
+        actions = self.actions
+        if self.train.algo == "rmappo_opt":
+            actions = dataclasses.replace(actions, allocation="optimal")
         return Params(scenario=self.scenario, channel=self.channel, compute=self.compute, uav=self.uav,
-                      objective=self.objective, reward=self.reward, actions=self.actions)
+                      objective=self.objective, reward=self.reward, actions=actions,
+                      observation=self.observation)
 
     @property
     def rows(self) -> int:
@@ -138,6 +143,9 @@ def validate_run(cfg: RunConfig) -> RunConfig:
             raise ConfigError(f"{key}: {message}")
 
     require(t.algo in ALGOS, "train.algo", f"'{t.algo}' is not one of {', '.join(ALGOS)}")
+    require(t.algo == "rmappo_opt" or cfg.actions.allocation == "agents", "actions.allocation",
+            f"'{cfg.actions.allocation}' with train.algo={t.algo}: only the hybrid rmappo_opt has the core solve the "
+            "shares and powers (it implies actions.allocation=optimal); set actions.allocation=agents")
     for key in ("total_steps", "num_scenarios", "rollout_transitions", "batch_size", "n_epochs", "hidden_units",
                 "hidden_layers", "gmappo_hidden_layers", "embed_dim", "num_heads", "checkpoint_steps", "keep_checkpoints"):
         value = getattr(t, key)
@@ -171,7 +179,8 @@ def load_run_config(preset: str | Path = "paper", overrides: Mapping[str, Any] |
     return validate_run(apply_overrides(cfg, overrides))
 
 
-LEGACY_DEFAULTS = {"actions": {"budget": "penalty", "alpha": "box"}, "reward": {"credit": "shared"}}
+LEGACY_DEFAULTS = {"actions": {"budget": "penalty", "alpha": "box"}, "reward": {"credit": "shared"},
+                   "observation": {"motion": False}}
 """What a run folder written before a key existed ran with (the paper's maps and rewards), so that its
 models are evaluated and resumed as they were trained, not under today's defaults."""
 

@@ -95,7 +95,7 @@ def run_episodes(params: Params, agents: Sequence[tuple[tuple[str, ...], Predict
 def physics(params: Params) -> dict:
     """The sections of ``params`` that define the simulated network (not the agents' maps or rewards)."""
     d = params.to_dict()
-    return {k: v for k, v in d.items() if k not in ("reward", "actions")}
+    return {k: v for k, v in d.items() if k not in ("reward", "actions", "observation")}
 
 
 def method_label(cfg) -> str:

@@ -56,6 +56,7 @@ uav:
   fixed_wing_c1: 9.26e-4      # c1 [kg/m]                   Zeng & Zhang 2017 (flight_model: paper)
   fixed_wing_c2: 2250.0       # c2 [kg m³/s⁴]               Zeng & Zhang 2017 (flight_model: paper)
   speed_floor_mps: 1.0        # speed floor of the printed model [m/s]   chosen (ours)
+  accel_max_mps2: 0.0         # a_max, |v(n) - v(n-1)| <= a_max τ [m/s²]; 0: no limit   paper (none); SPEC offers 5
 
 objective:
   eta: 0.05                   # η [-]: energy (J) vs delay (s) weight    chosen
@@ -67,6 +68,18 @@ reward:
   zeta_dl: 1.0                # ζ_dl per unit share over 1  chosen
   nu_per_w: 1.0               # ν per watt over P_max       chosen
   xi: 1.0                     # ξ for a UAV closer than L_min   chosen
+  credit: counterfactual      # shares/power/α agents: (c_v with own resources idle − c_v)/scale   ours (paper: shared)
+  move_credit: basis          # trajectory agent: basis | proxy (MU cost under idle allocations, minus at the centroid)   ours
+
+actions:
+  budget: softmax             # shares, powers: masked softmax over present MUs (feasible)   ours (paper: penalty)
+  softmax_scale: 3.0          # logit per unit action [-]   chosen
+  share_weight: equal         # equal | offload (softmax weighted by α: zero action = equal split among offloaders)   ours
+  alpha: auto                 # binary (Bernoulli) under the sequential delay model, box under the parallel one   ours (paper: box)
+  allocation: agents          # agents | optimal (the hybrid rmappo_opt: shares/powers solved for the slot's α)   ours
+
+observation:
+  motion: true                # + MUs' centroid relative to the UAV and its last velocity   ours
 
 # ----- training run (agents/config.py documents every key) -----
 seed: 0                       # the one seed: simulator episodes, models, torch and numpy

@@ -35,7 +35,8 @@ def physical(policy, core):
 
 
 def full_physical(policy, core):
-    return views.to_physical(physical(policy, core), core.params)
+    return views.to_physical(physical(policy, core), core.params, core.mu_mask,
+                             views.encodings(views.RESOURCES, core.params, learned=False))
 
 
 def run_episode(policy, core, seed):

@@ -10,6 +10,7 @@ from agents.config import ALGOS, load_run_config
 from agents.coordinator import Coordinator, latest_checkpoint
 from agents.normalize import load_normalizer
 from thz_uav import views
+from thz_uav.rewards import RewardModel
 
 torch.set_num_threads(1)
 
@@ -39,7 +40,7 @@ def test_agent_lists_cover_every_resource_once(algo):
     controlled = sorted(r for s in specs for r in s.resources)
     assert controlled == sorted(views.RESOURCES)
     learnable = [s.name for s in specs if s.learnable]
-    expected = {"rmappo": 5, "gmappo": 1, "fairness_w": 3, "fairness_p": 4, "fixed_alpha": 4, "fairness_all": 0, "random": 0}
+    expected = {"rmappo": 5, "rmappo_opt": 2, "gmappo": 1, "fairness_w": 3, "fairness_p": 4, "fixed_alpha": 4, "fairness_all": 0, "random": 0}
     assert len(learnable) == expected[algo]
 
 
@@ -105,7 +106,7 @@ def test_corrupt_newest_checkpoint_falls_back(tmp_path):
 
 def test_episode_starts_and_truncation_bootstrap_hand_checked():
     """Two-slot episodes, rollouts of two ticks: the buffer must hold the SB3 semantics exactly."""
-    cfg = tiny("scenario.num_slots=2", "train.total_steps=12", "train.normalize_reward=false")
+    cfg = tiny("scenario.num_slots=2", "train.total_steps=12", "train.normalize_reward=false", "reward.credit=shared")
     c = Coordinator(cfg)
     captured = {}
     original_step, original_reset = c.core.step, c.core.reset
@@ -126,10 +127,12 @@ def test_episode_starts_and_truncation_bootstrap_hand_checked():
     obs0 = {k: v.copy() for k, v in model._last_obs.items()}
 
     c.tick()  # slot 0: not the end of the episode
-    r0 = views.reward(captured["result"], None, ("w_ul",), params).reshape(-1)
+    rewards = RewardModel(params, {"w_ul": ("w_ul",)})
+    r0 = rewards(captured["result"])[0]["w_ul"].reshape(-1)
     prev_cost = captured["result"].cost
     c.tick()  # slot 1: truncated, bootstrapped from the terminal observation
-    r1 = views.reward(captured["result"], prev_cost, ("w_ul",), params).reshape(-1)
+    assert np.array_equal(rewards.prev_cost, prev_cost)
+    r1 = rewards(captured["result"])[0]["w_ul"].reshape(-1)
     with torch.no_grad():
         v_terminal = model.policy.predict_values(obs_as_tensor(captured["terminal"], "cpu")).numpy().reshape(-1)
         v0 = model.policy.predict_values(obs_as_tensor(obs0, "cpu")).numpy().reshape(-1)
@@ -154,7 +157,7 @@ def test_episode_starts_and_truncation_bootstrap_hand_checked():
 
 
 def test_raw_action_stored_clipped_action_applied():
-    c = Coordinator(tiny("train.log_std_init=1.0"))
+    c = Coordinator(tiny("train.log_std_init=1.0", "actions.alpha=box"))
     captured = {}
     original_step = c.core.step
 
@@ -170,6 +173,25 @@ def test_raw_action_stored_clipped_action_applied():
     expected = (np.clip(stored, -1, 1) + 1) / 2
     mask = c.core.mu_mask.reshape(-1, stored.shape[-1])
     np.testing.assert_allclose(applied[mask], expected[mask], rtol=1e-6)
+
+
+def test_bernoulli_alpha_stored_and_applied():
+    c = Coordinator(tiny())
+    assert c.models["alpha"].action_space.__class__.__name__ == "MultiBinary"
+    captured = {}
+    original_step = c.core.step
+
+    def step(actions):
+        captured["actions"] = actions
+        return original_step(actions)
+
+    c.core.step = step
+    c.tick()
+    stored = c.models["alpha"].rollout_buffer.actions[0]
+    assert set(np.unique(stored)) <= {0.0, 1.0}
+    applied = captured["actions"].alpha.reshape(-1, stored.shape[-1])
+    mask = c.core.mu_mask.reshape(-1, stored.shape[-1])
+    np.testing.assert_array_equal(applied[mask], stored[mask])
 
 
 def test_observations_handed_to_models_are_fresh_arrays():

@@ -3,6 +3,7 @@ import warnings
 
 import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from pettingzoo.test import parallel_api_test, parallel_seed_test
@@ -82,7 +83,8 @@ def test_pettingzoo_parallel_seed():
 
 
 def test_pettingzoo_agents_and_rewards():
-    env = MecUavParallelEnv(overrides={**SMALL, "reward.basis": "delta"})
+    paper_maps = {"actions.budget": "penalty", "actions.alpha": "box", "reward.credit": "shared"}
+    env = MecUavParallelEnv(overrides={**SMALL, "reward.basis": "delta", **paper_maps})
     obs, _ = env.reset(seed=0)
     p = env.params
     assert len(env.agents) == p.scenario.num_uavs * 5
@@ -95,6 +97,20 @@ def test_pettingzoo_agents_and_rewards():
     _, rewards, *_ = env.step(actions)
     assert rewards["uav0_w_ul"] < rewards["uav0_alpha"]
     assert rewards["uav0_alpha"] == pytest.approx(0.0)  # delta basis: 0 at the first slot, no penalty
+
+
+def test_pettingzoo_default_maps_binary_alpha_and_counterfactual_rewards():
+    env = MecUavParallelEnv(overrides=SMALL)
+    env.reset(seed=0)
+    M = env.params.scenario.max_mus_per_uav
+    assert env.action_space("uav0_alpha") == spaces.MultiBinary(M)
+    assert env.action_space("uav0_w_ul").shape == (M,)
+    # zero share actions are the equal split: the share agents' counterfactual gain is exactly 0
+    actions = {a: np.zeros(env.action_space(a).shape, dtype=np.float32) for a in env.agents}
+    _, rewards, *_ = env.step(actions)
+    for v in range(env.params.scenario.num_uavs):
+        for r in ("w_ul", "w_dl", "power"):
+            assert rewards[f"uav{v}_{r}"] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_env_rejects_bad_override():

@@ -163,7 +163,8 @@ def test_observation_geometry_is_the_distance_after_the_centroid_move():
     assert np.all(np.abs(actions) <= 1)
     K, V, M = core.shape
     bits_true = core.task_bits
-    res = core.step(views.to_physical(views.split_action(actions.reshape(K, V, -1), views.RESOURCES, p), p))
+    linear = views.encodings(views.RESOURCES, p, learned=False)
+    res = core.step(views.to_physical(views.split_action(actions.reshape(K, V, -1), views.RESOURCES, p), p, core.mu_mask, linear))
     m = res.mu_mask.reshape(-1, M)
     np.testing.assert_allclose(dist[m], res.distance_m.reshape(-1, M)[m], rtol=1e-5)
     np.testing.assert_allclose(bits[m], bits_true.reshape(-1, M)[m], rtol=1e-6)

@@ -123,7 +123,8 @@ def test_config_round_trips(trace):
     out, params, _, _, _ = trace
     with open(out / "config.yaml", encoding="utf-8") as fh:
         data = yaml.safe_load(fh)
-    assert list(data) == ["scenario", "channel", "compute", "uav", "objective", "reward"]  # sort_keys=False
+    assert list(data) == ["scenario", "channel", "compute", "uav", "objective", "reward", "actions",
+                          "observation"]  # sort_keys=False
     assert from_dict(Params, data) == params
     assert read_params(out) == params
 

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
+from thz_uav.rewards import RewardModel
 from thz_uav import metrics, views
 from thz_uav.core import PhysicalActions, SimCore, zero_actions
 from thz_uav.params import load_params
@@ -56,13 +57,14 @@ def test_observations_within_space_padded_zero_mask(seed, data):
         obs_rows_in_space(obs, p)
         np.testing.assert_array_equal(obs["mu_mask"], core.mu_mask.astype(np.float32))
         assert np.all(obs["mus"][~core.mu_mask] == 0.0)
-        assert np.all(obs["uav"][..., -1] == np.float32(n / p.scenario.num_slots))
+        slot_at = 2 + 2 * (V - 1)  # own position, the others, then n / N (motion features after it)
+        assert np.all(obs["uav"][..., slot_at] == np.float32(n / p.scenario.num_slots))
         if n == p.scenario.num_slots:
             break
         # extreme moves push UAVs into corners (±1 in the position features)
         a = data.draw(st.one_of(arrays(np.float32, (Kk, V, D), elements=unit),
                                 arrays(np.float32, (Kk, V, D), elements=st.sampled_from([-1.0, 1.0]))))
-        core.step(views.to_physical(views.split_action(a, views.RESOURCES, p), p))
+        core.step(views.to_physical(views.split_action(a, views.RESOURCES, p), p, core.mu_mask))
 
 
 def test_observation_features_hand_checked():
@@ -72,8 +74,18 @@ def test_observation_features_hand_checked():
     area, H = p.scenario.area_side_m, p.scenario.altitude_m
     core.uav_xy_m[0] = [[0.0, 500.0], [250.0, 125.0], [400.0, 100.0]]
     obs = views.observe(core)
-    np.testing.assert_allclose(obs["uav"][0, 0], [-1, 1, 0.5, -0.75, 0.8, -0.8, 0.0], atol=1e-7)
-    np.testing.assert_allclose(obs["uav"][0, 1], [0, -0.5, -0.5, 0.75, 0.3, -0.05, 0.0], atol=1e-7)
+    np.testing.assert_allclose(obs["uav"][0, 0, :7], [-1, 1, 0.5, -0.75, 0.8, -0.8, 0.0], atol=1e-7)
+    np.testing.assert_allclose(obs["uav"][0, 1, :7], [0, -0.5, -0.5, 0.75, 0.3, -0.05, 0.0], atol=1e-7)
+    # motion features: the centroid of the UAV's MUs relative to it, and its velocity (at rest at the start)
+    for v in range(3):
+        members = core.mu_xy_m[0, core.slot_mu[0, v][core.mu_mask[0, v]]]
+        np.testing.assert_allclose(obs["uav"][0, v, 7:9], (members.mean(0) - core.uav_xy_m[0, v]) / area, atol=1e-7)
+        np.testing.assert_array_equal(obs["uav"][0, v, 9:], 0.0)
+    moves = np.zeros((1, 3, 2))
+    moves[0, 0] = [10.0, 0.0]  # UAV 0 flies 10 m along x: 10 m/s, half of V_max
+    core.step(PhysicalActions(*(np.zeros(core.shape),) * 4, move_m=moves))
+    np.testing.assert_allclose(views.observe(core)["uav"][0, 0, 9:], [0.5, 0.0], atol=1e-7)
+    assert views.uav_feature_size(small_params("observation.motion=false")) == 7
     v = 1
     j = int(np.flatnonzero(core.mu_mask[0, v])[0])
     u = core.slot_mu[0, v, j]
@@ -138,7 +150,8 @@ def test_to_physical_hand_values_and_missing_resource():
     M = p.scenario.max_mus_per_uav
     blocks = {"w_ul": np.full((1, 1, M), -1.0), "w_dl": np.full((1, 1, M), 1.0), "power": np.full((1, 1, M), 0.0),
               "alpha": np.full((1, 1, M), 0.5), "move": np.array([[[1.0, -0.25]]])}
-    a = views.to_physical(blocks, p)
+    linear = views.encodings(views.RESOURCES, p, learned=False)
+    a = views.to_physical(blocks, p, encoding_of=linear)
     np.testing.assert_array_equal(a.w_ul, 0.0)
     np.testing.assert_array_equal(a.w_dl, 1.0)
     np.testing.assert_array_equal(a.p_dl_w, 2.5)        # P_max / 2
@@ -147,12 +160,12 @@ def test_to_physical_hand_values_and_missing_resource():
     # values outside [−1, 1] are clipped
     blocks["w_ul"] = np.full((1, 1, M), 7.0)
     blocks["move"] = np.array([[[-3.0, 3.0]]])
-    a = views.to_physical(blocks, p)
+    a = views.to_physical(blocks, p, encoding_of=linear)
     np.testing.assert_array_equal(a.w_ul, 1.0)
     np.testing.assert_array_equal(a.move_m, [[[-20.0, 20.0]]])
     del blocks["alpha"]
     with pytest.raises(ValueError, match="alpha"):
-        views.to_physical(blocks, p)
+        views.to_physical(blocks, p, encoding_of=linear)
 
 
 @settings(max_examples=40, deadline=None)
@@ -163,11 +176,12 @@ def test_to_from_physical_round_trip(data):
     shape = (2, 3)
     blocks = {r: data.draw(arrays(np.float64, shape + (views.resource_size(r, p),), elements=st.floats(-1, 1)))
               for r in views.RESOURCES}
-    phys = views.to_physical(blocks, p)
+    linear = views.encodings(views.RESOURCES, p, learned=False)
+    phys = views.to_physical(blocks, p, encoding_of=linear)
     back = views.from_physical(phys, p)
     for r in views.RESOURCES:
         np.testing.assert_allclose(back[r], blocks[r], atol=1e-15)
-    again = views.to_physical(back, p)
+    again = views.to_physical(back, p, encoding_of=linear)
     for name in ("w_ul", "w_dl", "p_dl_w", "alpha", "move_m"):
         np.testing.assert_allclose(getattr(again, name), getattr(phys, name), atol=1e-14)
     assert phys.w_ul.shape == shape + (M,)
@@ -186,7 +200,7 @@ def make_result(p, seed=0, all_ones=False, close_pair=False):
         Kk, V, M = core.shape
         blocks = {r: np.ones((Kk, V, views.resource_size(r, p))) for r in views.RESOURCES}
         blocks["move"] = np.zeros((Kk, V, 2))
-        a = views.to_physical(blocks, p)
+        a = views.to_physical(blocks, p, encoding_of=views.encodings(views.RESOURCES, p, learned=False))
     else:
         a.alpha = np.full(core.shape, 0.5)
         a.w_ul = a.w_dl = np.full(core.shape, 0.2)
@@ -194,27 +208,40 @@ def make_result(p, seed=0, all_ones=False, close_pair=False):
     return core, core.step(a)
 
 
+def shared_reward(result, prev_cost, resources, p):
+    """The reward of an agent of ``resources`` under the shared credit, given the previous slot's cost."""
+    model = RewardModel(p, {"agent": resources})
+    assert not model.uses_counterfactual("agent")
+    model.prev_cost = prev_cost
+    return model(result)[0]["agent"]
+
+
 def test_delta_reward_zero_first_then_difference():
-    p = small_params("reward.basis=delta")
+    p = small_params("reward.basis=delta", "reward.credit=shared")
     _, r1 = make_result(p, seed=3)
     _, r2 = make_result(p, seed=4)
-    np.testing.assert_array_equal(views.reward(r1, None, ("alpha",), p), np.zeros((K, 3)))
-    np.testing.assert_array_equal(views.base_reward(r1, None, p), np.zeros((K, 3)))
+    np.testing.assert_array_equal(shared_reward(r1, None, ("alpha",), p), np.zeros((K, 3)))
+    np.testing.assert_array_equal(RewardModel(p, {}).base(r1), np.zeros((K, 3)))
     prev = r1.cost
-    np.testing.assert_allclose(views.reward(r2, prev, ("alpha",), p), prev - r2.cost, rtol=1e-15)
+    np.testing.assert_allclose(shared_reward(r2, prev, ("alpha",), p), prev - r2.cost, rtol=1e-15)
+    model = RewardModel(p, {"a": ("alpha",)})
+    model(r1)
+    np.testing.assert_allclose(model(r2)[0]["a"], prev - r2.cost, rtol=1e-15)  # the object keeps the state
+    model.reset()
+    np.testing.assert_array_equal(model(r2)[0]["a"], np.zeros((K, 3)))
 
 
 def test_utility_reward():
-    p = small_params("reward.basis=utility", "reward.cost_scale=4")
+    p = small_params("reward.basis=utility", "reward.cost_scale=4", "reward.credit=shared")
     _, r = make_result(p, seed=3)
     want = -r.cost / 4.0
-    np.testing.assert_allclose(views.reward(r, None, ("alpha",), p), want, rtol=1e-15)
-    np.testing.assert_allclose(views.reward(r, np.ones((K, 3)), ("alpha",), p), want, rtol=1e-15)
+    np.testing.assert_allclose(shared_reward(r, None, ("alpha",), p), want, rtol=1e-15)
+    np.testing.assert_allclose(shared_reward(r, np.ones((K, 3)), ("alpha",), p), want, rtol=1e-15)
 
 
 def test_penalties_only_for_own_resources():
     p = small_params("reward.basis=utility", "reward.zeta_ul=2", "reward.zeta_dl=3", "reward.nu_per_w=0.5",
-                     "reward.xi=7")
+                     "reward.xi=7", "reward.credit=shared")
     core, r = make_result(p, seed=5, all_ones=True, close_pair=True)
     n_mu = core.mu_mask.sum(-1).astype(float)          # U_v
     base = -r.cost / p.reward.cost_scale
@@ -233,7 +260,7 @@ def test_penalties_only_for_own_resources():
     }
     for res, pen in expect.items():
         np.testing.assert_allclose(views.penalty(r, res, p), pen, rtol=1e-14, err_msg=str(res))
-        np.testing.assert_allclose(views.reward(r, None, res, p), base - pen, rtol=1e-14, err_msg=str(res))
+        np.testing.assert_allclose(shared_reward(r, None, res, p), base - pen, rtol=1e-14, err_msg=str(res))
 
 
 def test_no_penalty_within_budgets():

@@ -9,7 +9,8 @@ in for any learned agent, and Fairness_All is the five of them together.
 - ``random``: shares and powers drawn uniformly on the simplex (Dirichlet(1)) over the UAV's MUs, so
   budgets are met exactly; α uniform in [0, 1]; moves uniform in the V_max disc's square.
 - α fixed to a value (``alpha=0.5`` for Fairness_All, 0.3 / 0.5 / 0.7 for the paper's fixed-α runs).
-- ``centroid`` trajectory: fly straight to the centroid of the UAV's MUs at V_max and hover there;
+- ``centroid`` trajectory: fly straight to the centroid of the UAV's MUs at V_max and hover there (under
+  an acceleration limit a_max, no faster than sqrt(2 a_max d) at distance d, so that it can stop there);
   ``orbit``: fly straight towards the centroid at V_max, then circle it at the flight model's economical
   speed v* (the minimum of the flight power, :func:`thz_uav.energy.economical_speed_mps`: 126 W at
   ≈ 10.2 m/s against 168.5 W hovering, rotary model) on a circle of radius R = v*²/a, a = ``uav.accel_max_mps2``
@@ -89,18 +90,29 @@ class BaselinePolicy:
         centroid_m = np.where(mask[..., None], rel_m, 0.0).sum(axis=1) / np.maximum(count, 1)[:, None]
         step_m = u.speed_max_mps * s.slot_s
         dist_m = np.linalg.norm(centroid_m, axis=-1, keepdims=True)
-        scale = np.minimum(1.0, step_m / np.where(dist_m > 0, dist_m, 1.0))
-        straight = centroid_m * scale
+        unit = centroid_m / np.where(dist_m > 0, dist_m, 1.0)
         if self.trajectory == "orbit":
             speed, radius = orbit_geometry(self.params)
             turn = 2.0 * np.arcsin(min(1.0, speed * s.slot_s / (2.0 * radius)))
             angle = np.arctan2(-centroid_m[:, 1], -centroid_m[:, 0]) + turn  # the UAV's bearing from the centroid, advanced
             on_circle = centroid_m + radius * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
-            straight = np.where(dist_m > radius + step_m, centroid_m * (1.0 - radius / np.where(dist_m > 0, dist_m, 1.0))
-                                * np.minimum(1.0, step_m / np.maximum(dist_m - radius, 1e-12)), on_circle)
-            norm = np.linalg.norm(straight, axis=-1, keepdims=True)
-            straight = straight * np.minimum(1.0, step_m / np.where(norm > 0, norm, 1.0))
-        return np.where(count[:, None] > 0, straight / step_m, 0.0)
+            gap_m = dist_m - radius  # straight towards the circle, arriving at the orbit speed
+            approach = unit * np.minimum(np.minimum(step_m, gap_m), self._braking_step_m(gap_m, speed))
+            move = np.where(gap_m > step_m, approach, on_circle)
+            norm = np.linalg.norm(move, axis=-1, keepdims=True)
+            move = move * np.minimum(1.0, step_m / np.where(norm > 0, norm, 1.0))
+        else:  # straight to the centroid, stopping there
+            limit_m = np.minimum(step_m, self._braking_step_m(dist_m, 0.0))
+            move = centroid_m * np.minimum(1.0, limit_m / np.where(dist_m > 0, dist_m, 1.0))
+        return np.where(count[:, None] > 0, move / step_m, 0.0)
+
+    def _braking_step_m(self, distance_m: np.ndarray, end_speed_mps: float) -> np.ndarray:
+        """Longest step from which the UAV can still slow to ``end_speed_mps`` within ``distance_m`` under
+        ``uav.accel_max_mps2`` (v ≤ sqrt(v_end² + 2 a d)); unlimited without an acceleration limit."""
+        a, tau = self.params.uav.accel_max_mps2, self.params.scenario.slot_s
+        if a <= 0:
+            return np.full(np.shape(distance_m), np.inf)
+        return tau * np.sqrt(end_speed_mps**2 + 2.0 * a * np.maximum(distance_m, 0.0))
 
     def predict(self, obs: Mapping[str, np.ndarray], state=None, episode_start=None, deterministic: bool = True):
         """Actions ``[B, D]`` in Box(−1, 1) for observation rows ``{key: [B, ...]}``; SB3-compatible signature."""

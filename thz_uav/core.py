@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from thz_uav import channel, computation, energy, mobility
+from thz_uav import allocation, channel, computation, energy, mobility
 from thz_uav.p11 import make_p11_solver
 from thz_uav.params import Params, validate
 
@@ -272,6 +272,11 @@ class SimCore:
         return self._mu_xy_padded
 
     @property
+    def uav_velocity_mps(self) -> np.ndarray:
+        """Each UAV's velocity over the last slot ``[K, V, 2]`` in m/s (0 at the episode start)."""
+        return self._prev_move_m / self.params.scenario.slot_s
+
+    @property
     def truncated(self) -> bool:
         return self.slot >= self.params.scenario.num_slots
 
@@ -333,6 +338,9 @@ class SimCore:
         # padded slots: the distance to the point under the UAV (H), so that every gain stays finite
         dist_m = np.where(mask, channel.distance_m(self.uav_xy_m[:, :, None, :], mu_xy_m, s.altitude_m), s.altitude_m)
         task_bits = self.task_bits
+        if p.actions.allocation == "optimal":  # the hybrid: shares and powers solved for this slot's α
+            w_ul, w_dl, p_dl_w = allocation.allocate_given_alpha(p, dist_m, task_bits, mask, a.alpha)
+            excess_ul, excess_dl, excess_p = (np.zeros((self.num_scenarios, s.num_uavs)),) * 3
         q = mu_slot_quantities(p, dist_m, task_bits, mask, w_ul, w_dl, p_dl_w, a.alpha, self._p11)
         c_local, c_mec, rate_ul, rate_dl = q["c_local_hz"], q["c_mec_hz"], q["rate_ul_bps"], q["rate_dl_bps"]
         t_local, t_ul, t_mec, t_dl, delay = q["t_local_s"], q["t_ul_s"], q["t_mec_s"], q["t_dl_s"], q["delay_s"]

@@ -182,11 +182,27 @@ class RewardParams:
     """ν, penalty per watt of downlink power in excess of P_max."""
     xi: float = 1.0
     """ξ, penalty of the trajectory agent when its UAV is closer than L_min to another (C14)."""
+    move_credit: str = "basis"
+    """Reward of an agent that moves a UAV and controls nothing else: ``basis`` (the shared basis) or
+    ``proxy`` (ours): −(η E_fly + c_MU^idle(the UAV where it is) − c_MU^idle(the UAV at its MUs' centroid)) /
+    cost_scale, where c_MU^idle is the MU part of the cost under the idle allocations (equal shares and
+    powers, α = 1/2) on the same tasks; the other agents' exploration and the task sizes leave its signal,
+    and the subtracted term depends on the tasks only, not on any action."""
     credit: str = "counterfactual"
     """``counterfactual`` (ours, default): an agent of per-MU resources (shares, power, α) is rewarded with
     (c_v with its own resources at their idle action − c_v) / cost_scale, the same slot re-evaluated, which
     removes the other agents' and the tasks' noise from its signal; the trajectory agent (whose moves
     shape later slots) keeps the basis. ``shared``: every agent gets the basis (the paper's)."""
+
+
+@dataclass(frozen=True)
+class ObservationParams:
+    """What the agents observe beyond the paper's features (see :mod:`thz_uav.views`)."""
+
+    motion: bool = True
+    """Add the centroid of the UAV's MUs relative to it and its velocity of the last slot to the ``uav``
+    features (ours; the paper's observation has neither, and under ``uav.accel_max_mps2`` the velocity is
+    part of the state)."""
 
 
 @dataclass(frozen=True)
@@ -204,6 +220,10 @@ class ActionParams:
     """``equal``: the softmax is taken over the present MUs; ``offload``: each MU's weight is also
     multiplied by its α of the slot, so the zero action splits the budget equally among the offloaders
     (all MUs alike when none offloads)."""
+    allocation: str = "agents"
+    """``agents``: the shares and powers are the agents' actions; ``optimal`` (the hybrid ``rmappo_opt``):
+    the core solves them each slot for the slot's α and geometry (:func:`thz_uav.allocation.allocate_given_alpha`),
+    as P1.1 solves the CPU frequencies, and ignores those actions."""
     alpha: str = "auto"
     """Offloading: ``binary`` α ∈ {0, 1} (a MultiBinary Bernoulli policy for an agent of α alone, a
     threshold at 0 inside a combined Box); ``box`` α = (a + 1)/2 (the paper's); ``auto``: binary under
@@ -221,6 +241,7 @@ class Params:
     objective: ObjectiveParams = field(default_factory=ObjectiveParams)
     reward: RewardParams = field(default_factory=RewardParams)
     actions: ActionParams = field(default_factory=ActionParams)
+    observation: ObservationParams = field(default_factory=ObservationParams)
 
     def replace(self, **overrides: Any) -> "Params":
         """Copy with dotted overrides, validated: ``p.replace(**{"scenario.num_mus": 20})``."""
@@ -420,9 +441,11 @@ def validate(params: Params) -> Params:
         "uav.flight_model": (u.flight_model, ("rotary", "paper")),
         "reward.basis": (r.basis, ("delta", "utility")),
         "reward.credit": (r.credit, ("counterfactual", "shared")),
+        "reward.move_credit": (r.move_credit, ("basis", "proxy")),
         "actions.budget": (params.actions.budget, ("softmax", "penalty")),
         "actions.share_weight": (params.actions.share_weight, ("equal", "offload")),
         "actions.alpha": (params.actions.alpha, ("auto", "binary", "box")),
+        "actions.allocation": (params.actions.allocation, ("agents", "optimal")),
     }
     for key, (value, allowed) in choices.items():
         _require(value in allowed, key, f"'{value}' is not one of {', '.join(allowed)}")

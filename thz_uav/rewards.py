@@ -12,7 +12,10 @@ An agent controlling a tuple of resources receives, per UAV v and slot n,
   maximising it is maximising −Σ c_v, with the other agents' and the tasks' noise taken out. An agent that
   moves a UAV keeps the basis: a move shapes every later slot;
 
-minus its penalty :math:`ζ_{ul}(Σω_{ul} − 1)^+`, :math:`ζ_{dl}(Σω_{dl} − 1)^+`, :math:`ν(Σp − P_{max})^+`,
+an agent of the move alone gets the basis or, with ``reward.move_credit=proxy``,
+:math:`-(η E_{fly} + c^{idle}_{MU}(l_v) - c^{idle}_{MU}(\bar l_v))/s` (the MU cost under the idle
+allocations where the UAV is, minus the same with the UAV at its MUs' centroid :math:`\bar l_v`: a term of
+the tasks only, which takes their noise out); every agent then gets minus its penalty :math:`ζ_{ul}(Σω_{ul} − 1)^+`, :math:`ζ_{dl}(Σω_{dl} − 1)^+`, :math:`ν(Σp − P_{max})^+`,
 :math:`ξ h_v` for the resources it controls (0 under the feasible softmax map, except the separation).
 """
 from __future__ import annotations
@@ -21,7 +24,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from thz_uav import computation, views
+from thz_uav import allocation, computation, views
 from thz_uav.core import SlotResult, _scale_to_budget, mu_slot_quantities
 from thz_uav.p11 import make_p11_solver
 from thz_uav.params import Params
@@ -72,6 +75,26 @@ class RewardModel:
         self._p11 = p11_solver if p11_solver is not None else make_p11_solver(params)
         self.prev_cost: np.ndarray | None = None
 
+    def move_proxy(self, result: SlotResult) -> np.ndarray:
+        """The ``proxy`` move reward ``[K, V]`` (before the separation penalty), see the module docstring."""
+        p = self.params
+        mask = result.mu_mask
+        idle = counterfactual_allocations({}, {}, p, mask, ("w_ul", "w_dl", "power", "alpha"))
+        here = mu_cost(p, result, idle, self._p11)
+        count = np.maximum(mask.sum(axis=-1), 1)[..., None]
+        centroid = np.where(mask[..., None], result.mu_xy_m, 0.0).sum(axis=2) / count
+        rel = result.mu_xy_m - centroid[:, :, None, :]
+        dist = np.where(mask, np.sqrt(p.scenario.altitude_m**2 + rel[..., 0]**2 + rel[..., 1]**2), p.scenario.altitude_m)
+        q = mu_slot_quantities(p, dist, result.task_bits, mask, idle["w_ul"], idle["w_dl"], idle["p_dl_w"],
+                               idle["alpha"], self._p11)
+        energy_j = np.sum(q["e_local_j"] + q["e_ul_j"] + q["e_mec_j"] + q["e_dl_j"], axis=-1)
+        there = computation.uav_cost(p.objective.eta, energy_j, q["delay_s"].sum(axis=-1))
+        return -(p.objective.eta * result.e_fly_j + here - there) / p.reward.cost_scale
+
+    def uses_proxy(self, name: str) -> bool:
+        """Whether agent ``name`` (the move alone) gets the ``proxy`` move reward."""
+        return self.params.reward.move_credit == "proxy" and self.agents[name] == ("move",)
+
     def uses_counterfactual(self, name: str) -> bool:
         """Whether agent ``name`` is rewarded with its counterfactual gain (per-MU resources only)."""
         return self.params.reward.credit == "counterfactual" and "move" not in self.agents[name]
@@ -90,6 +113,9 @@ class RewardModel:
                             encoding_of: Mapping[str, str], resources: Sequence[str]) -> np.ndarray:
         """(c_v with ``resources`` idle − c_v) / cost_scale ``[K, V]`` for the slot of ``result``."""
         alloc = counterfactual_allocations(blocks, encoding_of, self.params, result.mu_mask, resources)
+        if self.params.actions.allocation == "optimal":  # the core solves the shares for the slot's α
+            alloc["w_ul"], alloc["w_dl"], alloc["p_dl_w"] = allocation.allocate_given_alpha(
+                self.params, result.distance_m, result.task_bits, result.mu_mask, alloc["alpha"])
         idle_cost = mu_cost(self.params, result, alloc, self._p11)
         actual = result.cost - self.params.objective.eta * result.e_fly_j
         return (idle_cost - actual) / self.params.reward.cost_scale
@@ -108,6 +134,8 @@ class RewardModel:
                 enc = {r: views.encoding(r, self.params) for r in views.RESOURCES}
                 enc.update(encoding_of or {})
                 gain = self.counterfactual_gain(result, blocks, enc, resources)
+            elif self.uses_proxy(name):
+                gain = self.move_proxy(result)
             else:
                 base = self.base(result) if base is None else base
                 gain = base

@@ -4,27 +4,32 @@ A *resource agent* controls a tuple of resources of every UAV; each UAV is one r
 (rows ordered scenario-major: row = k·V + v). The same mechanism serves RMAPPO's five agents (one
 resource each), GMAPPO's single agent (all five) and fixed-policy baselines.
 
-Resources and their Box(−1, 1) action blocks (x = (a + 1) / 2 ∈ [0, 1]):
+Resources (:data:`REGISTRY`: size, budget, penalty) and how a learned agent's block becomes physics
+(``actions`` section; every fixed policy speaks the ``linear`` encoding, x = (a + 1)/2 ∈ [0, 1]):
 
-=========  =====  ===========================================================
+=========  =====  ===========================================================================
 resource   size   physical value
-=========  =====  ===========================================================
-``w_ul``   M      uplink share ω_ul = x of B_ul per MU slot
-``w_dl``   M      downlink share ω_dl = x of B_dl per MU slot
-``power``  M      downlink power p = x · P_max per MU slot (W)
-``alpha``  M      offloaded fraction α = x per MU slot
-``move``   2      displacement (Δx, Δy) = a · V_max τ (m), then limited to V_max τ
-=========  =====  ===========================================================
+=========  =====  ===========================================================================
+``w_ul``   M      uplink share of B_ul per MU: ``softmax`` (default) budget · softmax(scale · a) over
+                  the present MUs (× α under ``share_weight=offload``), or ``penalty``: x per MU
+``w_dl``   M      downlink share of B_dl per MU, as ``w_ul``
+``power``  M      downlink power per MU in W: P_max · the same softmax, or x · P_max
+``alpha``  M      offloaded fraction: ``binary`` α = 1[a > 0] (``MultiBinary(M)`` for an agent of α
+                  alone: a Bernoulli policy), or ``box`` α = x
+``move``   2      displacement (Δx, Δy) = a · V_max τ (m), then limited to V_max τ (and a_max)
+=========  =====  ===========================================================================
 
-Padded MU slots' actions are ignored. Sums over a UAV's MUs above the budget are scaled back by the
-core and penalised here.
+Padded MU slots' actions are ignored. Under the paper's ``penalty`` map, sums over a UAV's MUs above
+the budget are scaled back by the core and penalised (:func:`penalty`); the softmax map never exceeds them.
 
 Observation of every agent for UAV v (``gymnasium.spaces.Dict``, float32):
 
 ==========  ================  ==============================================================
 key         shape             content
 ==========  ================  ==============================================================
-``uav``     (2 + 2(V−1) + 1,)  own position 2·l_v/area − 1; others' (l_w − l_v)/area; n / N
+``uav``     (2 + 2(V−1) + 1    own position 2·l_v/area − 1; others' (l_w − l_v)/area; n / N; with
+            [+ 4],)           ``observation.motion`` (default) also its MUs' centroid (c_v − l_v)/area and
+                              its last velocity v/V_max
 ``mus``     (M, 5)            per MU: (l_u − l_v)/area (2), d/area, D_pre/D_max, C_min/C_u^max
 ``mu_mask`` (M,)              1 for a present MU, 0 for a padded slot (its ``mus`` row is 0)
 ==========  ================  ==============================================================
@@ -135,7 +140,7 @@ def encodings(resources: Sequence[str], params: Params, learned: bool = True) ->
 
 
 def uav_feature_size(params: Params) -> int:
-    return 2 + 2 * (params.scenario.num_uavs - 1) + 1
+    return 2 + 2 * (params.scenario.num_uavs - 1) + 1 + (4 if params.observation.motion else 0)
 
 
 def observation_space(params: Params) -> spaces.Dict:
@@ -170,11 +175,15 @@ def observe(core: SimCore) -> dict[str, np.ndarray]:
     others = ~np.eye(V, dtype=bool)
     rel_uav = rel_uav[:, others].reshape(K, V, (V - 1) * 2)
     slot = np.full((K, V, 1), core.slot / s.num_slots)
-    uav_feat = np.concatenate([own, rel_uav, slot], axis=-1)
-
     mask = core.mu_mask
     mu_xy = core.padded_mu_xy_m
     rel_mu = (mu_xy - uav_xy[:, :, None, :]) / area
+    parts = [own, rel_uav, slot]
+    if p.observation.motion:
+        count = np.maximum(mask.sum(axis=-1), 1)[..., None]
+        parts.append(np.where(mask[..., None], rel_mu, 0.0).sum(axis=2) / count)  # centroid of its MUs, relative
+        parts.append(core.uav_velocity_mps / p.uav.speed_max_mps)
+    uav_feat = np.concatenate(parts, axis=-1)
     dist = channel.distance_m(uav_xy[:, :, None, :], mu_xy, s.altitude_m) / area
     task = core.task_bits / s.task_bits_max
     cmin = np.full((K, V, M), p.compute.cpu_min_hz / p.compute.cpu_mu_max_hz)

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Run the training jobs of a queue file, two at a time (the machine has 2 cores).
+# Each line: NAME SEED [--set KEY=VALUE ...]; output in runs/exp/NAME_sSEED (skipped when that folder exists:
+# finished, or running under another queue; delete it to rerun).
+# A line starting with "base " runs the code of the worktree /work/base (main before the learning work).
+#   bash experiments/queue.sh experiments/queue_1.txt
+set -u
+cd "$(dirname "$0")/.."
+queue=$1
+run_one() {
+  line="$1"
+  set -- $line
+  root=.
+  if [ "$1" = "base" ]; then root=/work/base; shift; fi
+  name=$1; seed=$2; shift 2
+  dir=$PWD/runs/exp/${name}_s${seed}
+  [ -e "$dir" ] && exit 0
+  (cd "$root" && python train.py --seed "$seed" --run-dir "$dir" --no-progress "$@") > "$dir.log" 2>&1
+}
+export -f run_one
+grep -v '^#' "$queue" | grep -v '^$' | xargs -P 2 -I{} bash -c 'run_one "{}"'

@@ -1,0 +1,148 @@
+"""The resource registry and the action maps of thz_uav.views: invariants, hand values, inverses."""
+import numpy as np
+import pytest
+from gymnasium import spaces
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from thz_uav import views
+from thz_uav.params import load_params
+
+SMALL = ["scenario.num_mus=7", "scenario.max_mus_per_uav=4"]
+
+
+def params(*extra):
+    return load_params("paper", SMALL + list(extra))
+
+
+def random_mask(rng, shape):
+    mask = rng.random(shape) < 0.6
+    mask[..., 0] = True  # every UAV has an MU (an empty UAV is tested apart)
+    return mask
+
+
+def test_registry_covers_every_resource_and_refuses_unknown_ones():
+    assert views.RESOURCES == ("w_ul", "w_dl", "power", "alpha", "move")
+    p = params()
+    assert [views.resource_size(r, p) for r in views.RESOURCES] == [4, 4, 4, 4, 2]
+    with pytest.raises(ValueError, match="unknown resource 'bandwidth'"):
+        views.get_resource("bandwidth")
+    with pytest.raises(ValueError, match="unknown encoding"):
+        views.block_to_physical("w_ul", np.zeros(4), "cubic", p)
+
+
+def test_encodings_by_config_and_for_fixed_policies():
+    p = params()
+    assert views.encodings(views.RESOURCES, p) == {"w_ul": "softmax", "w_dl": "softmax", "power": "softmax",
+                                                  "alpha": "binary", "move": "move"}
+    assert set(views.encodings(views.RESOURCES, p, learned=False).values()) == {"linear", "move"}
+    paper = params("actions.budget=penalty", "actions.alpha=box")
+    assert views.encodings(("w_ul", "alpha"), paper) == {"w_ul": "linear", "alpha": "linear"}
+    assert views.alpha_map(params("compute.delay_model=parallel")) == "box"  # auto: interior α there
+    assert views.alpha_map(params("compute.delay_model=parallel", "actions.alpha=binary")) == "binary"
+
+
+def test_action_spaces_bernoulli_alpha_alone_box_otherwise():
+    p = params()
+    assert views.action_space(p, ("alpha",)) == spaces.MultiBinary(4)
+    assert views.action_space(p, ("alpha",), learned=False).shape == (4,)
+    assert isinstance(views.action_space(p, views.RESOURCES), spaces.Box)  # GMAPPO: α thresholded inside the Box
+    assert isinstance(views.action_space(params("actions.alpha=box"), ("alpha",)), spaces.Box)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31), data=st.data())
+def test_softmax_sums_equal_the_budget_padded_slots_get_nothing(seed, data):
+    p = params()
+    rng = np.random.default_rng(seed)
+    mask = random_mask(rng, (3, 2, 4))
+    a = data.draw(arrays(np.float64, (3, 2, 4), elements=st.floats(-1e3, 1e3)))
+    for name, budget in (("w_ul", 1.0), ("power", p.channel.power_dl_max_w)):
+        x = views.block_to_physical(name, a, "softmax", p, mask)
+        assert np.all(np.isfinite(x)) and np.all(x >= 0)
+        np.testing.assert_array_equal(x[~mask], 0.0)
+        np.testing.assert_allclose(x.sum(-1), budget, rtol=1e-12)
+
+
+def test_softmax_zero_action_is_the_equal_split_and_larger_action_more_share():
+    p = params()
+    mask = np.array([[True, True, True, False], [True, False, False, False]])
+    x = views.block_to_physical("w_dl", np.zeros((2, 4)), "softmax", p, mask)
+    np.testing.assert_allclose(x, [[1 / 3, 1 / 3, 1 / 3, 0.0], [1.0, 0.0, 0.0, 0.0]], rtol=1e-15)
+    a = np.array([[0.5, 0.0, -0.5, 1.0], [0.0, 0.0, 0.0, 0.0]])
+    x = views.block_to_physical("w_dl", a, "softmax", p, mask)
+    k = p.actions.softmax_scale
+    e = np.exp(k * np.array([0.5, 0.0, -0.5]))
+    np.testing.assert_allclose(x[0, :3], e / e.sum(), rtol=1e-14)  # hand-computed softmax
+    assert x[0, 0] > x[0, 1] > x[0, 2]
+    # out-of-range and non-finite actions are clipped, never NaN
+    x = views.block_to_physical("w_dl", np.array([[np.nan, np.inf, -np.inf, 7.0]]), "softmax", p, mask[:1])
+    assert np.all(np.isfinite(x)) and x.sum() == pytest.approx(1.0)
+
+
+def test_softmax_offload_weighting():
+    p = params("actions.share_weight=offload")
+    mask = np.array([[True, True, True, False], [True, True, False, False]])
+    alpha = np.array([[1.0, 0.0, 1.0, 1.0], [0.0, 0.0, 0.0, 0.0]])
+    x = views.block_to_physical("w_ul", np.zeros((2, 4)), "softmax", p, mask, alpha)
+    # the offloaders share equally; a UAV where nobody offloads splits among all its MUs
+    np.testing.assert_allclose(x, [[0.5, 0.0, 0.5, 0.0], [0.5, 0.5, 0.0, 0.0]], rtol=1e-15)
+    np.testing.assert_allclose(views.idle_physical("w_ul", p, mask, alpha), x, rtol=1e-15)
+
+
+def test_softmax_map_has_finite_bounded_derivatives():
+    """Finite differences of the map stay finite and bounded by scale · budget even at extreme actions."""
+    p = params()
+    mask = np.array([True, True, True, True])
+    for a in (np.zeros(4), np.array([1.0, -1.0, 0.9999, -0.9999]), np.array([0.3, 0.2, -0.7, 0.1])):
+        for j in range(4):
+            h = 1e-7
+            up, down = a.copy(), a.copy()
+            up[j], down[j] = min(a[j] + h, 1.0), max(a[j] - h, -1.0)
+            step = up[j] - down[j]
+            grad = (views.block_to_physical("w_ul", up, "softmax", p, mask)
+                    - views.block_to_physical("w_ul", down, "softmax", p, mask)) / step
+            assert np.all(np.isfinite(grad))
+            assert np.all(np.abs(grad) <= p.actions.softmax_scale * 0.25 + 1e-6)  # |∂s_i/∂a_j| ≤ k/4
+
+
+def test_binary_alpha_threshold_and_multibinary_values():
+    p = params()
+    a = np.array([-1.0, -1e-9, 0.0, 1e-9, 1.0])
+    np.testing.assert_array_equal(views.block_to_physical("alpha", a, "binary", p), [0, 0, 0, 1, 1])
+    np.testing.assert_array_equal(views.block_to_physical("alpha", np.array([0.0, 1.0]), "binary", p), [0, 1])
+    np.testing.assert_array_equal(views.block_from_physical("alpha", np.array([0.0, 0.4, 0.6, 1.0]), "binary", p),
+                                  [-1, -1, 1, 1])
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31))
+def test_softmax_inverse_round_trip(seed):
+    p = params()
+    rng = np.random.default_rng(seed)
+    mask = random_mask(rng, (4, 4))
+    a = rng.uniform(-0.45, 0.45, size=(4, 4))  # ratios within e^{2·scale}: exactly representable
+    x = views.block_to_physical("power", a, "softmax", p, mask)
+    back = views.block_from_physical("power", x, "softmax", p, mask)
+    np.testing.assert_allclose(views.block_to_physical("power", back, "softmax", p, mask), x, rtol=1e-12, atol=1e-15)
+
+
+def test_to_physical_needs_the_mask_for_softmax():
+    p = params()
+    blocks = {r: np.zeros((1, 3, views.resource_size(r, p))) for r in views.RESOURCES}
+    with pytest.raises(ValueError, match="needs the MU mask"):
+        views.to_physical(blocks, p)
+    mask = np.ones((1, 3, 4), dtype=bool)
+    a = views.to_physical(blocks, p, mask)
+    np.testing.assert_allclose(a.w_ul, 0.25)
+    np.testing.assert_array_equal(a.alpha, 0.0)  # binary: a = 0 is "local"
+
+
+def test_idle_actions():
+    p = params()
+    mask = np.array([[True, True, False, False]])
+    np.testing.assert_array_equal(views.idle_physical("alpha", p, mask, None), [[0.5, 0.5, 0.0, 0.0]])
+    np.testing.assert_allclose(views.idle_physical("power", p, mask, None), [[2.5, 2.5, 0.0, 0.0]])
+    with pytest.raises(ValueError, match="move"):
+        views.idle_physical("move", p, mask, None)

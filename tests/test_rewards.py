@@ -1,0 +1,122 @@
+"""The reward object: counterfactual credit against a direct re-simulation, the move proxy, state."""
+import copy
+
+import numpy as np
+import pytest
+
+from thz_uav import views
+from thz_uav.core import SimCore
+from thz_uav.params import load_params
+from thz_uav.rewards import RewardModel
+
+SMALL = ["scenario.num_mus=7", "scenario.max_mus_per_uav=4"]
+K = 3
+
+
+def params(*extra):
+    return load_params("paper", SMALL + list(extra))
+
+
+def random_blocks(p, rng, K=K):
+    V = p.scenario.num_uavs
+    blocks = {r: rng.uniform(-1, 1, size=(K, V, views.resource_size(r, p))) for r in views.RESOURCES}
+    blocks["alpha"] = (rng.random((K, V, p.scenario.max_mus_per_uav)) < 0.5).astype(float)  # MultiBinary
+    return blocks
+
+
+def resimulated_cost(core_before, p, blocks, idle):
+    """c_v of the slot re-simulated from the same state with the resources in ``idle`` at their idle action."""
+    core = copy.deepcopy(core_before)
+    phys = views.to_physical(blocks, p, core.mu_mask)
+    mask = core.mu_mask
+    if "alpha" in idle:
+        phys.alpha = views.idle_physical("alpha", p, mask, None)
+    for name, field in (("w_ul", "w_ul"), ("w_dl", "w_dl"), ("power", "p_dl_w")):
+        if name in idle:
+            setattr(phys, field, views.idle_physical(name, p, mask, phys.alpha))
+        elif p.actions.share_weight == "offload":  # the map follows this slot's α
+            setattr(phys, field, views.block_to_physical(name, blocks[name], "softmax", p, mask, phys.alpha))
+    return core.step(phys).cost
+
+
+@pytest.mark.parametrize("extra", [(), ("actions.share_weight=offload",), ("actions.budget=penalty", "actions.alpha=box"),
+                                   ("compute.delay_model=parallel",)])
+def test_counterfactual_gain_equals_a_direct_resimulation(extra):
+    p = params(*extra)
+    rng = np.random.default_rng(3)
+    core = SimCore(p, K)
+    core.reset(seed=11)
+    for _ in range(3):  # a few slots in, so that the UAVs have moved
+        blocks = random_blocks(p, rng)
+        if views.alpha_map(p) == "box":
+            blocks["alpha"] = rng.uniform(-1, 1, size=blocks["alpha"].shape)
+        before = copy.deepcopy(core)
+        result = core.step(views.to_physical(blocks, p, core.mu_mask))
+        model = RewardModel(p, {r: (r,) for r in ("w_ul", "w_dl", "power", "alpha")} | {"wp": ("w_ul", "power")})
+        rewards, penalties = model(result, blocks)
+        for name, res in model.agents.items():
+            want = (resimulated_cost(before, p, blocks, res) - result.cost) / p.reward.cost_scale
+            np.testing.assert_allclose(rewards[name] + penalties[name], want, rtol=1e-9, atol=1e-12, err_msg=name)
+
+
+def test_idle_actions_earn_nothing_and_the_move_keeps_the_basis():
+    p = params()
+    core = SimCore(p, K)
+    core.reset(seed=2)
+    V, M = p.scenario.num_uavs, p.scenario.max_mus_per_uav
+    blocks = {r: np.zeros((K, V, views.resource_size(r, p))) for r in views.RESOURCES}
+    blocks["alpha"] = np.ones((K, V, M))
+    result = core.step(views.to_physical(blocks, p, core.mu_mask))
+    model = RewardModel(p, {"w_ul": ("w_ul",), "power": ("power",), "move": ("move",), "all": views.RESOURCES})
+    rewards, _ = model(result, blocks)
+    np.testing.assert_allclose(rewards["w_ul"], 0.0, atol=1e-12)  # zero softmax action = the idle equal split
+    np.testing.assert_allclose(rewards["power"], 0.0, atol=1e-12)
+    basis = -result.cost / p.reward.cost_scale
+    np.testing.assert_allclose(rewards["move"], basis - p.reward.xi * result.too_close, rtol=1e-15)
+    assert not model.uses_counterfactual("all")
+    with pytest.raises(ValueError, match="action blocks"):
+        RewardModel(p, {"w_ul": ("w_ul",)})(result)
+
+
+def test_move_proxy_at_the_centroid_is_the_flight_energy():
+    p = params("reward.move_credit=proxy", "reward.xi=0")
+    core = SimCore(p, 1)
+    core.reset(seed=5)
+    mask = core.mu_mask
+    xy = core.padded_mu_xy_m
+    centroid = np.where(mask[..., None], xy, 0.0).sum(2) / mask.sum(-1)[..., None]
+    core.uav_xy_m = centroid.copy()
+    blocks = {r: np.zeros((1, p.scenario.num_uavs, views.resource_size(r, p))) for r in views.RESOURCES}
+    result = core.step(views.to_physical(blocks, p, core.mu_mask))  # hover at the centroid
+    model = RewardModel(p, {"move": ("move",)})
+    assert model.uses_proxy("move")
+    rewards, _ = model(result, blocks)
+    np.testing.assert_allclose(rewards["move"], -p.objective.eta * result.e_fly_j / p.reward.cost_scale, rtol=1e-12)
+
+
+def test_move_proxy_is_finite_and_charges_at_least_the_flight_energy_near_the_centroid():
+    p = params("reward.move_credit=proxy")
+    core = SimCore(p, 4)
+    core.reset(seed=7)
+    rng = np.random.default_rng(0)
+    model = RewardModel(p, {"move": ("move",)})
+    for _ in range(5):
+        blocks = random_blocks(p, rng, K=4)
+        result = core.step(views.to_physical(blocks, p, core.mu_mask))
+        reward = model(result, blocks)[0]["move"]
+        assert np.all(np.isfinite(reward))
+        assert np.all(reward <= -p.objective.eta * 120.0 / p.reward.cost_scale)  # the UAVs start far from their MUs
+
+
+def test_state_dict_round_trip():
+    p = params("reward.basis=delta", "reward.credit=shared")
+    core = SimCore(p, K)
+    core.reset(seed=1)
+    blocks = random_blocks(p, np.random.default_rng(1))
+    r1 = core.step(views.to_physical(blocks, p, core.mu_mask))
+    r2 = core.step(views.to_physical(blocks, p, core.mu_mask))
+    a = RewardModel(p, {"alpha": ("alpha",)})
+    a(r1)
+    b = RewardModel(p, {"alpha": ("alpha",)})
+    b.load_state_dict(a.state_dict())
+    np.testing.assert_array_equal(a(r2)[0]["alpha"], b(r2)[0]["alpha"])

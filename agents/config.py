@@ -69,6 +69,12 @@ class TrainParams:
     """Attention heads."""
     pooling: str = "concat"
     """``concat`` (the paper's Concat(Att_1 … Att_max)) or ``mean`` (permutation-invariant, any number of MUs)."""
+    head: str = "mlp"
+    """Actor head of the agents of one per-MU resource (shares, power, α): ``mlp`` (the paper's: two 256-wide
+    layers over all the features) or ``per_mu`` (ours: one MLP shared by the MU slots, ``per_mu_hidden``
+    wide, on each slot's attention output and the UAV embedding; needs ``pooling=concat``)."""
+    per_mu_hidden: int = 64
+    """Width of the two hidden layers of the ``per_mu`` head."""
     normalize_obs: bool = True
     """Running mean/std normalisation of observations (per feature; MU features over present MUs only)."""
     normalize_reward: bool = True
@@ -147,11 +153,14 @@ def validate_run(cfg: RunConfig) -> RunConfig:
             f"'{cfg.actions.allocation}' with train.algo={t.algo}: only the hybrid rmappo_opt has the core solve the "
             "shares and powers (it implies actions.allocation=optimal); set actions.allocation=agents")
     for key in ("total_steps", "num_scenarios", "rollout_transitions", "batch_size", "n_epochs", "hidden_units",
-                "hidden_layers", "gmappo_hidden_layers", "embed_dim", "num_heads", "checkpoint_steps", "keep_checkpoints"):
+                "hidden_layers", "gmappo_hidden_layers", "per_mu_hidden", "embed_dim", "num_heads", "checkpoint_steps", "keep_checkpoints"):
         value = getattr(t, key)
         require(value >= 1, f"train.{key}", f"must be ≥ 1, got {value}")
     require(t.lr_schedule in ("linear", "constant"), "train.lr_schedule", f"'{t.lr_schedule}' is not 'linear' or 'constant'")
     require(t.pooling in ("concat", "mean"), "train.pooling", f"'{t.pooling}' is not 'concat' or 'mean'")
+    require(t.head in ("mlp", "per_mu"), "train.head", f"'{t.head}' is not 'mlp' or 'per_mu'")
+    require(t.head == "mlp" or t.pooling == "concat", "train.head",
+            "the per_mu head reads each MU slot's attention output: set train.pooling=concat or train.head=mlp")
     require(t.embed_dim % t.num_heads == 0, "train.embed_dim",
             f"{t.embed_dim} is not divisible by train.num_heads = {t.num_heads}; e.g. set train.embed_dim={t.num_heads * max(1, round(t.embed_dim / t.num_heads))}")
     require(0.0 <= t.fixed_alpha <= 1.0, "train.fixed_alpha", f"α = {t.fixed_alpha} must lie in [0, 1]")

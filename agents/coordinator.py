@@ -39,7 +39,7 @@ from thz_uav.metrics import slot_metrics
 from thz_uav.rewards import RewardModel
 
 from agents.algorithms import AgentSpec, agent_specs
-from agents.attention import MuAttentionExtractor
+from agents.attention import MuAttentionExtractor, per_mu_policy_class
 from agents.config import RunConfig, run_config_from_dict, validate_run
 from agents.normalize import ObsNormalizer, RewardScaler
 
@@ -175,11 +175,13 @@ class Coordinator:
         hidden = [t.hidden_units] * spec.hidden_layers
         lr = t.learning_rate
         schedule: Callable[[float], float] | float = (lambda progress: lr * progress) if t.lr_schedule == "linear" else lr
+        per_mu = t.head == "per_mu" and len(spec.resources) == 1 and views.get_resource(spec.resources[0]).per_mu
+        policy = per_mu_policy_class() if per_mu else "MultiInputPolicy"
         policy_kwargs = dict(
-            net_arch=dict(pi=hidden, vf=hidden), log_std_init=t.log_std_init,
+            net_arch=dict(pi=[t.per_mu_hidden] * 2 if per_mu else hidden, vf=hidden), log_std_init=t.log_std_init,
             features_extractor_class=MuAttentionExtractor,
             features_extractor_kwargs=dict(embed_dim=t.embed_dim, num_heads=t.num_heads, pooling=t.pooling))
-        return PPO("MultiInputPolicy", env, learning_rate=schedule, n_steps=self.n_steps, batch_size=t.batch_size,
+        return PPO(policy, env, learning_rate=schedule, n_steps=self.n_steps, batch_size=t.batch_size,
                    n_epochs=t.n_epochs, gamma=t.gamma, gae_lambda=t.gae_lambda, clip_range=t.clip_range,
                    ent_coef=t.ent_coef, vf_coef=t.vf_coef, max_grad_norm=t.max_grad_norm,
                    policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0)

@@ -107,6 +107,8 @@ train:
   embed_dim: 32               # attention width, ours (64 is 1.6x slower to train, see benchmarks)
   num_heads: 4                # ours
   pooling: concat             # the paper's Concat(Att_1 ... Att_max); mean: any number of MUs
+  head: mlp                   # per-MU agents' actor: mlp (paper) | per_mu (one MLP shared by the MU slots)   ours
+  per_mu_hidden: 64           # width of the per_mu head's two layers   ours
   normalize_obs: true         # authors' trainer (normalize: true)
   normalize_reward: true      # ours: per-agent return scaling (penalties and costs differ by 1000x)
   checkpoint_steps: 20000     # ours

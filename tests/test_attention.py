@@ -216,3 +216,34 @@ def test_ppo_end_to_end(pooling):
     obs, _ = ToyMuEnv().reset(seed=3)
     action, _ = model.predict(obs, deterministic=True)
     assert action.shape == (2,) and np.isfinite(action).all()
+
+
+def test_per_mu_head_is_permutation_equivariant_and_loads():
+    """Permuting the MU slots permutes the per-MU head's action means (the same MLP for every slot)."""
+    import numpy as np
+    from stable_baselines3 import PPO
+
+    from agents.attention import MuAttentionExtractor, PerMuLinear, per_mu_policy_class
+    from agents.coordinator import SpacesOnlyVecEnv
+
+    M, F = 5, 5
+    obs_space = spaces.Dict({"uav": spaces.Box(-1, 1, (4,), dtype=np.float32),
+                             "mus": spaces.Box(-2, 2, (M, F), dtype=np.float32),
+                             "mu_mask": spaces.Box(0, 1, (M,), dtype=np.float32)})
+    for action_space in (spaces.MultiBinary(M), spaces.Box(-1, 1, (M,), dtype=np.float32)):
+        env = SpacesOnlyVecEnv(2, obs_space, action_space)
+        model = PPO(per_mu_policy_class(), env, n_steps=8, batch_size=8, seed=0, device="cpu",
+                    policy_kwargs=dict(net_arch=dict(pi=[16, 16], vf=[32]), features_extractor_class=MuAttentionExtractor,
+                                       features_extractor_kwargs=dict(embed_dim=8, num_heads=2)))
+        assert isinstance(model.policy.action_net, PerMuLinear)
+        assert any(p is model.policy.action_net.linear.weight for g in model.policy.optimizer.param_groups for p in g["params"])
+        rng = np.random.default_rng(0)
+        obs = {"uav": rng.uniform(-1, 1, (3, 4)).astype(np.float32), "mus": rng.uniform(-1, 1, (3, M, F)).astype(np.float32),
+               "mu_mask": np.ones((3, M), dtype=np.float32)}
+        perm = np.array([3, 0, 4, 1, 2])
+        permuted = {**obs, "mus": obs["mus"][:, perm]}
+        with torch.no_grad():
+            def logits(o):
+                t = {k: torch.as_tensor(v) for k, v in o.items()}
+                return model.policy.action_net(model.policy.mlp_extractor.forward_actor(model.policy.extract_features(t))).numpy()
+            np.testing.assert_allclose(logits(permuted), logits(obs)[:, perm], rtol=1e-5, atol=1e-6)

@@ -11,8 +11,9 @@ study, each for N training seeds. A job is one ``train.py`` process writing ``ru
 a job whose ``eval/summary.json`` exists is finished and is not run again when the command is repeated,
 and a failed job is reported (its log kept) without stopping the others. Then:
 
-1. ``evaluate.py`` over every run and the baselines Fairness_All, random allocation and our optimisation
-   reference, on the same seeded episodes;
+1. ``evaluate.py`` over every run and the baselines Fairness_All (hovering, and flown on the economical
+   orbit), random allocation and our optimisation reference (flying the orbit, and hovering), on the same
+   seeded episodes;
 2. generalisation: the pooled-encoder RMAPPO models, trained with U = 50, evaluated without retraining
    on U ∈ {20, 35, 50, 65, 80} (and the concat models where their M allows), against the baselines;
 3. the energy–delay trade-off of the optimisation reference and Fairness_All over η;
@@ -61,7 +62,7 @@ GRID = [("rmappo", []), ("gmappo", []), ("fairness_w", []), ("fairness_p", []),
 The pooled-encoder runs get M = 27 MU slots, enough for U = 80 with V = 3: the encoder takes any number of MUs,
 but the per-MU action heads fix M at training time."""
 
-BASELINES = ["fairness_all", "random", "optimization"]
+BASELINES = ["fairness_all", "fairness_all_orbit", "random", "optimization", "optimization_hover"]
 
 PAPER_CLAIMS = {
     "utility": "RMAPPO's network utility beats the benchmarks by 2.22 %, 15.55 % and 17.77 %",
@@ -289,13 +290,13 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
     if gap is None:
         gap_text = "not evaluated"
     elif gap[0] > 0:
-        gap_text = (f"the reference's cost is {gap[0]:.2f} % ± {gap[1]:.2f} below RMAPPO's, although it hovers at the "
-                    "cluster centroid (168.5 W) while a learned trajectory may fly at the rotary wing's economical speed")
+        gap_text = (f"the reference's cost is {gap[0]:.2f} % ± {gap[1]:.2f} below RMAPPO's (the reference circles its "
+                    "MUs' centroid at the flight model's economical speed, 126 W against 168.5 W hovering)")
     else:
-        gap_text = (f"RMAPPO's cost is {-gap[0]:.2f} % ± {gap[1]:.2f} below the reference's: the reference hovers at the "
-                    "centroid (168.5 W) while the learned trajectory flies at the rotary wing's economical speed")
+        gap_text = (f"RMAPPO's cost is {-gap[0]:.2f} % ± {gap[1]:.2f} below the flying reference's")
     lines += ["", "## Beyond the paper", "",
-              f"- **Gap to the optimisation reference** (centroid trajectory, BCD over ω, p, α, c each slot): {gap_text}."]
+              f"- **Gap to the optimisation reference** (economical orbit around the centroid, BCD over ω, p, α, c each "
+              f"slot): {gap_text}."]
     hist = []
     for j in jobs:
         if j.name.startswith("rmappo__") and (j.run_dir / "history.csv").exists():

@@ -216,7 +216,7 @@ class Coordinator:
         last_obs = next(iter(self.models.values()))._last_obs if self.models else None
         blocks, rollout = self.act(self._raw_obs, norm_obs=last_obs)
         start = time.perf_counter()
-        result = self.core.step(views.to_physical(blocks, p, self.core.mu_mask, self.encoding_of))
+        result = self.core.step(views.physical_actions(self.core, blocks, self.encoding_of))
         self.sim_seconds += time.perf_counter() - start
         rewards, penalties = self.rewards(result, blocks, self.encoding_of)
         for name in rewards:

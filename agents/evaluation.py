@@ -77,7 +77,7 @@ def run_episodes(params: Params, agents: Sequence[tuple[tuple[str, ...], Predict
             for resources, predict, _ in agents:
                 action = np.asarray(predict(obs)).reshape(K, V, -1)
                 blocks.update(views.split_action(action, resources, params))
-            result = core.step(views.to_physical(blocks, params, core.mu_mask, encoding_of))
+            result = core.step(views.physical_actions(core, blocks, encoding_of))
             for key, value in slot_metrics(result, params).items():
                 per_slot[key].append(value)
             rates_ul.append(np.where(result.mu_mask, result.rate_ul_bps, np.nan))

@@ -44,8 +44,9 @@ def bench_throughput(scenario_counts=(1, 8, 64), num_slots: int = 300, seed: int
         core = SimCore(params, K)
         V = core.shape[1]
         cores.append(core)
+        linear = views.encodings(views.RESOURCES, params, learned=False)  # random actions of the paper's map
         actions.append([views.to_physical(views.split_action(rng.uniform(-1, 1, (K, V, size)), views.RESOURCES, params),
-                                          params) for _ in range(16)])
+                                          params, encoding_of=linear) for _ in range(16)])
     samples = {(i, obs): [] for i in range(len(cores)) for obs in (False, True)}
     for core in cores:
         core.reset(seed=seed)

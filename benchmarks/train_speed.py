@@ -30,6 +30,7 @@ from agents.coordinator import Coordinator  # noqa: E402
 from thz_uav import views  # noqa: E402
 from thz_uav.baselines import fairness_all  # noqa: E402
 from thz_uav.core import SimCore  # noqa: E402
+from thz_uav.rewards import RewardModel  # noqa: E402
 
 
 class OneAgentVecEnv(VecEnv):
@@ -41,7 +42,9 @@ class OneAgentVecEnv(VecEnv):
         self.core = SimCore(self.params, cfg.train.num_scenarios)
         self.core.reset(seed=cfg.seed)
         self.others = fairness_all(self.params, tuple(r for r in views.RESOURCES if r not in resources))
-        self.prev_cost = None
+        self.rewards = RewardModel(self.params, {"agent": tuple(resources)})
+        self.encoding_of = {**views.encodings(self.others.resources, self.params, learned=False),
+                            **views.encodings(resources, self.params)}
         K, V = self.core.num_scenarios, self.params.scenario.num_uavs
         super().__init__(K * V, views.observation_space(self.params), views.action_space(self.params, resources))
         self._actions = None
@@ -58,9 +61,8 @@ class OneAgentVecEnv(VecEnv):
         blocks = views.split_action(np.asarray(self._actions).reshape(K, V, -1), self.resources, self.params)
         if self.others.resources:
             blocks.update(views.split_action(self.others.predict(obs)[0].reshape(K, V, -1), self.others.resources, self.params))
-        result = self.core.step(views.to_physical(blocks, self.params))
-        rewards = views.reward(result, self.prev_cost, self.resources, self.params).reshape(-1).astype(np.float32)
-        self.prev_cost = result.cost
+        result = self.core.step(views.physical_actions(self.core, blocks, self.encoding_of))
+        rewards = self.rewards(result, blocks, self.encoding_of)[0]["agent"].reshape(-1).astype(np.float32)
         dones = np.full(self.num_envs, result.truncated)
         infos = [{} for _ in range(self.num_envs)]
         if result.truncated:
@@ -69,7 +71,7 @@ class OneAgentVecEnv(VecEnv):
                 info["terminal_observation"] = {k: v[i] for k, v in terminal.items()}
                 info["TimeLimit.truncated"] = True
             self.core.reset()
-            self.prev_cost = None
+            self.rewards.reset()
         return views.rows(views.observe(self.core)), rewards, dones, infos
 
     def close(self):

@@ -48,7 +48,7 @@ def main(argv=None) -> int:
         blocks = {}
         for res, predict, _ in agents:
             blocks.update(views.split_action(np.asarray(predict(obs)).reshape(K, V, -1), res, p))
-        r = core.step(views.to_physical(blocks, p, core.mu_mask, enc))
+        r = core.step(views.physical_actions(core, blocks, enc))
         m = r.mu_mask
         sol = ref.solve_slot(r.distance_m, r.task_bits, m)
         a_l, a_r = r.alpha > 0.5, sol["alpha"] > 0.5

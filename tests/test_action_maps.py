@@ -146,3 +146,29 @@ def test_idle_actions():
     np.testing.assert_allclose(views.idle_physical("power", p, mask, None), [[2.5, 2.5, 0.0, 0.0]])
     with pytest.raises(ValueError, match="move"):
         views.idle_physical("move", p, mask, None)
+
+
+def test_centroid_move_frame():
+    """Radial actions fly towards the MUs' centroid, tangential ones across it; fixed policies stay in the world frame."""
+    from thz_uav.core import SimCore
+
+    p = params("actions.move_frame=centroid")
+    assert views.encoding("move", p) == "move_centroid" and views.encoding("move", p, learned=False) == "move"
+    core = SimCore(p, 1)
+    core.reset(seed=4)
+    frame = views.centroid_frame(core)
+    np.testing.assert_allclose(np.linalg.norm(frame, axis=-1), 1.0, rtol=1e-12)
+    mask = core.mu_mask
+    centroid = np.where(mask[..., None], core.padded_mu_xy_m, 0.0).sum(2) / mask.sum(-1)[..., None]
+    toward = (centroid - core.uav_xy_m) / np.linalg.norm(centroid - core.uav_xy_m, axis=-1, keepdims=True)
+    np.testing.assert_allclose(frame, toward, atol=1e-12)
+    V = p.scenario.num_uavs
+    blocks = {r: np.zeros((1, V, views.resource_size(r, p))) for r in views.RESOURCES}
+    blocks["move"] = np.tile([1.0, 0.0], (1, V, 1))
+    np.testing.assert_allclose(views.physical_actions(core, blocks).move_m, 20.0 * toward, atol=1e-12)
+    blocks["move"] = np.tile([0.0, 0.5], (1, V, 1))
+    move = views.physical_actions(core, blocks).move_m
+    np.testing.assert_allclose((move * toward).sum(-1), 0.0, atol=1e-12)  # tangential: across the radius
+    np.testing.assert_allclose(np.linalg.norm(move, axis=-1), 10.0, rtol=1e-12)
+    with pytest.raises(ValueError, match="centroid"):
+        views.to_physical(blocks, p, core.mu_mask)

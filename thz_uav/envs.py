@@ -101,7 +101,7 @@ class MecUavEnv(gym.Env):
         V = self.params.scenario.num_uavs
         action = np.asarray(action, dtype=np.float64).reshape(1, V, self._per_uav_actions)
         blocks = views.split_action(action, views.RESOURCES, self.params)
-        result = self.core.step(views.to_physical(blocks, self.params, self.core.mu_mask))
+        result = self.core.step(views.physical_actions(self.core, blocks))
         reward = self.rewards(result, blocks)[0]["network"]
         return self._obs(), float(reward.sum()), False, bool(result.truncated), slot_info(result, self.params)
 
@@ -171,7 +171,7 @@ class MecUavParallelEnv(ParallelEnv):
                 else:
                     block[0, v] = -1.0 if r != "move" else 0.0  # an absent agent allocates nothing, hovers
             blocks[r] = block
-        result = self.core.step(views.to_physical(blocks, p, self.core.mu_mask))
+        result = self.core.step(views.physical_actions(self.core, blocks))
         per_resource = self.rewards(result, blocks)[0]  # once per resource, [1, V] each
         rewards, infos = {}, {}
         info = slot_info(result, p)

@@ -220,6 +220,10 @@ class ActionParams:
     """``equal``: the softmax is taken over the present MUs; ``offload``: each MU's weight is also
     multiplied by its α of the slot, so the zero action splits the budget equally among the offloaders
     (all MUs alike when none offloads)."""
+    move_frame: str = "world"
+    """The learned move's axes: ``world`` (Δx, Δy) = a · V_max τ (the paper's), or ``centroid`` (ours): a = (radial,
+    tangential) components along and across the direction from the UAV to its MUs' centroid, so flying to the
+    MUs and circling them are constant actions (a UAV at the centroid uses the x axis)."""
     allocation: str = "agents"
     """``agents``: the shares and powers are the agents' actions; ``optimal`` (the hybrid ``rmappo_opt``):
     the core solves them each slot for the slot's α and geometry (:func:`thz_uav.allocation.allocate_given_alpha`),
@@ -446,6 +450,7 @@ def validate(params: Params) -> Params:
         "actions.share_weight": (params.actions.share_weight, ("equal", "offload")),
         "actions.alpha": (params.actions.alpha, ("auto", "binary", "box")),
         "actions.allocation": (params.actions.allocation, ("agents", "optimal")),
+        "actions.move_frame": (params.actions.move_frame, ("world", "centroid")),
     }
     for key, (value, allowed) in choices.items():
         _require(value in allowed, key, f"'{value}' is not one of {', '.join(allowed)}")

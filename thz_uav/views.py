@@ -79,7 +79,7 @@ REGISTRY: dict[str, Resource] = {r.name: r for r in (
 RESOURCES: tuple[str, ...] = tuple(REGISTRY)
 """Every resource an agent can control, in the order of a combined action vector."""
 
-ENCODINGS = ("linear", "softmax", "binary", "move")
+ENCODINGS = ("linear", "softmax", "binary", "move", "move_centroid")
 """How a block of Box(−1, 1) (or MultiBinary) actions is read:
 
 - ``linear``: x = (a + 1)/2 ∈ [0, 1] of the budget per MU (shares, powers) or α = x: the paper's map,
@@ -87,7 +87,8 @@ ENCODINGS = ("linear", "softmax", "binary", "move")
 - ``softmax``: shares or powers = budget · softmax over the present MUs of ``softmax_scale · a``, times
   α under ``actions.share_weight=offload``; feasible by construction, zero action = equal split;
 - ``binary``: α = 1 if a > 0 else 0 (a MultiBinary action in {0, 1} reads the same);
-- ``move``: (Δx, Δy) = a · V_max τ.
+- ``move``: (Δx, Δy) = a · V_max τ;
+- ``move_centroid``: a · V_max τ along (radial, tangential) axes, radial = towards the MUs' centroid.
 """
 
 MU_FEATURES = 5
@@ -127,7 +128,7 @@ def encoding(resource: str, params: Params, learned: bool = True) -> str:
     ``linear`` (or ``move``) for a fixed policy."""
     r = get_resource(resource)
     if not r.per_mu:
-        return "move"
+        return "move_centroid" if learned and params.actions.move_frame == "centroid" else "move"
     if not learned:
         return "linear"
     if r.budget is not None:
@@ -232,15 +233,22 @@ def share_weight(alpha: np.ndarray, mask: np.ndarray, params: Params) -> np.ndar
 
 
 def block_to_physical(resource: str, block: np.ndarray, enc: str, params: Params, mask: np.ndarray | None = None,
-                      alpha: np.ndarray | None = None) -> np.ndarray:
+                      alpha: np.ndarray | None = None, frame: np.ndarray | None = None) -> np.ndarray:
     """One block ``[..., size]`` in encoding ``enc`` -> its physical value (shares, W, α or m).
 
     ``mask`` (present MUs) and ``alpha`` (this slot's physical α, for ``share_weight=offload``) are needed
-    by the ``softmax`` encoding only."""
+    by the ``softmax`` encoding only; ``frame`` ``[..., 2]`` (unit vectors towards the MUs' centroid) by
+    ``move_centroid`` only."""
     r = get_resource(resource)
     a = np.asarray(block, dtype=np.float64)
-    if enc == "move":
-        return np.clip(np.nan_to_num(a), -1.0, 1.0) * params.uav.speed_max_mps * params.scenario.slot_s
+    if enc in ("move", "move_centroid"):
+        a = np.clip(np.nan_to_num(a), -1.0, 1.0) * params.uav.speed_max_mps * params.scenario.slot_s
+        if enc == "move":
+            return a
+        if frame is None:
+            raise ValueError("the centroid frame of 'move' needs the direction to the MUs' centroid")
+        ux, uy = frame[..., 0], frame[..., 1]  # radial axis (ux, uy), tangential (−uy, ux)
+        return np.stack([a[..., 0] * ux - a[..., 1] * uy, a[..., 0] * uy + a[..., 1] * ux], axis=-1)
     if enc == "binary":
         return (a > 0).astype(np.float64)
     if enc == "linear":
@@ -255,19 +263,40 @@ def block_to_physical(resource: str, block: np.ndarray, enc: str, params: Params
 
 
 def to_physical(blocks: Mapping[str, np.ndarray], params: Params, mask: np.ndarray | None = None,
-                encoding_of: Mapping[str, str] | None = None) -> PhysicalActions:
+                encoding_of: Mapping[str, str] | None = None, frame: np.ndarray | None = None) -> PhysicalActions:
     """Map blocks ``{resource: [K, V, size]}`` covering all of :data:`RESOURCES` to physics.
 
     ``encoding_of``: the encoding of each block (default: the learned agents' configured maps,
-    :func:`encoding`); ``mask`` ``[K, V, M]``: the present MUs (needed by the softmax map)."""
+    :func:`encoding`); ``mask`` ``[K, V, M]``: the present MUs (needed by the softmax map); ``frame``: see
+    :func:`block_to_physical` (:func:`physical_actions` supplies both from a core)."""
     missing = [r for r in RESOURCES if r not in blocks]
     if missing:
         raise ValueError(f"no agent controls {', '.join(missing)}: every resource needs an agent or a fixed policy")
     enc = {r: encoding(r, params) for r in RESOURCES}
     enc.update(encoding_of or {})
     alpha = block_to_physical("alpha", blocks["alpha"], enc["alpha"], params)
-    phys = {r: block_to_physical(r, blocks[r], enc[r], params, mask, alpha) for r in ("w_ul", "w_dl", "power", "move")}
+    phys = {r: block_to_physical(r, blocks[r], enc[r], params, mask, alpha, frame) for r in ("w_ul", "w_dl", "power", "move")}
     return PhysicalActions(w_ul=phys["w_ul"], w_dl=phys["w_dl"], p_dl_w=phys["power"], alpha=alpha, move_m=phys["move"])
+
+
+def centroid_frame(core: SimCore) -> np.ndarray:
+    """Unit vectors ``[K, V, 2]`` from each UAV towards the centroid of its present MUs ((1, 0) where the UAV
+    is at the centroid or has no MU)."""
+    mask = core.mu_mask
+    count = np.maximum(mask.sum(axis=-1), 1)[..., None]
+    rel = np.where(mask[..., None], core.padded_mu_xy_m, 0.0).sum(axis=2) / count - core.uav_xy_m
+    rel = np.where(mask.any(axis=-1)[..., None], rel, 0.0)
+    norm = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)[..., None]
+    return np.where(norm > 1e-9, rel / np.where(norm > 1e-9, norm, 1.0), np.array([1.0, 0.0]))
+
+
+def physical_actions(core: SimCore, blocks: Mapping[str, np.ndarray],
+                     encoding_of: Mapping[str, str] | None = None) -> PhysicalActions:
+    """:func:`to_physical` for the current slot of ``core`` (its MU mask and the centroid frame)."""
+    enc = {r: encoding(r, core.params) for r in RESOURCES}
+    enc.update(encoding_of or {})
+    frame = centroid_frame(core) if enc["move"] == "move_centroid" else None
+    return to_physical(blocks, core.params, core.mu_mask, enc, frame)
 
 
 def block_from_physical(resource: str, value: np.ndarray, enc: str, params: Params,

@@ -68,6 +68,7 @@ def main(argv=None) -> int:
         stats["share_top"].append(np.max(r.w_ul, axis=-1).mean())
         off = r.alpha > 0.5
         stats["share_offloaders"].append((np.where(off, r.w_ul, 0.0).sum(-1)).mean())
+    profile = {n: (stats["centroid_m"][n], stats["speed"][n]) for n in (0, 5, 10, 20, 40, 60, 99) if n < len(stats["speed"])}
     s = {k: float(np.mean(v)) for k, v in stats.items()}
     print(f"{args.run}: {args.episodes} episodes, seed {args.seed}, maps {enc}")
     print(f"  alpha: agreement with the reference {s['agree']:.3f}; mean alpha learned {s['off_learned']:.3f}, "
@@ -75,6 +76,8 @@ def main(argv=None) -> int:
     print(f"  MU cost per slot (network): learned {s['c_learned']:.3f}; equal shares + learned alpha "
           f"{s['c_eq_learned_alpha']:.3f}; equal shares + reference alpha {s['c_eq_ref_alpha']:.3f}; reference {s['c_ref']:.3f}")
     print(f"  trajectory: speed {s['speed']:.2f} m/s, |dv| {s['accel']:.2f} m/s^2, distance to centroid {s['centroid_m']:.1f} m")
+    print("  distance to centroid [m] / speed [m/s] at slot: "
+          + ", ".join(f"{n}: {d:.0f}/{v:.1f}" for n, (d, v) in profile.items()))
     print(f"  UL shares: largest per UAV {s['share_top']:.3f}, sum over offloaders {s['share_offloaders']:.3f}")
     return 0
 

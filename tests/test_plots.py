@@ -207,3 +207,16 @@ def test_main_entry_points(folders, tmp_path):
     assert fig08_utility.main([str(folders["eval"]), "--out", str(tmp_path)]) == 0
     assert fig13_trajectories.main([str(folders["eval"]), "--out", str(tmp_path)]) == 0
     assert (tmp_path / "fig08_utility.pdf").exists() and (tmp_path / "fig13_trajectories.png").exists()
+
+
+def test_fig_alpha_reference(tmp_path):
+    import numpy as np
+
+    from plots.fig_alpha_reference import plot_alpha_reference
+
+    rng = np.random.default_rng(0)
+    d = rng.uniform(50, 250, 400)
+    ref = (d < 140).astype(float)
+    learned = np.where(rng.random(400) < 0.9, ref, 1 - ref)
+    paths = plot_alpha_reference({"distance_m": d, "alpha": learned, "alpha_ref": ref}, tmp_path)
+    assert paths and all(p.exists() and p.stat().st_size > 0 for p in paths)

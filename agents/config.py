@@ -69,7 +69,7 @@ class TrainParams:
     """Attention heads."""
     pooling: str = "concat"
     """``concat`` (the paper's Concat(Att_1 … Att_max)) or ``mean`` (permutation-invariant, any number of MUs)."""
-    head: str = "mlp"
+    head: str = "per_mu"
     """Actor head of the agents of one per-MU resource (shares, power, α): ``mlp`` (the paper's: two 256-wide
     layers over all the features) or ``per_mu`` (ours: one MLP shared by the MU slots, ``per_mu_hidden``
     wide, on each slot's attention output and the UAV embedding; needs ``pooling=concat``)."""
@@ -188,10 +188,14 @@ def load_run_config(preset: str | Path = "paper", overrides: Mapping[str, Any] |
     return validate_run(apply_overrides(cfg, overrides))
 
 
-LEGACY_DEFAULTS = {"actions": {"budget": "penalty", "alpha": "box"}, "reward": {"credit": "shared"},
-                   "observation": {"motion": False}}
-"""What a run folder written before a key existed ran with (the paper's maps and rewards), so that its
-models are evaluated and resumed as they were trained, not under today's defaults."""
+LEGACY_DEFAULTS = {
+    "actions": {"budget": "penalty", "alpha": "box", "share_weight": "equal", "move_frame": "world"},
+    "reward": {"credit": "shared", "move_credit": "basis"},
+    "observation": {"motion": False},
+    "train": {"head": "mlp"},
+}
+"""What a run folder written before a key existed ran with (the paper's maps, rewards and heads), so that
+its models are evaluated and resumed as they were trained, not under today's defaults."""
 
 
 def run_config_from_dict(data: Mapping[str, Any]) -> RunConfig:
@@ -199,7 +203,5 @@ def run_config_from_dict(data: Mapping[str, Any]) -> RunConfig:
     lacks because it predates them take :data:`LEGACY_DEFAULTS`."""
     data = dict(data)
     for section, keys in LEGACY_DEFAULTS.items():
-        given = dict(data.get(section) or {})
-        if section not in data or not given.keys() & keys.keys():
-            data[section] = {**keys, **given}
+        data[section] = {**keys, **dict(data.get(section) or {})}
     return validate_run(from_dict(RunConfig, data))

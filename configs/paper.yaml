@@ -74,9 +74,9 @@ reward:
 actions:
   budget: softmax             # shares, powers: masked softmax over present MUs (feasible)   ours (paper: penalty)
   softmax_scale: 3.0          # logit per unit action [-]   chosen
-  share_weight: equal         # equal | offload (softmax weighted by α: zero action = equal split among offloaders)   ours
+  share_weight: offload       # equal | offload (softmax weighted by α: zero action = equal split among offloaders)   ours
   alpha: auto                 # binary (Bernoulli) under the sequential delay model, box under the parallel one   ours (paper: box)
-  move_frame: world           # learned move axes: world (Δx, Δy) | centroid (radial, tangential to its MUs' centroid)   ours
+  move_frame: centroid        # learned move axes: world (Δx, Δy) | centroid (radial, tangential to its MUs' centroid)   ours
   allocation: agents          # agents | optimal (the hybrid rmappo_opt: shares/powers solved for the slot's α)   ours
 
 observation:
@@ -108,7 +108,7 @@ train:
   embed_dim: 32               # attention width, ours (64 is 1.6x slower to train, see benchmarks)
   num_heads: 4                # ours
   pooling: concat             # the paper's Concat(Att_1 ... Att_max); mean: any number of MUs
-  head: mlp                   # per-MU agents' actor: mlp (paper) | per_mu (one MLP shared by the MU slots)   ours
+  head: per_mu                # per-MU agents' actor: mlp (paper) | per_mu (one MLP shared by the MU slots)   ours
   per_mu_hidden: 64           # width of the per_mu head's two layers   ours
   normalize_obs: true         # authors' trainer (normalize: true)
   normalize_reward: true      # ours: per-agent return scaling (penalties and costs differ by 1000x)

@@ -35,7 +35,7 @@ def test_registry_covers_every_resource_and_refuses_unknown_ones():
 def test_encodings_by_config_and_for_fixed_policies():
     p = params()
     assert views.encodings(views.RESOURCES, p) == {"w_ul": "softmax", "w_dl": "softmax", "power": "softmax",
-                                                  "alpha": "binary", "move": "move"}
+                                                  "alpha": "binary", "move": "move_centroid"}
     assert set(views.encodings(views.RESOURCES, p, learned=False).values()) == {"linear", "move"}
     paper = params("actions.budget=penalty", "actions.alpha=box")
     assert views.encodings(("w_ul", "alpha"), paper) == {"w_ul": "linear", "alpha": "linear"}
@@ -66,7 +66,7 @@ def test_softmax_sums_equal_the_budget_padded_slots_get_nothing(seed, data):
 
 
 def test_softmax_zero_action_is_the_equal_split_and_larger_action_more_share():
-    p = params()
+    p = params("actions.share_weight=equal")
     mask = np.array([[True, True, True, False], [True, False, False, False]])
     x = views.block_to_physical("w_dl", np.zeros((2, 4)), "softmax", p, mask)
     np.testing.assert_allclose(x, [[1 / 3, 1 / 3, 1 / 3, 0.0], [1.0, 0.0, 0.0, 0.0]], rtol=1e-15)
@@ -129,7 +129,7 @@ def test_softmax_inverse_round_trip(seed):
 
 
 def test_to_physical_needs_the_mask_for_softmax():
-    p = params()
+    p = params("actions.move_frame=world")
     blocks = {r: np.zeros((1, 3, views.resource_size(r, p))) for r in views.RESOURCES}
     with pytest.raises(ValueError, match="needs the MU mask"):
         views.to_physical(blocks, p)
@@ -140,7 +140,7 @@ def test_to_physical_needs_the_mask_for_softmax():
 
 
 def test_idle_actions():
-    p = params()
+    p = params("actions.share_weight=equal")
     mask = np.array([[True, True, False, False]])
     np.testing.assert_array_equal(views.idle_physical("alpha", p, mask, None), [[0.5, 0.5, 0.0, 0.0]])
     np.testing.assert_allclose(views.idle_physical("power", p, mask, None), [[2.5, 2.5, 0.0, 0.0]])

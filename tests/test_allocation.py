@@ -59,7 +59,7 @@ def test_hybrid_config_and_core_use_the_solved_allocation():
     V, M = p.scenario.num_uavs, p.scenario.max_mus_per_uav
     blocks = {r: np.zeros((2, V, views.resource_size(r, p))) for r in views.RESOURCES}
     blocks["alpha"] = np.ones((2, V, M))
-    r = core.step(views.to_physical(blocks, p, core.mu_mask))
+    r = core.step(views.physical_actions(core, blocks))
     w_ul, w_dl, power = allocate_given_alpha(p, r.distance_m, r.task_bits, r.mu_mask, r.alpha)
     np.testing.assert_array_equal(r.w_ul, w_ul)
     np.testing.assert_array_equal(r.p_dl_w, power)

@@ -172,7 +172,7 @@ def test_actions_from_the_views_spaces(seed, data):
         a = data.draw(arrays(np.float32, (Kk, V) + space.shape, elements=unit_block))
         assert space.contains(a[0, 0])
         blocks = views.split_action(a, views.RESOURCES, p)
-        req = views.to_physical(blocks, p, core.mu_mask)
+        req = views.physical_actions(core, blocks)
         before = core.uav_xy_m.copy()
         result = core.step(req)
         check_result_sane(result, p)

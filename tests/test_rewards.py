@@ -27,14 +27,14 @@ def random_blocks(p, rng, K=K):
 def resimulated_cost(core_before, p, blocks, idle):
     """c_v of the slot re-simulated from the same state with the resources in ``idle`` at their idle action."""
     core = copy.deepcopy(core_before)
-    phys = views.to_physical(blocks, p, core.mu_mask)
+    phys = views.physical_actions(core, blocks)
     mask = core.mu_mask
     if "alpha" in idle:
         phys.alpha = views.idle_physical("alpha", p, mask, None)
     for name, field in (("w_ul", "w_ul"), ("w_dl", "w_dl"), ("power", "p_dl_w")):
         if name in idle:
             setattr(phys, field, views.idle_physical(name, p, mask, phys.alpha))
-        elif p.actions.share_weight == "offload":  # the map follows this slot's α
+        elif p.actions.share_weight == "offload" and views.encoding(name, p) == "softmax":  # the map follows α
             setattr(phys, field, views.block_to_physical(name, blocks[name], "softmax", p, mask, phys.alpha))
     return core.step(phys).cost
 
@@ -51,7 +51,7 @@ def test_counterfactual_gain_equals_a_direct_resimulation(extra):
         if views.alpha_map(p) == "box":
             blocks["alpha"] = rng.uniform(-1, 1, size=blocks["alpha"].shape)
         before = copy.deepcopy(core)
-        result = core.step(views.to_physical(blocks, p, core.mu_mask))
+        result = core.step(views.physical_actions(core, blocks))
         model = RewardModel(p, {r: (r,) for r in ("w_ul", "w_dl", "power", "alpha")} | {"wp": ("w_ul", "power")})
         rewards, penalties = model(result, blocks)
         for name, res in model.agents.items():
@@ -66,7 +66,7 @@ def test_idle_actions_earn_nothing_and_the_move_keeps_the_basis():
     V, M = p.scenario.num_uavs, p.scenario.max_mus_per_uav
     blocks = {r: np.zeros((K, V, views.resource_size(r, p))) for r in views.RESOURCES}
     blocks["alpha"] = np.ones((K, V, M))
-    result = core.step(views.to_physical(blocks, p, core.mu_mask))
+    result = core.step(views.physical_actions(core, blocks))
     model = RewardModel(p, {"w_ul": ("w_ul",), "power": ("power",), "move": ("move",), "all": views.RESOURCES})
     rewards, _ = model(result, blocks)
     np.testing.assert_allclose(rewards["w_ul"], 0.0, atol=1e-12)  # zero softmax action = the idle equal split
@@ -87,7 +87,7 @@ def test_move_proxy_at_the_centroid_is_the_flight_energy():
     centroid = np.where(mask[..., None], xy, 0.0).sum(2) / mask.sum(-1)[..., None]
     core.uav_xy_m = centroid.copy()
     blocks = {r: np.zeros((1, p.scenario.num_uavs, views.resource_size(r, p))) for r in views.RESOURCES}
-    result = core.step(views.to_physical(blocks, p, core.mu_mask))  # hover at the centroid
+    result = core.step(views.physical_actions(core, blocks))  # hover at the centroid
     model = RewardModel(p, {"move": ("move",)})
     assert model.uses_proxy("move")
     rewards, _ = model(result, blocks)
@@ -102,7 +102,7 @@ def test_move_proxy_is_finite_and_charges_at_least_the_flight_energy_near_the_ce
     model = RewardModel(p, {"move": ("move",)})
     for _ in range(5):
         blocks = random_blocks(p, rng, K=4)
-        result = core.step(views.to_physical(blocks, p, core.mu_mask))
+        result = core.step(views.physical_actions(core, blocks))
         reward = model(result, blocks)[0]["move"]
         assert np.all(np.isfinite(reward))
         assert np.all(reward <= -p.objective.eta * 120.0 / p.reward.cost_scale)  # the UAVs start far from their MUs
@@ -113,8 +113,8 @@ def test_state_dict_round_trip():
     core = SimCore(p, K)
     core.reset(seed=1)
     blocks = random_blocks(p, np.random.default_rng(1))
-    r1 = core.step(views.to_physical(blocks, p, core.mu_mask))
-    r2 = core.step(views.to_physical(blocks, p, core.mu_mask))
+    r1 = core.step(views.physical_actions(core, blocks))
+    r2 = core.step(views.physical_actions(core, blocks))
     a = RewardModel(p, {"alpha": ("alpha",)})
     a(r1)
     b = RewardModel(p, {"alpha": ("alpha",)})

@@ -64,7 +64,7 @@ def test_observations_within_space_padded_zero_mask(seed, data):
         # extreme moves push UAVs into corners (±1 in the position features)
         a = data.draw(st.one_of(arrays(np.float32, (Kk, V, D), elements=unit),
                                 arrays(np.float32, (Kk, V, D), elements=st.sampled_from([-1.0, 1.0]))))
-        core.step(views.to_physical(views.split_action(a, views.RESOURCES, p), p, core.mu_mask))
+        core.step(views.physical_actions(core, views.split_action(a, views.RESOURCES, p)))
 
 
 def test_observation_features_hand_checked():

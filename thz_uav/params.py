@@ -216,11 +216,11 @@ class ActionParams:
     sums over budget scaled back by the core and penalised."""
     softmax_scale: float = 3.0
     """Logit per unit of action in the ``softmax`` map (shares of two MUs differ at most e^{2·scale}-fold)."""
-    share_weight: str = "equal"
+    share_weight: str = "offload"
     """``equal``: the softmax is taken over the present MUs; ``offload``: each MU's weight is also
     multiplied by its α of the slot, so the zero action splits the budget equally among the offloaders
     (all MUs alike when none offloads)."""
-    move_frame: str = "world"
+    move_frame: str = "centroid"
     """The learned move's axes: ``world`` (Δx, Δy) = a · V_max τ (the paper's), or ``centroid`` (ours): a = (radial,
     tangential) components along and across the direction from the UAV to its MUs' centroid, so flying to the
     MUs and circling them are constant actions (a UAV at the centroid uses the x axis)."""

@@ -98,6 +98,25 @@ def physics(params: Params) -> dict:
     return {k: v for k, v in d.items() if k not in ("reward", "actions", "observation")}
 
 
+def run_slots(run_dir: str | Path, episodes: int, seed: int):
+    """Step a trained run's agents (deterministic) on ``episodes`` seeded episodes side by side; yield
+    ``(params, result)`` after every slot (for diagnostics that look at each slot)."""
+    cfg, agents = load_run(run_dir)
+    p = cfg.params
+    agents = [tuple(a) if len(a) == 3 else (a[0], a[1], False) for a in agents]
+    encoding_of = {r: views.encoding(r, p, learned) for res, _, learned in agents for r in res}
+    core = SimCore(p, episodes)
+    core.reset(seed=seed)
+    K, V, _ = core.shape
+    with torch.no_grad():
+        while not core.truncated:
+            obs = views.rows(views.observe(core))
+            blocks = {}
+            for res, predict, _ in agents:
+                blocks.update(views.split_action(np.asarray(predict(obs)).reshape(K, V, -1), res, p))
+            yield p, core.step(views.physical_actions(core, blocks, encoding_of))
+
+
 def method_label(cfg) -> str:
     """Name of a run's method in tables and figures: the algorithm, with α for ``fixed_alpha``."""
     if cfg.train.algo == "fixed_alpha":

@@ -20,10 +20,8 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from agents.evaluation import load_run  # noqa: E402
+from agents.evaluation import run_slots  # noqa: E402
 from agents.optimization import OptimizationReference, slot_cost  # noqa: E402
-from thz_uav import views  # noqa: E402
-from thz_uav.core import SimCore  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -33,22 +31,11 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=10000)
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    cfg, agents = load_run(args.run)
-    p = cfg.params
-    agents = [tuple(a) if len(a) == 3 else (a[0], a[1], False) for a in agents]
-    enc = {r: views.encoding(r, p, learned) for res, _, learned in agents for r in res}
-    ref = OptimizationReference(p)
-    core = SimCore(p, args.episodes)
-    core.reset(seed=args.seed)
-    K, V, M = core.shape
+    ref = None
     stats = {k: [] for k in ("agree", "off_learned", "off_ref", "c_learned", "c_eq_learned_alpha", "c_eq_ref_alpha",
                              "c_ref", "speed", "accel", "centroid_m", "share_top", "share_offloaders")}
-    while not core.truncated:
-        obs = views.rows(views.observe(core))
-        blocks = {}
-        for res, predict, _ in agents:
-            blocks.update(views.split_action(np.asarray(predict(obs)).reshape(K, V, -1), res, p))
-        r = core.step(views.physical_actions(core, blocks, enc))
+    for p, r in run_slots(args.run, args.episodes, args.seed):
+        ref = ref or OptimizationReference(p)
         m = r.mu_mask
         sol = ref.solve_slot(r.distance_m, r.task_bits, m)
         a_l, a_r = r.alpha > 0.5, sol["alpha"] > 0.5
@@ -70,7 +57,7 @@ def main(argv=None) -> int:
         stats["share_offloaders"].append((np.where(off, r.w_ul, 0.0).sum(-1)).mean())
     profile = {n: (stats["centroid_m"][n], stats["speed"][n]) for n in (0, 5, 10, 20, 40, 60, 99) if n < len(stats["speed"])}
     s = {k: float(np.mean(v)) for k, v in stats.items()}
-    print(f"{args.run}: {args.episodes} episodes, seed {args.seed}, maps {enc}")
+    print(f"{args.run}: {args.episodes} episodes, seed {args.seed}")
     print(f"  alpha: agreement with the reference {s['agree']:.3f}; mean alpha learned {s['off_learned']:.3f}, "
           f"reference {s['off_ref']:.3f}")
     print(f"  MU cost per slot (network): learned {s['c_learned']:.3f}; equal shares + learned alpha "

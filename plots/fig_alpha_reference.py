@@ -27,33 +27,19 @@ def alpha_pairs(run_dir, episodes: int = 3, seed: int = 10_000) -> dict[str, np.
     """Per present MU-slot: ``distance_m``, ``alpha`` (learned), ``alpha_ref`` (the reference's on that slot)."""
     import torch
 
-    from agents.evaluation import load_run
+    from agents.evaluation import run_slots
     from agents.optimization import OptimizationReference
-    from thz_uav import views
-    from thz_uav.core import SimCore
 
     torch.set_num_threads(1)
-    cfg, agents = load_run(run_dir)
-    p = cfg.params
-    agents = [tuple(a) if len(a) == 3 else (a[0], a[1], False) for a in agents]
-    enc = {r: views.encoding(r, p, learned) for res, _, learned in agents for r in res}
-    ref = OptimizationReference(p)
-    core = SimCore(p, episodes)
-    core.reset(seed=seed)
-    K, V, _ = core.shape
     out = {"distance_m": [], "alpha": [], "alpha_ref": []}
-    with torch.no_grad():
-        while not core.truncated:
-            obs = views.rows(views.observe(core))
-            blocks = {}
-            for res, predict, _ in agents:
-                blocks.update(views.split_action(np.asarray(predict(obs)).reshape(K, V, -1), res, p))
-            r = core.step(views.physical_actions(core, blocks, enc))
-            sol = ref.solve_slot(r.distance_m, r.task_bits, r.mu_mask)
-            m = r.mu_mask
-            out["distance_m"].append(r.distance_m[m])
-            out["alpha"].append(r.alpha[m])
-            out["alpha_ref"].append(sol["alpha"][m])
+    ref = None
+    for p, r in run_slots(run_dir, episodes, seed):
+        ref = ref or OptimizationReference(p)
+        sol = ref.solve_slot(r.distance_m, r.task_bits, r.mu_mask)
+        m = r.mu_mask
+        out["distance_m"].append(r.distance_m[m])
+        out["alpha"].append(r.alpha[m])
+        out["alpha_ref"].append(sol["alpha"][m])
     return {k: np.concatenate(v) for k, v in out.items()}
 
 

@@ -53,11 +53,11 @@ BUDGETS = {
 }
 """Training overrides, default seeds, evaluation episodes and study grids of each budget."""
 
-GRID = [("rmappo", []), ("gmappo", []), ("fairness_w", []), ("fairness_p", []),
+GRID = [("rmappo", []), ("rmappo_opt", []), ("gmappo", []), ("fairness_w", []), ("fairness_p", []),
         ("fixed_alpha_0.3", ["train.algo=fixed_alpha", "train.fixed_alpha=0.3"]),
         ("fixed_alpha_0.5", ["train.algo=fixed_alpha", "train.fixed_alpha=0.5"]),
         ("fixed_alpha_0.7", ["train.algo=fixed_alpha", "train.fixed_alpha=0.7"]),
-        ("rmappo_mean", ["train.pooling=mean", f"scenario.max_mus_per_uav={math.ceil(80 / 3)}"])]
+        ("rmappo_mean", ["train.pooling=mean", "train.head=mlp", f"scenario.max_mus_per_uav={math.ceil(80 / 3)}"])]
 """(label, extra overrides) of every trained method; the label doubles as ``train.algo`` when no override sets it.
 The pooled-encoder runs get M = 27 MU slots, enough for U = 80 with V = 3: the encoder takes any number of MUs,
 but the per-MU action heads fix M at training time."""

@@ -31,10 +31,19 @@ from thz_uav.params import Params
 
 
 def counterfactual_allocations(blocks: Mapping[str, np.ndarray], encoding_of: Mapping[str, str], params: Params,
-                               mask: np.ndarray, idle: Sequence[str]) -> dict[str, np.ndarray]:
+                               mask: np.ndarray, idle: Sequence[str], actual: SlotResult | None = None) -> dict[str, np.ndarray]:
     """Physical per-MU allocations ``{w_ul, w_dl, p_dl_w, alpha}`` ``[K, V, M]`` of the slot's action
-    ``blocks`` with the resources in ``idle`` at their idle action, within budget (scaled as the core does)."""
+    ``blocks`` with the resources in ``idle`` at their idle action, within budget (scaled as the core does).
+
+    ``actual``: the slot's result; while α is not idle, the other resources are the core's own values from
+    it instead of being mapped again (their map depends on α only)."""
     mask = np.asarray(mask, dtype=bool)
+    if actual is not None and "alpha" not in idle:
+        out = {"alpha": actual.alpha, "w_ul": actual.w_ul, "w_dl": actual.w_dl, "p_dl_w": actual.p_dl_w}
+        for name, key in (("w_ul", "w_ul"), ("w_dl", "w_dl"), ("power", "p_dl_w")):
+            if name in idle:
+                out[key] = views.idle_physical(name, params, mask, actual.alpha)
+        return out
     if "alpha" in idle:
         alpha = views.idle_physical("alpha", params, mask, None)
     else:
@@ -112,7 +121,7 @@ class RewardModel:
     def counterfactual_gain(self, result: SlotResult, blocks: Mapping[str, np.ndarray],
                             encoding_of: Mapping[str, str], resources: Sequence[str]) -> np.ndarray:
         """(c_v with ``resources`` idle − c_v) / cost_scale ``[K, V]`` for the slot of ``result``."""
-        alloc = counterfactual_allocations(blocks, encoding_of, self.params, result.mu_mask, resources)
+        alloc = counterfactual_allocations(blocks, encoding_of, self.params, result.mu_mask, resources, result)
         if self.params.actions.allocation == "optimal":  # the core solves the shares for the slot's α
             alloc["w_ul"], alloc["w_dl"], alloc["p_dl_w"] = allocation.allocate_given_alpha(
                 self.params, result.distance_m, result.task_bits, result.mu_mask, alloc["alpha"])
@@ -127,12 +136,12 @@ class RewardModel:
         ``encoding_of`` their encodings (both needed by the counterfactual credit)."""
         base = None
         rewards, penalties = {}, {}
+        enc = {r: views.encoding(r, self.params) for r in views.RESOURCES}
+        enc.update(encoding_of or {})
         for name, resources in self.agents.items():
             if self.uses_counterfactual(name):
                 if blocks is None:
                     raise ValueError("the counterfactual credit needs the slot's action blocks")
-                enc = {r: views.encoding(r, self.params) for r in views.RESOURCES}
-                enc.update(encoding_of or {})
                 gain = self.counterfactual_gain(result, blocks, enc, resources)
             elif self.uses_proxy(name):
                 gain = self.move_proxy(result)

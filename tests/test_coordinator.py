@@ -156,8 +156,8 @@ def test_episode_starts_and_truncation_bootstrap_hand_checked():
     np.testing.assert_allclose(buf.advantages[0], adv0, rtol=1e-5, atol=1e-5)
 
 
-def test_raw_action_stored_clipped_action_applied():
-    c = Coordinator(tiny("train.log_std_init=1.0", "actions.alpha=box"))
+def tick_capturing_alpha(c):
+    """One tick of ``c``; (the α model's stored rollout actions, the physical actions the core received)."""
     captured = {}
     original_step = c.core.step
 
@@ -167,9 +167,14 @@ def test_raw_action_stored_clipped_action_applied():
 
     c.core.step = step
     c.tick()
-    stored = c.models["alpha"].rollout_buffer.actions[0]
+    return c.models["alpha"].rollout_buffer.actions[0], captured["actions"]
+
+
+def test_raw_action_stored_clipped_action_applied():
+    c = Coordinator(tiny("train.log_std_init=1.0", "actions.alpha=box"))
+    stored, applied_actions = tick_capturing_alpha(c)
     assert np.abs(stored).max() > 1.0  # with std e ≈ 2.7 some raw samples leave [-1, 1]
-    applied = captured["actions"].alpha.reshape(-1, stored.shape[-1])
+    applied = applied_actions.alpha.reshape(-1, stored.shape[-1])
     expected = (np.clip(stored, -1, 1) + 1) / 2
     mask = c.core.mu_mask.reshape(-1, stored.shape[-1])
     np.testing.assert_allclose(applied[mask], expected[mask], rtol=1e-6)
@@ -178,18 +183,9 @@ def test_raw_action_stored_clipped_action_applied():
 def test_bernoulli_alpha_stored_and_applied():
     c = Coordinator(tiny())
     assert c.models["alpha"].action_space.__class__.__name__ == "MultiBinary"
-    captured = {}
-    original_step = c.core.step
-
-    def step(actions):
-        captured["actions"] = actions
-        return original_step(actions)
-
-    c.core.step = step
-    c.tick()
-    stored = c.models["alpha"].rollout_buffer.actions[0]
+    stored, applied_actions = tick_capturing_alpha(c)
     assert set(np.unique(stored)) <= {0.0, 1.0}
-    applied = captured["actions"].alpha.reshape(-1, stored.shape[-1])
+    applied = applied_actions.alpha.reshape(-1, stored.shape[-1])
     mask = c.core.mu_mask.reshape(-1, stored.shape[-1])
     np.testing.assert_array_equal(applied[mask], stored[mask])
 

@@ -16,6 +16,7 @@ policies). Ctrl-C writes a checkpoint and exits; ``--resume`` continues the same
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import time
@@ -42,7 +43,20 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config key, e.g. --set channel.absorption_per_m=0.01 (repeatable)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar (one line per update instead)")
+    parser.add_argument("--workers", type=int, default=default_workers(),
+                        help="threads for the models' PPO updates; the results do not depend on it (default: the "
+                             f"CPUs this process may use, at most 2: {default_workers()}; give 1 per job when "
+                             "several runs share the machine)")
     return parser.parse_args(argv)
+
+
+def default_workers() -> int:
+    """The CPUs this process may run on (its affinity), at most 2: five models keep two busy."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(2, cpus))
 
 
 def build(args: argparse.Namespace) -> tuple[Coordinator, Path]:
@@ -54,7 +68,7 @@ def build(args: argparse.Namespace) -> tuple[Coordinator, Path]:
         if not (run_dir / "checkpoints").is_dir():
             raise ConfigError(f"--resume {run_dir}: no checkpoints/ folder there; is it a run folder of train.py?")
         path = latest_checkpoint(run_dir / "checkpoints")
-        coordinator = Coordinator.from_checkpoint(path, run_dir=run_dir)
+        coordinator = Coordinator.from_checkpoint(path, run_dir=run_dir, workers=args.workers)
         print(f"resuming {run_dir} from {path.name} at {coordinator.num_timesteps} steps")
         return coordinator, run_dir
     overrides = list(args.set)
@@ -74,7 +88,7 @@ def build(args: argparse.Namespace) -> tuple[Coordinator, Path]:
         raise ConfigError(f"{run_dir} already holds a run; use --resume {run_dir} or another --run-dir")
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-    return Coordinator(cfg, run_dir=run_dir), run_dir
+    return Coordinator(cfg, run_dir=run_dir, workers=args.workers), run_dir
 
 
 class Progress:
@@ -113,6 +127,9 @@ class Progress:
 def main(argv=None) -> int:
     args = parse_args(argv)
     torch.set_num_threads(1)
+    if args.workers < 1:
+        print(f"error: --workers must be ≥ 1, got {args.workers}", file=sys.stderr)
+        return 2
     try:
         coordinator, run_dir = build(args)
     except (ConfigError, FileNotFoundError) as exc:

@@ -21,10 +21,12 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
+from torch.nn import functional as F
 
-__all__ = ["MuAttentionExtractor", "POOLINGS", "REQUIRED_KEYS"]
+__all__ = ["KERNELS", "MuAttentionExtractor", "POOLINGS", "REQUIRED_KEYS"]
 
 POOLINGS = ("concat", "mean")
+KERNELS = ("fast", "reference")
 REQUIRED_KEYS = ("uav", "mus", "mu_mask")
 
 _HINT = (
@@ -85,9 +87,15 @@ def _validate_space(observation_space: gym.Space) -> tuple[int, int, int]:
 
 
 class _AttentionBlock(nn.Module):
-    """Post-norm transformer encoder block: MHA + residual + LN, FF + residual + LN."""
+    """Post-norm transformer encoder block: MHA + residual + LN, FF + residual + LN.
 
-    def __init__(self, embed_dim: int, num_heads: int) -> None:
+    Two implementations of one function, with the same parameters (those of ``nn.MultiheadAttention``, so a
+    state dict loads into either): ``reference`` calls ``nn.MultiheadAttention``; ``fast`` does the same
+    masked attention with one QKV projection and two batched matrix products over (batch × head), the mask
+    an additive bias built once per forward. They agree to float32 rounding (about 1e-7).
+    """
+
+    def __init__(self, embed_dim: int, num_heads: int, kernels: str = "fast") -> None:
         super().__init__()
         self.attn = nn.MultiheadAttention(embed_dim, num_heads, batch_first=True)
         self.norm1 = nn.LayerNorm(embed_dim)
@@ -95,11 +103,26 @@ class _AttentionBlock(nn.Module):
             nn.Linear(embed_dim, 2 * embed_dim), nn.ReLU(), nn.Linear(2 * embed_dim, embed_dim)
         )
         self.norm2 = nn.LayerNorm(embed_dim)
+        self.num_heads, self.head_dim = num_heads, embed_dim // num_heads
+        self.kernels = kernels
 
-    def forward(self, h: torch.Tensor, key_padding_mask: torch.Tensor) -> torch.Tensor:
-        att, _ = self.attn(h, h, h, key_padding_mask=key_padding_mask, need_weights=False)
+    def forward(self, h: torch.Tensor, key_padding_mask: torch.Tensor, bias: torch.Tensor | None = None) -> torch.Tensor:
+        if self.kernels == "fast":
+            att = self._attention(h, bias)
+        else:
+            att, _ = self.attn(h, h, h, key_padding_mask=key_padding_mask, need_weights=False)
         h = self.norm1(h + att)
         return self.norm2(h + self.ff(h))
+
+    def _attention(self, h: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+        """softmax(Q Kᵀ / √d + bias) V per head; ``bias`` is [B·H, 1, M], −inf on masked keys."""
+        b, m, e = h.shape
+        heads, d = self.num_heads, self.head_dim
+        qkv = F.linear(h, self.attn.in_proj_weight, self.attn.in_proj_bias)  # [B, M, 3E]
+        q, k, v = qkv.view(b, m, 3, heads, d).permute(2, 0, 3, 1, 4).reshape(3, b * heads, m, d).unbind(0)
+        scores = torch.baddbmm(bias, q, k.transpose(1, 2), alpha=self.head_dim ** -0.5)  # [B·H, M, M]
+        out = torch.bmm(torch.softmax(scores, dim=-1), v).view(b, heads, m, d).transpose(1, 2).reshape(b, m, e)
+        return self.attn.out_proj(out)
 
 
 class MuAttentionExtractor(BaseFeaturesExtractor):
@@ -117,6 +140,8 @@ class MuAttentionExtractor(BaseFeaturesExtractor):
         no MU is present).
     :param uav_embed_dim: width of the Linear+ReLU embedding of ``"uav"``.
     :param num_layers: number of stacked attention blocks.
+    :param kernels: ``"fast"`` (one QKV projection and batched matrix products) or ``"reference"``
+        (``nn.MultiheadAttention``): the same function and parameters, see :class:`_AttentionBlock`.
 
     ``features_dim = M * embed_dim + uav_embed_dim`` (concat) or
     ``embed_dim + uav_embed_dim`` (mean).
@@ -130,6 +155,7 @@ class MuAttentionExtractor(BaseFeaturesExtractor):
         pooling: str = "concat",
         uav_embed_dim: int = 64,
         num_layers: int = 1,
+        kernels: str = "fast",
     ) -> None:
         f_uav, m, f_mu = _validate_space(observation_space)
         _check_positive_int("embed_dim", embed_dim)
@@ -145,6 +171,8 @@ class MuAttentionExtractor(BaseFeaturesExtractor):
             )
         if pooling not in POOLINGS:
             raise ValueError(f"unknown pooling {pooling!r}; use one of {POOLINGS}")
+        if kernels not in KERNELS:
+            raise ValueError(f"unknown kernels {kernels!r}; use one of {KERNELS}")
 
         pooled = m * embed_dim if pooling == "concat" else embed_dim
         super().__init__(observation_space, features_dim=pooled + uav_embed_dim)
@@ -157,9 +185,10 @@ class MuAttentionExtractor(BaseFeaturesExtractor):
         self.pooling = pooling
         self.uav_embed_dim = uav_embed_dim
         self.num_layers = num_layers
+        self.kernels = kernels
 
         self.mu_embed = nn.Sequential(nn.Linear(f_mu, embed_dim), nn.ReLU())
-        self.blocks = nn.ModuleList(_AttentionBlock(embed_dim, num_heads) for _ in range(num_layers))
+        self.blocks = nn.ModuleList(_AttentionBlock(embed_dim, num_heads, kernels) for _ in range(num_layers))
         self.uav_embed = nn.Sequential(nn.Linear(f_uav, uav_embed_dim), nn.ReLU())
 
     def per_slot(self, mus: torch.Tensor, mu_mask: torch.Tensor) -> torch.Tensor:
@@ -171,19 +200,25 @@ class MuAttentionExtractor(BaseFeaturesExtractor):
         h = self.mu_embed(x)
         h = torch.where(keep, h, torch.zeros((), dtype=h.dtype, device=h.device))
 
-        # key_padding_mask: True = ignore. A fully masked row makes MHA return NaN
-        # (softmax over all -inf, and the eval fast path), so for UAVs without any
-        # MU unmask slot 0 as a dummy key (its input is zeroed above); its outputs
-        # are zeroed again below, so the result is exactly 0 and finite.
+        # key_padding_mask: True = ignore. A fully masked row makes attention return NaN (softmax over all
+        # -inf), so for a UAV without any MU some keys stay unmasked (their inputs are zeroed above) and the
+        # outputs are zeroed again below: the result is exactly 0 and finite.
         padding = ~present
-        empty = ~present.any(dim=1)  # [B]
-        if bool(empty.any()):
+        empty = ~present.any(dim=1, keepdim=True)  # [B, 1]
+        bias = None
+        if self.kernels == "fast":
+            # every key of an empty row stays unmasked; no host sync on whether any row is empty
+            masked = padding & ~empty
+            bias = torch.zeros(masked.shape, dtype=h.dtype, device=h.device).masked_fill_(masked, float("-inf"))
+            bias = bias.repeat_interleave(self.num_heads, dim=0).unsqueeze(1)  # [B·H, 1, M]
+        elif bool(empty.any()):
+            # the reference unmasks slot 0 of an empty row only (nn.MultiheadAttention's fast path needs it)
             dummy = torch.zeros_like(padding)
             dummy[:, 0] = True
-            padding = padding & ~(dummy & empty.unsqueeze(1))
+            padding = padding & ~(dummy & empty)
 
         for block in self.blocks:
-            h = block(h, padding)
+            h = block(h, padding, bias)
             h = torch.where(keep, h, torch.zeros((), dtype=h.dtype, device=h.device))
         return h
 
@@ -216,8 +251,10 @@ class PerMuMlpExtractor(nn.Module):
     """
 
     def __init__(self, feature_dim: int, max_mus: int, embed_dim: int, uav_embed_dim: int,
-                 actor_hidden: tuple[int, ...], critic_hidden: tuple[int, ...], activation_fn=nn.ReLU):
+                 actor_hidden: tuple[int, ...], critic_hidden: tuple[int, ...], activation_fn=nn.ReLU,
+                 kernels: str = "fast"):
         super().__init__()
+        self.kernels = kernels
         if feature_dim != max_mus * embed_dim + uav_embed_dim:
             raise ValueError(f"the per-MU head needs the concat features of MuAttentionExtractor "
                              f"(M·embed_dim + uav_embed_dim = {max_mus * embed_dim + uav_embed_dim}), got {feature_dim}; "
@@ -243,6 +280,11 @@ class PerMuMlpExtractor(nn.Module):
     def forward_actor(self, features: torch.Tensor) -> torch.Tensor:
         b, m, e = features.shape[0], self.max_mus, self.embed_dim
         slots = features[:, : m * e].reshape(b, m, e)
+        if self.kernels == "fast" and len(self.policy_net):
+            # W [h_j, e_uav] + c = W_h h_j + (W_u e_uav + c): the UAV's part once per row, not once per slot
+            first = self.policy_net[0]
+            z = F.linear(slots, first.weight[:, :e]) + F.linear(features[:, m * e:], first.weight[:, e:], first.bias).unsqueeze(1)
+            return self.policy_net[1:](z).reshape(b, m * self.slot_width)
         uav = features[:, m * e:].unsqueeze(1).expand(b, m, self.uav_embed_dim)
         return self.policy_net(torch.cat([slots, uav], dim=-1)).reshape(b, m * self.slot_width)
 
@@ -277,7 +319,8 @@ def per_mu_policy_class():
             fx = self.features_extractor
             arch = self.net_arch if isinstance(self.net_arch, dict) else {"pi": self.net_arch, "vf": self.net_arch}
             self.mlp_extractor = PerMuMlpExtractor(self.features_dim, fx.max_mus, fx.embed_dim, fx.uav_embed_dim,
-                                                   tuple(arch["pi"]), tuple(arch["vf"]), self.activation_fn)
+                                                   tuple(arch["pi"]), tuple(arch["vf"]), self.activation_fn,
+                                                   kernels=getattr(fx, "kernels", "reference"))
 
         def _build(self, lr_schedule) -> None:
             super()._build(lr_schedule)

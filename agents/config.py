@@ -75,6 +75,11 @@ class TrainParams:
     wide, on each slot's attention output and the UAV embedding; needs ``pooling=concat``)."""
     per_mu_hidden: int = 64
     """Width of the two hidden layers of the ``per_mu`` head."""
+    kernels: str = "fast"
+    """How the networks compute (the function, parameters and initialisation are the same): ``fast`` (attention
+    from one QKV projection and two batched products, the per-MU head's UAV part computed once per row, fused
+    Adam) or ``reference`` (``nn.MultiheadAttention``, SB3's default Adam). They agree to float32 rounding, so
+    runs differ bit-wise but not in distribution (see benchmarks/train_speed.py and the README)."""
     normalize_obs: bool = True
     """Running mean/std normalisation of observations (per feature; MU features over present MUs only)."""
     normalize_reward: bool = True
@@ -159,6 +164,7 @@ def validate_run(cfg: RunConfig) -> RunConfig:
     require(t.lr_schedule in ("linear", "constant"), "train.lr_schedule", f"'{t.lr_schedule}' is not 'linear' or 'constant'")
     require(t.pooling in ("concat", "mean"), "train.pooling", f"'{t.pooling}' is not 'concat' or 'mean'")
     require(t.head in ("mlp", "per_mu"), "train.head", f"'{t.head}' is not 'mlp' or 'per_mu'")
+    require(t.kernels in ("fast", "reference"), "train.kernels", f"'{t.kernels}' is not 'fast' or 'reference'")
     require(t.head == "mlp" or t.pooling == "concat", "train.head",
             "the per_mu head reads each MU slot's attention output: set train.pooling=concat or train.head=mlp")
     require(t.embed_dim % t.num_heads == 0, "train.embed_dim",
@@ -192,7 +198,7 @@ LEGACY_DEFAULTS = {
     "actions": {"budget": "penalty", "alpha": "box", "share_weight": "equal", "move_frame": "world"},
     "reward": {"credit": "shared", "move_credit": "basis"},
     "observation": {"motion": False},
-    "train": {"head": "mlp"},
+    "train": {"head": "mlp", "kernels": "reference"},
 }
 """What a run folder written before a key existed ran with (the paper's maps, rewards and heads), so that
 its models are evaluated and resumed as they were trained, not under today's defaults."""

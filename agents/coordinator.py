@@ -17,10 +17,12 @@ and the loop is covered by determinism, resume and hand-checked bootstrapping te
 from __future__ import annotations
 
 import io
+import itertools
 import os
 import random
 import time
 from collections import defaultdict
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Callable
 
@@ -28,6 +30,7 @@ import numpy as np
 import torch
 import yaml
 from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import DictRolloutBuffer
 from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat
 from stable_baselines3.common.utils import obs_as_tensor, set_random_seed
 from stable_baselines3.common.vec_env import VecEnv
@@ -73,6 +76,32 @@ class SpacesOnlyVecEnv(VecEnv):
         return [False] * self.num_envs
 
 
+class PredrawnRolloutBuffer(DictRolloutBuffer):
+    """SB3's ``DictRolloutBuffer`` whose minibatch orders can be drawn ahead of ``PPO.train``.
+
+    SB3 draws each epoch's permutation from the global numpy RNG when ``train`` iterates ``get``. The
+    coordinator draws them with :meth:`draw` on its own thread, model after model, in exactly the order the
+    sequential updates would, so the models can then train on worker threads with the same result, bit for
+    bit, whatever the number of workers. ``get`` serves the drawn epochs first, then behaves as SB3's.
+    """
+
+    def reset(self) -> None:
+        super().reset()
+        self._drawn: list = []
+
+    def draw(self, batch_size: int, epochs: int) -> None:
+        for _ in range(epochs):
+            epoch = DictRolloutBuffer.get(self, batch_size)
+            first = next(epoch)  # SB3 draws the permutation (and flattens the buffer once) on the first batch
+            self._drawn.append(itertools.chain([first], epoch))
+
+    def get(self, batch_size: int | None = None):
+        if self._drawn:
+            yield from self._drawn.pop(0)
+        else:
+            yield from super().get(batch_size)
+
+
 def _derived_seeds(seed: int, count: int) -> list[int]:
     """``count`` distinct 31-bit seeds derived from the run seed."""
     return [int(s.generate_state(1)[0] % (2**31 - 1)) for s in np.random.SeedSequence(seed).spawn(count)]
@@ -104,11 +133,17 @@ class Coordinator:
         cfg: the run configuration (simulator, training, evaluation, seed).
         specs: the agents; default :func:`agents.algorithms.agent_specs` of ``cfg.train.algo``.
         run_dir: where TensorBoard events and checkpoints go (``None``: nothing is written).
+        workers: threads that run the models' PPO updates side by side (each with one torch thread). The
+            result does not depend on it, bit for bit; use the cores the run may have to itself.
     """
 
     def __init__(self, cfg: RunConfig, specs: list[AgentSpec] | None = None, run_dir: str | Path | None = None,
-                 _purge_step: int | None = None):
+                 _purge_step: int | None = None, workers: int = 1):
         torch.set_num_threads(1)
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be a positive int, got {workers!r}")
+        self.workers = workers
+        self._pool: ThreadPoolExecutor | None = None
         self.cfg = validate_run(cfg)
         self.params = cfg.params
         self.specs = list(specs) if specs is not None else agent_specs(cfg)
@@ -180,11 +215,18 @@ class Coordinator:
         policy_kwargs = dict(
             net_arch=dict(pi=[t.per_mu_hidden] * 2 if per_mu else hidden, vf=hidden), log_std_init=t.log_std_init,
             features_extractor_class=MuAttentionExtractor,
-            features_extractor_kwargs=dict(embed_dim=t.embed_dim, num_heads=t.num_heads, pooling=t.pooling))
-        return PPO(policy, env, learning_rate=schedule, n_steps=self.n_steps, batch_size=t.batch_size,
-                   n_epochs=t.n_epochs, gamma=t.gamma, gae_lambda=t.gae_lambda, clip_range=t.clip_range,
-                   ent_coef=t.ent_coef, vf_coef=t.vf_coef, max_grad_norm=t.max_grad_norm,
-                   policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0)
+            features_extractor_kwargs=dict(embed_dim=t.embed_dim, num_heads=t.num_heads, pooling=t.pooling,
+                                           kernels=t.kernels))
+        if t.kernels == "fast":  # SB3's own Adam default is eps=1e-5, single-tensor; fused is the same update
+            policy_kwargs["optimizer_kwargs"] = dict(eps=1e-5, fused=True)
+        model = PPO(policy, env, learning_rate=schedule, n_steps=self.n_steps, batch_size=t.batch_size,
+                    n_epochs=t.n_epochs, gamma=t.gamma, gae_lambda=t.gae_lambda, clip_range=t.clip_range,
+                    ent_coef=t.ent_coef, vf_coef=t.vf_coef, max_grad_norm=t.max_grad_norm,
+                    policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0)
+        # swapped in after construction, so that saved models name no class of ours (plain PPO.load works)
+        model.rollout_buffer = PredrawnRolloutBuffer(self.n_steps, self.obs_space, action_space, device=model.device,
+                                                     gamma=model.gamma, gae_lambda=model.gae_lambda, n_envs=self.rows)
+        return model
 
     # ------------------------------------------------------------------ acting
     def act(self, raw_obs: dict[str, np.ndarray], deterministic: bool = False,
@@ -194,11 +236,11 @@ class Coordinator:
         if norm_obs is None and self.models:
             norm_obs = self.normalizer(raw_obs)
         blocks, rollout = {}, {}
+        obs_t = obs_as_tensor(norm_obs, "cpu") if self.models else None  # one tensor view for every model
         for spec in self.specs:
             if spec.learnable:
                 model = self.models[spec.name]
                 with torch.no_grad():
-                    obs_t = obs_as_tensor(norm_obs, model.device)
                     actions, values, log_probs = model.policy(obs_t, deterministic=deterministic)
                 actions = actions.cpu().numpy()
                 rollout[spec.name] = (actions, values, log_probs)
@@ -276,12 +318,23 @@ class Coordinator:
 
     # ------------------------------------------------------------------ learning
     def _update(self, total_steps: int) -> None:
-        for name, model in self.models.items():
+        # on this thread, model after model: values, advantages and each epoch's minibatch order (the global
+        # numpy RNG draws of sequential SB3 updates, in their order); then the PPO updates, side by side
+        for model in self.models.values():
             with torch.no_grad():
                 last_values = model.policy.predict_values(obs_as_tensor(model._last_obs, model.device))
             model.rollout_buffer.compute_returns_and_advantage(last_values=last_values, dones=model._last_episode_starts)
             model._update_current_progress_remaining(model.num_timesteps, total_steps)
-            model.train()
+            model.rollout_buffer.draw(model.batch_size, model.n_epochs)
+        models = list(self.models.values())
+        if self.workers > 1 and len(models) > 1:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(min(self.workers, len(models)), thread_name_prefix="ppo-update")
+            list(self._pool.map(PPO.train, models))  # re-raises a worker's exception here
+        else:
+            for model in models:
+                model.train()
+        for name, model in self.models.items():
             if name in self.loggers:
                 for key in ("ep_rew_mean", "ep_penalty_mean"):
                     values = self._finished.pop(f"{name}/{key}", [])
@@ -423,11 +476,11 @@ class Coordinator:
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, run_dir: str | Path | None = None,
-                        specs: list[AgentSpec] | None = None) -> "Coordinator":
+                        specs: list[AgentSpec] | None = None, workers: int = 1) -> "Coordinator":
         """Rebuild a coordinator from a checkpoint file (or the newest valid one in a folder)."""
         state = read_checkpoint(latest_checkpoint(path) if Path(path).is_dir() else path)
         cfg = run_config_from_dict(state["config"])
-        coordinator = cls(cfg, specs=specs, run_dir=run_dir, _purge_step=state["num_timesteps"])
+        coordinator = cls(cfg, specs=specs, run_dir=run_dir, _purge_step=state["num_timesteps"], workers=workers)
         coordinator.load_state_dict(state)
         return coordinator
 
@@ -446,6 +499,9 @@ class Coordinator:
     def close(self) -> None:
         for logger in self.loggers.values():
             logger.close()
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:

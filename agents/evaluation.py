@@ -65,7 +65,7 @@ def run_episodes(params: Params, agents: Sequence[tuple[tuple[str, ...], Predict
     core = SimCore(params, num_scenarios=episodes)
     core.reset(seed=seed)
     K, V = core.num_scenarios, params.scenario.num_uavs
-    writer = TraceWriter(trace_dir, params, scenarios=list(range(min(trace_episodes, K)))) if trace_dir else None
+    writer = TraceWriter(trace_dir, params, scenarios=list(range(min(trace_episodes, K)))) if trace_dir and trace_episodes > 0 else None
     per_slot: dict[str, list[np.ndarray]] = {k: [] for k in METRICS}
     rates_ul, rates_dl = [], []
     agents = [tuple(a) if len(a) == 3 else (a[0], a[1], False) for a in agents]

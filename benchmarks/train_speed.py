@@ -1,15 +1,21 @@
-"""Training-speed benchmark: the lockstep coordinator against five independent SB3 learners.
+"""Training-speed benchmark: the fast training path against the old one, and against independent SB3 learners.
 
-    python benchmarks/train_speed.py [--rollouts 3]
+    python benchmarks/train_speed.py [--rollouts 3] [--rounds 3] [--skip-independent]
 
-Measured side by side in one run on the paper preset (RMAPPO, default hyperparameters):
+Measured side by side in one run on the paper preset (RMAPPO, default hyperparameters, K = 8), the setups
+interleaved round by round so that a busy machine slows them alike (the median round is reported):
 
-- coordinator ticks/s and transitions/s (acting, simulating and PPO updates included) at K = 1 and K = 8;
-- the same five PPO models trained as five independent SB3 learners (``model.learn`` on a real
-  ``VecEnv`` over its own simulator core, the other resources held by the fair policy), on the same
-  spaces and rows: the coordinator's overhead ratio against the sum of their times;
-- the simulator's share of a coordinator tick;
-- the projected wall time of the default 200,000-step run.
+- **old**: ``train.kernels=reference`` (``nn.MultiheadAttention``, SB3's single-tensor Adam) and the models
+  updated one after another: the training path before issue 9, bit-identical history;
+- **fast kernels**: ``train.kernels=fast`` (the default), updates one after another;
+- **fast, 2 workers**: the default of ``python train.py`` on a machine with two free cores: the five PPO
+  updates on two threads (``--workers 2``; the result is the same bit for bit as with one).
+
+For each: transitions/s and the per-phase breakdown of one round (rollout = acting, simulating and rewards;
+in the updates, forward = ``evaluate_actions``, optimiser = ``optimizer.step``, backward = the rest of
+``PPO.train``: loss, backward, gradient clipping; with two workers the phases overlap and only the update's
+wall time is shown). Then, as before, the coordinator against the same five models trained as five
+independent SB3 learners (``model.learn`` on real VecEnvs), and the projected wall time of the default run.
 """
 from __future__ import annotations
 
@@ -90,16 +96,69 @@ class OneAgentVecEnv(VecEnv):
         return [False] * self.num_envs
 
 
-def bench_coordinator(num_scenarios: int, rollouts: int) -> dict[str, float]:
-    cfg = load_run_config("paper", [f"train.num_scenarios={num_scenarios}"])
-    coordinator = Coordinator(cfg)
+SETUPS = [("old (reference kernels, 1 worker)", ["train.kernels=reference"], 1),
+          ("fast kernels, 1 worker", ["train.kernels=fast"], 1),
+          ("fast kernels, 2 workers", ["train.kernels=fast"], 2)]
+"""(label, overrides, workers) of the training paths compared; the first is the baseline of the ratios."""
+
+
+class PhaseTimer:
+    """Wall time of the rollout, the updates, and inside the updates of ``evaluate_actions`` and
+    ``optimizer.step`` (instance-level wrappers on the coordinator's models; nothing else changes)."""
+
+    def __init__(self, coordinator: Coordinator):
+        self.seconds = {"rollout": 0.0, "update": 0.0, "forward": 0.0, "optimiser": 0.0}
+        for model in coordinator.models.values():
+            policy = model.policy
+            policy.evaluate_actions = self._timed("forward", policy.evaluate_actions)
+            policy.optimizer.step = self._timed("optimiser", policy.optimizer.step)
+        coordinator.tick = self._timed("rollout", coordinator.tick)
+        coordinator._update = self._timed("update", coordinator._update)
+
+    def _timed(self, phase: str, fn):
+        def wrapper(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.seconds[phase] += time.perf_counter() - start
+        return wrapper
+
+    def breakdown(self) -> dict[str, float]:
+        s = dict(self.seconds)
+        s["backward"] = s["update"] - s["forward"] - s["optimiser"]
+        return s
+
+
+def bench_coordinator(num_scenarios: int, rollouts: int, overrides=(), workers: int = 1,
+                      phases: bool = False) -> dict[str, float]:
+    cfg = load_run_config("paper", [f"train.num_scenarios={num_scenarios}", *overrides])
+    coordinator = Coordinator(cfg, workers=workers)
+    timer = PhaseTimer(coordinator) if phases else None
     steps = rollouts * coordinator.rollout_steps
     start = time.perf_counter()
     coordinator.learn(total_steps=steps)
     elapsed = time.perf_counter() - start
+    coordinator.close()
     ticks = steps // coordinator.rows
-    return {"K": num_scenarios, "seconds": elapsed, "ticks_per_s": ticks / elapsed, "transitions_per_s": steps / elapsed,
-            "sim_share": coordinator.sim_seconds / elapsed, "steps": steps}
+    result = {"K": num_scenarios, "seconds": elapsed, "ticks_per_s": ticks / elapsed, "transitions_per_s": steps / elapsed,
+              "sim_share": coordinator.sim_seconds / elapsed, "steps": steps}
+    if timer is not None:
+        result["phases"] = timer.breakdown()
+    return result
+
+
+def bench_paths(rollouts: int, rounds: int) -> dict[str, list[dict]]:
+    """Every setup of :data:`SETUPS` once per round, in turn; the per-phase breakdown in every round."""
+    results: dict[str, list[dict]] = {label: [] for label, _, _ in SETUPS}
+    for _ in range(rounds):
+        for label, overrides, workers in SETUPS:
+            results[label].append(bench_coordinator(8, rollouts, overrides, workers, phases=True))
+    return results
+
+
+def median_round(runs: list[dict]) -> dict:
+    return sorted(runs, key=lambda r: r["transitions_per_s"])[len(runs) // 2]
 
 
 def bench_independent(num_scenarios: int, rollouts: int) -> dict[str, float]:
@@ -119,11 +178,34 @@ def bench_independent(num_scenarios: int, rollouts: int) -> dict[str, float]:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--rollouts", type=int, default=3, help="PPO updates timed per configuration")
+    parser.add_argument("--rollouts", type=int, default=3, help="PPO updates timed per measurement")
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the training paths")
+    parser.add_argument("--skip-independent", action="store_true", help="skip the independent-learner comparison")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    print(f"RMAPPO on the paper preset, {args.rollouts} rollouts per measurement (torch threads = 1)")
-    print(f"{'setup':<34} {'seconds':>8} {'ticks/s':>8} {'transitions/s':>14} {'sim share':>10}")
+    print(f"RMAPPO on the paper preset, K = 8, {args.rollouts} rollouts per measurement, {args.rounds} interleaved "
+          "rounds (torch threads = 1 per worker)")
+    paths = bench_paths(args.rollouts, args.rounds)
+    base = median_round(paths[SETUPS[0][0]])
+    print(f"\n{'training path':<36} {'transitions/s':>14} {'× old':>6} {'rollout':>8} {'update':>8} "
+          f"{'forward':>8} {'backward':>9} {'optimiser':>9}   (seconds of the median round)")
+    for label, _, workers in SETUPS:
+        r = median_round(paths[label])
+        ph = r["phases"]
+        inner = (f"{ph['forward']:>8.2f} {ph['backward']:>9.2f} {ph['optimiser']:>9.2f}" if workers == 1
+                 else f"{'(overlapping threads)':>28}")
+        print(f"{label:<36} {r['transitions_per_s']:>14.0f} {r['transitions_per_s'] / base['transitions_per_s']:>6.2f} "
+              f"{ph['rollout']:>8.2f} {ph['update']:>8.2f} {inner}")
+        print(f"{'':<36} rounds: " + ", ".join(f"{x['transitions_per_s']:.0f}" for x in paths[label]) + " transitions/s")
+    fast = median_round(paths[SETUPS[-1][0]])
+    cfg = load_run_config("paper")
+    for label, r in (("old", base), ("fast, 2 workers", fast)):
+        per_step = r["seconds"] / r["steps"]
+        print(f"projected wall time of the default {cfg.train.total_steps}-step run, {label}: "
+              f"{per_step * cfg.train.total_steps / 60:.1f} min (+ evaluation)")
+    if args.skip_independent:
+        return
+    print(f"\n{'setup (fast kernels, 1 worker)':<34} {'seconds':>8} {'ticks/s':>8} {'transitions/s':>14} {'sim share':>10}")
     results = {}
     for K in (1, 8):
         c = bench_coordinator(K, args.rollouts)
@@ -134,10 +216,6 @@ def main(argv=None) -> None:
     print(f"{'5 independent SB3 learners, K = 8':<34} {ind['seconds']:>8.2f} {'':>8} {ind['transitions_per_s']:>14.0f}")
     ratio = results[8]["seconds"] / ind["seconds"]
     print(f"\ncoordinator / independent learners (K = 8, same transitions per model): {ratio:.3f}")
-    cfg = load_run_config("paper")
-    per_step = results[8]["seconds"] / results[8]["steps"]
-    print(f"projected wall time of the default {cfg.train.total_steps}-step run (K = 8): "
-          f"{per_step * cfg.train.total_steps / 60:.1f} min (+ evaluation)")
 
 
 if __name__ == "__main__":

@@ -26,6 +26,12 @@ def make_space(m=M, f_mu=F_MU, f_uav=F_UAV):
     )
 
 
+@pytest.fixture(params=["fast", "reference"])
+def kernels(request):
+    """Both implementations of the attention block must pass every property test."""
+    return request.param
+
+
 def make_ext(pooling, **kw):
     torch.manual_seed(0)
     kw = {"embed_dim": E, "num_heads": 4, "uav_embed_dim": U, **kw}
@@ -53,8 +59,8 @@ def test_shape_and_features_dim(pooling, dim):
 
 @pytest.mark.parametrize("pooling", ["concat", "mean"])
 @pytest.mark.parametrize("train", [True, False])
-def test_padded_garbage_ignored(pooling, train):
-    ext = make_ext(pooling).train(train)
+def test_padded_garbage_ignored(pooling, train, kernels):
+    ext = make_ext(pooling, kernels=kernels).train(train)
     obs = make_obs()
     garbage = dict(obs)
     pad = (obs["mu_mask"] < 0.5).unsqueeze(-1)
@@ -72,8 +78,8 @@ def test_padded_garbage_ignored(pooling, train):
 
 @pytest.mark.parametrize("pooling", ["concat", "mean"])
 @pytest.mark.parametrize("train", [True, False])
-def test_permutation(pooling, train):
-    ext = make_ext(pooling).train(train)
+def test_permutation(pooling, train, kernels):
+    ext = make_ext(pooling, kernels=kernels).train(train)
     # scattered mask so that the permutation mixes present and padded slots
     mask = torch.tensor([[1, 0, 1, 1, 0], [1, 1, 1, 1, 1], [0, 0, 0, 1, 0]], dtype=torch.float32)
     g = torch.Generator().manual_seed(1)
@@ -92,8 +98,8 @@ def test_permutation(pooling, train):
 
 @pytest.mark.parametrize("pooling", ["concat", "mean"])
 @pytest.mark.parametrize("num_layers", [1, 2])
-def test_empty_set_finite(pooling, num_layers):
-    ext = make_ext(pooling, num_layers=num_layers)
+def test_empty_set_finite(pooling, num_layers, kernels):
+    ext = make_ext(pooling, num_layers=num_layers, kernels=kernels)
     obs = make_obs(counts=(0, 3, 0, 5))
     obs["mus"][0] = torch.randn(M, F_MU)  # garbage in an all-padded row
     ext.eval()
@@ -119,8 +125,8 @@ def test_empty_set_finite(pooling, num_layers):
 
 @pytest.mark.parametrize("pooling", ["concat", "mean"])
 @pytest.mark.parametrize("num_layers", [1, 2])
-def test_gradients_reach_every_parameter(pooling, num_layers):
-    ext = make_ext(pooling, num_layers=num_layers).train()
+def test_gradients_reach_every_parameter(pooling, num_layers, kernels):
+    ext = make_ext(pooling, num_layers=num_layers, kernels=kernels).train()
     obs = make_obs()
     mus = obs["mus"].clone().requires_grad_(True)
     obs["mus"] = mus
@@ -153,6 +159,28 @@ def test_invalid_space(space, match):
     assert "thz_uav" in str(ei.value) or "MultiInputPolicy" in str(ei.value)
 
 
+@pytest.mark.parametrize("pooling", ["concat", "mean"])
+@pytest.mark.parametrize("num_layers", [1, 2])
+def test_fast_kernels_compute_the_reference_function(pooling, num_layers):
+    """Same parameters (either loads the other's state dict), the same outputs and gradients to float32
+    rounding, empty and garbage-padded rows included."""
+    fast = make_ext(pooling, num_layers=num_layers, kernels="fast")
+    reference = make_ext(pooling, num_layers=num_layers, kernels="reference")
+    assert fast.state_dict().keys() == reference.state_dict().keys()
+    for a, b in zip(fast.state_dict().values(), reference.state_dict().values()):
+        assert torch.equal(a, b)  # the same initialisation from the same seed
+    obs = make_obs(counts=(0, 5, 1, 3))
+    obs["mus"][0] = torch.randn(M, F_MU) * 1e3
+    outs = []
+    for ext in (fast, reference):
+        out = ext(obs)
+        (out * torch.linspace(-1, 1, out.shape[1])).sum().backward()
+        outs.append((out.detach(), {n: p.grad.clone() for n, p in ext.named_parameters()}))
+    torch.testing.assert_close(outs[0][0], outs[1][0], rtol=1e-5, atol=1e-6)
+    for name in outs[0][1]:
+        torch.testing.assert_close(outs[0][1][name], outs[1][1][name], rtol=1e-4, atol=1e-5, msg=name)
+
+
 @pytest.mark.parametrize(
     "kw,match",
     [
@@ -161,6 +189,7 @@ def test_invalid_space(space, match):
         ({"embed_dim": 0}, "embed_dim must be a positive int"),
         ({"num_layers": 0}, "num_layers"),
         ({"uav_embed_dim": 2.5}, "uav_embed_dim"),
+        ({"kernels": "cuda"}, "unknown kernels"),
     ],
 )
 def test_bad_kwargs(kw, match):

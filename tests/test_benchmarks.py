@@ -25,3 +25,18 @@ def test_p11_bench_compares_the_exact_solver_with_cvxpy(delay_model):
     assert r["delay_model"] == delay_model and r["cvxpy_n_solves"] == 3 and r["cvxpy_n_fallbacks"] == 0
     assert r["max_budget_use"] <= 1.0 + 1e-12
     assert r["min_rel_gap"] > -1e-6  # the exact solver is never materially worse than CVXPY
+
+
+def test_train_speed_reports_every_path_and_its_phases():
+    from train_speed import SETUPS, bench_coordinator, median_round
+
+    small = ["scenario.num_slots=3", "scenario.num_mus=6", "scenario.max_mus_per_uav=2", "train.rollout_transitions=12",
+             "train.batch_size=6", "train.hidden_units=16", "train.embed_dim=8", "train.num_heads=2"]
+    assert SETUPS[0][1] == ["train.kernels=reference"] and SETUPS[0][2] == 1  # the old path is the baseline
+    runs = [bench_coordinator(2, 2, small + overrides, workers, phases=True) for _, overrides, workers in SETUPS]
+    for r in runs:
+        ph = r["phases"]
+        assert r["steps"] == 2 * 12 and r["transitions_per_s"] > 0
+        assert ph["rollout"] > 0 and ph["update"] > 0 and ph["forward"] > 0 and ph["optimiser"] > 0
+        assert ph["rollout"] + ph["update"] <= r["seconds"] * 1.01
+    assert median_round(runs) in runs

@@ -68,6 +68,58 @@ def test_same_seed_twice_gives_identical_parameters():
     assert not all(torch.equal(x, y) for x, y in zip(parameters(a).values(), parameters(c).values()))
 
 
+def test_updates_on_two_workers_equal_updates_on_one():
+    """The minibatch orders are drawn on the coordinator's thread, so threads do not change anything."""
+    one, two = Coordinator(tiny(), workers=1), Coordinator(tiny(), workers=2)
+    one.learn(), two.learn()
+    assert_same_parameters(parameters(one), parameters(two))
+    assert [r["utility"] for r in one.history] == [r["utility"] for r in two.history]
+    two.close()
+
+
+def test_predrawn_minibatches_are_sb3s_own():
+    """Drawn ahead or drawn by SB3 inside ``get``: the same permutations, batches and global RNG after."""
+    from stable_baselines3.common.buffers import DictRolloutBuffer
+
+    from agents.coordinator import PredrawnRolloutBuffer
+
+    space, action_space = views.observation_space(tiny().params), views.action_space(tiny().params, ("alpha",))
+    rng = np.random.default_rng(0)
+    batches = {}
+    for cls in (DictRolloutBuffer, PredrawnRolloutBuffer):
+        buffer = cls(3, space, action_space, n_envs=4)
+        for _ in range(3):
+            obs = {k: rng.standard_normal((4, *s.shape)).astype(np.float32) for k, s in space.spaces.items()}
+            buffer.add(obs, rng.integers(0, 2, (4, 2)).astype(np.float32), rng.standard_normal(4), np.zeros(4),
+                       torch.zeros(4), torch.zeros(4))
+        rng = np.random.default_rng(0)  # the same rows for both classes
+        buffer.compute_returns_and_advantage(torch.zeros(4), np.zeros(4, dtype=bool))
+        np.random.seed(7)
+        if cls is PredrawnRolloutBuffer:
+            buffer.draw(batch_size=5, epochs=2)
+        batches[cls] = [[b.actions.clone() for b in buffer.get(5)] for _ in range(2)]
+        batches[cls, "next"] = np.random.rand()
+    for epoch_a, epoch_b in zip(batches[DictRolloutBuffer], batches[PredrawnRolloutBuffer]):
+        assert len(epoch_a) == len(epoch_b) == 3  # 12 rows in batches of 5
+        for a, b in zip(epoch_a, epoch_b):
+            assert torch.equal(a, b)
+    assert batches[DictRolloutBuffer, "next"] == batches[PredrawnRolloutBuffer, "next"]
+
+
+def test_fast_and_reference_kernels_share_parameters_and_agree():
+    fast, reference = Coordinator(tiny("train.kernels=fast")), Coordinator(tiny("train.kernels=reference"))
+    assert_same_parameters(parameters(fast), parameters(reference))  # same initialisation, same state dicts
+    obs = obs_as_tensor(fast.normalizer(fast._raw_obs), "cpu")
+    for name in fast.models:
+        with torch.no_grad():
+            actions = reference.models[name].policy(obs, deterministic=True)[0]
+            for a, b in zip(fast.models[name].policy.evaluate_actions(obs, actions),
+                            reference.models[name].policy.evaluate_actions(obs, actions)):
+                torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5)
+    assert fast.models["alpha"].policy.optimizer.defaults["fused"] is True
+    assert reference.models["alpha"].policy.optimizer.defaults.get("fused") in (None, False)
+
+
 def test_interrupted_and_resumed_equals_uninterrupted(tmp_path):
     straight = Coordinator(tiny())
     straight.learn()

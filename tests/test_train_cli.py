@@ -52,6 +52,18 @@ def test_tiny_run_of_every_algorithm_writes_all_outputs(algo, tmp_path):
         assert (run / "history.csv").exists()
 
 
+def test_untraced_evaluation_and_two_workers(tmp_path):
+    """eval.trace_episodes=0 evaluates without traces; --workers 2 writes the same history as --workers 1."""
+    histories = []
+    for workers in (1, 2):
+        run = tmp_path / f"w{workers}"
+        assert train.main(TINY + ["--set", "eval.trace_episodes=0", "--workers", str(workers), "--run-dir", str(run)]) == 0
+        assert (run / "eval" / "summary.json").exists() and not (run / "eval" / "trace_mu.csv").exists()
+        histories.append((run / "history.csv").read_text())
+    assert histories[0] == histories[1]
+    assert train.main(TINY + ["--workers", "0", "--run-dir", str(tmp_path / "w0")]) == 2
+
+
 def test_tensorboard_has_agent_and_network_scalars(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 

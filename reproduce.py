@@ -30,7 +30,6 @@ import argparse
 import json
 import math
 import os
-import shutil
 import subprocess
 import sys
 import time
@@ -81,6 +80,14 @@ class Job:
     seconds: float = 0.0
     extra: dict = field(default_factory=dict)
 
+    resume: bool = False
+
+    def command(self, threads: int) -> list[str]:
+        """train.py's arguments: the job's own, or ``--resume`` of its folder; ``threads`` for its PPO updates
+        (the results do not depend on it, so it is not part of the job's identity)."""
+        args = ["--resume", str(self.run_dir), "--no-progress"] if self.resume else list(self.args)
+        return args + ["--workers", str(threads)]
+
     @property
     def finished(self) -> bool:
         """Trained and evaluated with exactly these arguments (a budget change re-runs the job)."""
@@ -110,6 +117,30 @@ def _run_command(args: list[str], log: str, cwd: str) -> int:
         return subprocess.call([sys.executable, "train.py", *args], cwd=cwd, stdout=fh, stderr=subprocess.STDOUT, env=env)
 
 
+def _cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+def _has_checkpoint(run_dir: Path) -> bool:
+    """Whether ``run_dir`` holds a checkpoint that verifies (an interrupted job to resume)."""
+    import warnings
+
+    from agents.coordinator import latest_checkpoint
+
+    if not (run_dir / "checkpoints").is_dir():
+        return False
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            latest_checkpoint(run_dir / "checkpoints")
+            return True
+        except FileNotFoundError:
+            return False
+
+
 def run_jobs(jobs: list[Job], workers: int, backend: str) -> None:
     pending = [j for j in jobs if not j.finished]
     for j in jobs:
@@ -119,17 +150,23 @@ def run_jobs(jobs: list[Job], workers: int, backend: str) -> None:
         return
     for j in pending:
         j.log.parent.mkdir(parents=True, exist_ok=True)
-        if j.run_dir.exists():  # an unfinished or outdated attempt: start it afresh
-            shutil.rmtree(j.run_dir)
-        j.run_dir.mkdir(parents=True)
-        (j.run_dir / "job.json").write_text(json.dumps(j.args))
+        spec = j.run_dir / "job.json"
+        if j.run_dir.exists() and not (spec.exists() and json.loads(spec.read_text()) == j.args):
+            # an attempt with other settings: kept beside, never deleted
+            aside = j.run_dir.with_name(f"{j.run_dir.name}.outdated-{time.strftime('%Y%m%d-%H%M%S')}")
+            j.run_dir.rename(aside)
+            print(f"  {j.name}: its folder held other settings; moved to {aside.name}")
+        j.resume = _has_checkpoint(j.run_dir)  # an interrupted attempt: continue it
+        j.run_dir.mkdir(parents=True, exist_ok=True)
+        spec.write_text(json.dumps(j.args))
+    threads = max(1, _cpus() // max(1, workers))
     print(f"running {len(pending)} job(s) ({len(jobs) - len(pending)} already finished) on {backend} with {workers} worker(s)")
     if backend == "ray":
         import ray
 
         ray.init(address=os.environ.get("RAY_ADDRESS") or None, ignore_reinit_error=True, log_to_driver=False)
         task = ray.remote(num_cpus=1)(_run_command)
-        refs = {task.remote(j.args, str(j.log), str(ROOT)): j for j in pending}
+        refs = {task.remote(j.command(1), str(j.log), str(ROOT)): j for j in pending}
         start = time.perf_counter()
         while refs:
             ready, _ = ray.wait(list(refs), num_returns=1)
@@ -143,7 +180,7 @@ def run_jobs(jobs: list[Job], workers: int, backend: str) -> None:
 
     def one(job: Job) -> None:
         start = time.perf_counter()
-        _finish(job, _run_command(job.args, str(job.log), str(ROOT)), time.perf_counter() - start)
+        _finish(job, _run_command(job.command(threads), str(job.log), str(ROOT)), time.perf_counter() - start)
 
     with ThreadPoolExecutor(max_workers=workers) as pool:
         list(pool.map(one, pending))

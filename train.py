@@ -20,14 +20,17 @@ import os
 import signal
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import torch
 import yaml
 
 from agents.config import ALGOS, load_run_config
-from agents.coordinator import Coordinator, latest_checkpoint
+from agents.coordinator import Coordinator, latest_checkpoint, read_checkpoint, remove_stale_temp_files
 from agents.evaluation import evaluate_coordinator
+from agents.run_folder import RunLock, check_resume_config, prepare_fresh
+from agents.safe_io import UnsafeFileError
 from thz_uav.params import ConfigError
 
 
@@ -59,18 +62,29 @@ def default_workers() -> int:
     return max(1, min(2, cpus))
 
 
-def build(args: argparse.Namespace) -> tuple[Coordinator, Path]:
-    """A fresh coordinator and its run folder, or the resumed one."""
+def build(args: argparse.Namespace) -> tuple[Coordinator, Path, RunLock]:
+    """A fresh coordinator and its run folder, or the resumed one; the folder stays locked by this process."""
     if args.resume is not None:
         if args.algo or args.alpha is not None or args.seed is not None or args.set or args.config != "paper":
             raise ConfigError("--resume continues a run with its own config.yaml; only --total-steps may be given with it")
         run_dir = args.resume
         if not (run_dir / "checkpoints").is_dir():
             raise ConfigError(f"--resume {run_dir}: no checkpoints/ folder there; is it a run folder of train.py?")
-        path = latest_checkpoint(run_dir / "checkpoints")
-        coordinator = Coordinator.from_checkpoint(path, run_dir=run_dir, workers=args.workers)
+        lock = RunLock(run_dir).acquire()
+        try:
+            remove_stale_temp_files(run_dir / "checkpoints")
+            with warnings.catch_warnings(record=True) as skipped:
+                warnings.simplefilter("always")
+                path = latest_checkpoint(run_dir / "checkpoints")
+            for w in skipped:
+                print(f"warning: {w.message}", file=sys.stderr)
+            check_resume_config(run_dir, read_checkpoint(path)["config"])
+            coordinator = Coordinator.from_checkpoint(path, run_dir=run_dir, workers=args.workers)
+        except BaseException:
+            lock.release()
+            raise
         print(f"resuming {run_dir} from {path.name} at {coordinator.num_timesteps} steps")
-        return coordinator, run_dir
+        return coordinator, run_dir, lock
     overrides = list(args.set)
     if args.algo:
         overrides.append(f"train.algo={args.algo}")
@@ -84,11 +98,20 @@ def build(args: argparse.Namespace) -> tuple[Coordinator, Path]:
     if args.alpha is not None and cfg.train.algo != "fixed_alpha":
         raise ConfigError("--alpha only applies to --algo fixed_alpha")
     run_dir = args.run_dir or Path("runs") / f"{cfg.train.algo}__s{cfg.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
-    if (run_dir / "checkpoints").exists() and any((run_dir / "checkpoints").iterdir()):
-        raise ConfigError(f"{run_dir} already holds a run; use --resume {run_dir} or another --run-dir")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-    return Coordinator(cfg, run_dir=run_dir, workers=args.workers), run_dir
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        lock = RunLock(run_dir).acquire()
+    except OSError as exc:
+        raise ConfigError(f"--run-dir {run_dir}: cannot write a run folder there ({exc.strerror or exc})") from None
+    try:
+        purge_old_events = prepare_fresh(run_dir)
+        (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+        coordinator = Coordinator(cfg, run_dir=run_dir, workers=args.workers,
+                                  _purge_step=0 if purge_old_events else None)
+    except BaseException:
+        lock.release()
+        raise
+    return coordinator, run_dir, lock
 
 
 class Progress:
@@ -131,10 +154,18 @@ def main(argv=None) -> int:
         print(f"error: --workers must be ≥ 1, got {args.workers}", file=sys.stderr)
         return 2
     try:
-        coordinator, run_dir = build(args)
-    except (ConfigError, FileNotFoundError) as exc:
+        coordinator, run_dir, lock = build(args)
+    except (ConfigError, FileNotFoundError, UnsafeFileError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    try:
+        return run(args, coordinator, run_dir)
+    finally:
+        lock.release()
+
+
+def run(args: argparse.Namespace, coordinator: Coordinator, run_dir: Path) -> int:
+    """Train (to the budget or a signal), save, evaluate; the exit code."""
     cfg = coordinator.cfg
     total = args.total_steps or cfg.train.total_steps
     target = coordinator.target_steps(total) if coordinator.models else 0
@@ -143,16 +174,18 @@ def main(argv=None) -> int:
           f"UAVs, learners: {learners}\nrun folder: {run_dir}  (tensorboard --logdir {run_dir.parent})")
 
     def on_signal(signum, frame):
-        print("\ninterrupt: writing a checkpoint at the end of this tick…", file=sys.stderr)
+        print(f"\n{signal.Signals(signum).name}: writing a checkpoint at the end of this tick…", file=sys.stderr)
         coordinator.request_stop()
 
-    previous = signal.signal(signal.SIGINT, on_signal)
+    # Ctrl-C and a batch scheduler's SIGTERM alike: checkpoint, then exit
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     progress = Progress(target, coordinator.num_timesteps, enabled=not args.no_progress and sys.stderr.isatty())
     try:
         finished = coordinator.learn(total, on_tick=progress, checkpoint_dir=run_dir / "checkpoints") if coordinator.models else True
     finally:
         progress.close()
-        signal.signal(signal.SIGINT, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     if coordinator.history:
         import pandas as pd
 

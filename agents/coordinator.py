@@ -16,7 +16,6 @@ and the loop is covered by determinism, resume and hand-checked bootstrapping te
 """
 from __future__ import annotations
 
-import io
 import itertools
 import os
 import random
@@ -44,9 +43,11 @@ from thz_uav.rewards import RewardModel
 from agents.algorithms import AgentSpec, agent_specs
 from agents.attention import MuAttentionExtractor, per_mu_policy_class
 from agents.config import RunConfig, run_config_from_dict, validate_run
-from agents.normalize import ObsNormalizer, RewardScaler
+from agents.normalize import ObsNormalizer, RewardScaler, save_normalizer
+from agents.safe_io import UnsafeFileError, read_file, write_file
 
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
+"""2: the verified data format of :mod:`agents.safe_io` (1 was a plain pickle, refused now)."""
 
 
 class SpacesOnlyVecEnv(VecEnv):
@@ -120,10 +121,39 @@ def _set_global_rng_state(state: dict[str, Any]) -> None:
 
 def _tb_logger(folder: Path, purge_step: int | None) -> Logger:
     fmt = TensorBoardOutputFormat(str(folder))
-    if purge_step is not None:  # on resume, drop events written after the checkpoint
+    if purge_step is not None:  # on resume, drop events written after the checkpoint (TensorBoard hides step >= purge_step)
         fmt.writer.close()
         fmt.writer = SummaryWriter(log_dir=str(folder), purge_step=purge_step)
     return Logger(str(folder), [fmt])
+
+
+def build_model(cfg: RunConfig, spec: AgentSpec, seed: int | None = None) -> PPO:
+    """The SB3 PPO model of one learnable agent, on a spaces-only VecEnv of the run's K·V rows. With
+    ``seed=None`` it leaves the global RNGs alone (for loading weights into it)."""
+    t, params = cfg.train, cfg.params
+    obs_space = views.observation_space(params)
+    action_space = views.action_space(params, spec.resources)
+    env = SpacesOnlyVecEnv(cfg.rows, obs_space, action_space)
+    hidden = [t.hidden_units] * spec.hidden_layers
+    lr = t.learning_rate
+    schedule: Callable[[float], float] | float = (lambda progress: lr * progress) if t.lr_schedule == "linear" else lr
+    per_mu = t.head == "per_mu" and len(spec.resources) == 1 and views.get_resource(spec.resources[0]).per_mu
+    policy = per_mu_policy_class() if per_mu else "MultiInputPolicy"
+    policy_kwargs = dict(
+        net_arch=dict(pi=[t.per_mu_hidden] * 2 if per_mu else hidden, vf=hidden), log_std_init=t.log_std_init,
+        features_extractor_class=MuAttentionExtractor,
+        features_extractor_kwargs=dict(embed_dim=t.embed_dim, num_heads=t.num_heads, pooling=t.pooling,
+                                       kernels=t.kernels))
+    if t.kernels == "fast":  # SB3's own Adam default is eps=1e-5, single-tensor; fused is the same update
+        policy_kwargs["optimizer_kwargs"] = dict(eps=1e-5, fused=True)
+    model = PPO(policy, env, learning_rate=schedule, n_steps=cfg.n_steps, batch_size=t.batch_size,
+                n_epochs=t.n_epochs, gamma=t.gamma, gae_lambda=t.gae_lambda, clip_range=t.clip_range,
+                ent_coef=t.ent_coef, vf_coef=t.vf_coef, max_grad_norm=t.max_grad_norm,
+                policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0)
+    # swapped in after construction, so that saved models name no class of ours (plain PPO.load works)
+    model.rollout_buffer = PredrawnRolloutBuffer(cfg.n_steps, obs_space, action_space, device=model.device,
+                                                 gamma=model.gamma, gae_lambda=model.gae_lambda, n_envs=cfg.rows)
+    return model
 
 
 class Coordinator:
@@ -176,7 +206,7 @@ class Coordinator:
         if self.run_dir is not None:
             for name in list(self.models) + ["network"]:
                 self.loggers[name] = _tb_logger(self.run_dir / "tb" / name, _purge_step)
-            if _purge_step is None:
+            if not _purge_step:  # a new run (0: over the events of a killed attempt that left no checkpoint)
                 text = "```\n" + yaml.safe_dump(cfg.to_dict(), sort_keys=False) + "\n```"
                 self.loggers["network"].output_formats[0].writer.add_text("config", text, 0)
         for name, model in self.models.items():
@@ -204,29 +234,7 @@ class Coordinator:
 
     # ------------------------------------------------------------------ models
     def _make_model(self, spec: AgentSpec, seed: int) -> PPO:
-        t = self.cfg.train
-        action_space = views.action_space(self.params, spec.resources)
-        env = SpacesOnlyVecEnv(self.rows, self.obs_space, action_space)
-        hidden = [t.hidden_units] * spec.hidden_layers
-        lr = t.learning_rate
-        schedule: Callable[[float], float] | float = (lambda progress: lr * progress) if t.lr_schedule == "linear" else lr
-        per_mu = t.head == "per_mu" and len(spec.resources) == 1 and views.get_resource(spec.resources[0]).per_mu
-        policy = per_mu_policy_class() if per_mu else "MultiInputPolicy"
-        policy_kwargs = dict(
-            net_arch=dict(pi=[t.per_mu_hidden] * 2 if per_mu else hidden, vf=hidden), log_std_init=t.log_std_init,
-            features_extractor_class=MuAttentionExtractor,
-            features_extractor_kwargs=dict(embed_dim=t.embed_dim, num_heads=t.num_heads, pooling=t.pooling,
-                                           kernels=t.kernels))
-        if t.kernels == "fast":  # SB3's own Adam default is eps=1e-5, single-tensor; fused is the same update
-            policy_kwargs["optimizer_kwargs"] = dict(eps=1e-5, fused=True)
-        model = PPO(policy, env, learning_rate=schedule, n_steps=self.n_steps, batch_size=t.batch_size,
-                    n_epochs=t.n_epochs, gamma=t.gamma, gae_lambda=t.gae_lambda, clip_range=t.clip_range,
-                    ent_coef=t.ent_coef, vf_coef=t.vf_coef, max_grad_norm=t.max_grad_norm,
-                    policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0)
-        # swapped in after construction, so that saved models name no class of ours (plain PPO.load works)
-        model.rollout_buffer = PredrawnRolloutBuffer(self.n_steps, self.obs_space, action_space, device=model.device,
-                                                     gamma=model.gamma, gae_lambda=model.gae_lambda, n_envs=self.rows)
-        return model
+        return build_model(self.cfg, spec, seed)
 
     # ------------------------------------------------------------------ acting
     def act(self, raw_obs: dict[str, np.ndarray], deterministic: bool = False,
@@ -455,21 +463,12 @@ class Coordinator:
             _set_global_rng_state(self._rng_state)
 
     def save_checkpoint(self, checkpoint_dir: str | Path) -> Path:
-        """Write ``checkpoint_<steps>.pt`` atomically (temp file, then rename), check it reads back, and
-        keep the newest ``train.keep_checkpoints``."""
+        """Write ``checkpoint_<steps>.pt`` atomically with its SHA-256 (:func:`agents.safe_io.write_file`: temp
+        file, fsync, read back, rename; no temp file survives a failure), and keep the newest
+        ``train.keep_checkpoints``."""
         folder = Path(checkpoint_dir)
         folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"checkpoint_{self.num_timesteps:09d}.pt"
-        buffer = io.BytesIO()
-        torch.save(self.state_dict(), buffer)
-        tmp = path.with_suffix(".pt.tmp")
-        with open(tmp, "wb") as fh:
-            fh.write(buffer.getvalue())
-            fh.flush()
-            os.fsync(fh.fileno())
-        if read_checkpoint(tmp)["num_timesteps"] != self.num_timesteps:
-            raise RuntimeError(f"checkpoint {tmp} did not read back")
-        os.replace(tmp, path)
+        path = write_file(folder / f"checkpoint_{self.num_timesteps:09d}.pt", self.state_dict())
         for old in sorted(folder.glob("checkpoint_*.pt"))[: -self.cfg.train.keep_checkpoints]:
             old.unlink()
         return path
@@ -480,7 +479,8 @@ class Coordinator:
         """Rebuild a coordinator from a checkpoint file (or the newest valid one in a folder)."""
         state = read_checkpoint(latest_checkpoint(path) if Path(path).is_dir() else path)
         cfg = run_config_from_dict(state["config"])
-        coordinator = cls(cfg, specs=specs, run_dir=run_dir, _purge_step=state["num_timesteps"], workers=workers)
+        # events up to the checkpoint's step were all written before it; drop only those after it
+        coordinator = cls(cfg, specs=specs, run_dir=run_dir, _purge_step=state["num_timesteps"] + 1, workers=workers)
         coordinator.load_state_dict(state)
         return coordinator
 
@@ -493,7 +493,7 @@ class Coordinator:
         for name, model in self.models.items():
             model.save(folder / f"{name}.zip")
             paths.append(folder / f"{name}.zip")
-        torch.save(self.normalizer.state_dict(), folder / "obs_normalizer.pt")
+        save_normalizer(self.normalizer, folder / "obs_normalizer.pt")
         return paths
 
     def close(self) -> None:
@@ -505,20 +505,38 @@ class Coordinator:
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
-    """Load a checkpoint written by :meth:`Coordinator.save_checkpoint` (raises if unreadable)."""
-    state = torch.load(path, map_location="cpu", weights_only=False)
+    """Load a checkpoint written by :meth:`Coordinator.save_checkpoint`: digest verified, data only (raises
+    :class:`agents.safe_io.UnsafeFileError` naming the file and the reason otherwise)."""
+    state = read_file(path)
     if not isinstance(state, dict) or "num_timesteps" not in state or "models" not in state:
-        raise ValueError(f"{path} is not a thz-uav checkpoint")
+        raise UnsafeFileError(f"{path} is not a thz-uav checkpoint")
+    if state.get("version") != CHECKPOINT_VERSION:
+        raise UnsafeFileError(f"{path} is checkpoint version {state.get('version')}, not {CHECKPOINT_VERSION}")
     return state
 
 
 def latest_checkpoint(folder: str | Path) -> Path:
-    """The newest checkpoint in ``folder`` that reads back (a torn or corrupt newest file is skipped)."""
+    """The newest checkpoint in ``folder`` that verifies; each newer one skipped is reported with its reason
+    (a ``UserWarning``), so a damaged file never passes silently."""
+    import warnings
+
     candidates = sorted(Path(folder).glob("checkpoint_*.pt"), reverse=True)
+    reasons = []
     for path in candidates:
         try:
             read_checkpoint(path)
-            return path
-        except Exception:  # noqa: BLE001 - a damaged file: fall back to the previous one
+        except (UnsafeFileError, OSError) as exc:
+            reasons.append(f"{path.name}: {exc}")
+            warnings.warn(f"skipping checkpoint {exc}", stacklevel=2)
             continue
-    raise FileNotFoundError(f"no readable checkpoint in {folder}")
+        return path
+    detail = "; ".join(reasons) if reasons else "none written yet"
+    raise FileNotFoundError(f"no readable checkpoint in {folder} ({detail})")
+
+
+def remove_stale_temp_files(folder: str | Path) -> list[Path]:
+    """Delete ``checkpoint_*.pt.tmp`` left by a process killed while writing (ours, never complete)."""
+    stale = sorted(Path(folder).glob("checkpoint_*.pt.tmp"))
+    for path in stale:
+        path.unlink(missing_ok=True)
+    return stale

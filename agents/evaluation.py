@@ -126,10 +126,14 @@ def method_label(cfg) -> str:
 
 def load_run(run_dir: str | Path, overrides: Sequence[str] = ()):
     """A trained run folder's (config, agents): its models for the learned resources and its fixed
-    policies for the others. ``overrides`` change the simulator (e.g. ``scenario.num_mus=35``)."""
-    from stable_baselines3 import PPO
+    policies for the others. ``overrides`` change the simulator (e.g. ``scenario.num_mus=35``).
 
+    Nothing in the folder is unpickled: the config is YAML, the normaliser a verified data file, and each
+    model's weights are read from the ``policy.pth`` of its zip as tensors only (:mod:`agents.safe_io`) into
+    a policy built from the config, so a run folder from anyone is safe to evaluate."""
     from agents.algorithms import agent_specs
+    from agents.coordinator import build_model
+    from agents.safe_io import read_policy_weights
     from agents.config import run_config_from_dict
     from agents.normalize import load_normalizer
     from thz_uav.params import apply_overrides, parse_overrides, read_yaml
@@ -151,7 +155,13 @@ def load_run(run_dir: str | Path, overrides: Sequence[str] = ()):
             path = run_dir / "models" / f"{spec.name}.zip"
             if not path.exists():
                 raise FileNotFoundError(f"{path} is missing: did the run finish? (python train.py --resume {run_dir})")
-            agents.append((spec.resources, model_predict(PPO.load(path, device="cpu"), normalizer), True))
+            model = build_model(cfg, spec)
+            try:
+                model.policy.load_state_dict(read_policy_weights(path))
+            except RuntimeError as exc:  # shapes or names differ from what the config builds
+                raise ValueError(f"{path} does not fit the policy its run's config.yaml describes: "
+                                 f"{str(exc).splitlines()[0]}") from None
+            agents.append((spec.resources, model_predict(model, normalizer), True))
         else:
             agents.append((spec.resources, fixed_predict(spec.policy)))
     return cfg, agents

@@ -80,11 +80,25 @@ class RewardScaler:
         self.returns = state["returns"].copy()
 
 
-def load_normalizer(path) -> ObsNormalizer:
-    """Read ``models/obs_normalizer.pt`` written by :meth:`agents.coordinator.Coordinator.save_models`."""
-    import torch
+def save_normalizer(normalizer: ObsNormalizer, path) -> None:
+    """Write ``models/obs_normalizer.pt`` in the verified data format of :mod:`agents.safe_io`."""
+    from agents.safe_io import write_file
 
-    state = torch.load(path, map_location="cpu", weights_only=False)
-    normalizer = ObsNormalizer(state["uav"][0].shape[0], state["mu"][0].shape[0])
-    normalizer.load_state_dict(state)
+    write_file(path, normalizer.state_dict())
+
+
+def load_normalizer(path) -> ObsNormalizer:
+    """Read ``models/obs_normalizer.pt`` written by :func:`save_normalizer` (verified, data only)."""
+    from pathlib import Path
+
+    from agents.safe_io import UnsafeFileError, read_file
+
+    if not Path(path).exists():
+        raise FileNotFoundError(f"{path} is missing: did the run finish? (python train.py --resume {Path(path).parent.parent})")
+    state = read_file(path)
+    try:
+        normalizer = ObsNormalizer(state["uav"][0].shape[0], state["mu"][0].shape[0])
+        normalizer.load_state_dict(state)
+    except (KeyError, IndexError, TypeError, AttributeError) as exc:
+        raise UnsafeFileError(f"{path} is not an observation normaliser ({type(exc).__name__}: {exc})") from None
     return normalizer

@@ -1,0 +1,270 @@
+"""Run folders that cannot run code, cannot be clobbered, and never lose work (issue 10, items 1-10).
+
+Each test reproduces one defect of the audit; the marker-file tests fail on the code before the fix (the
+payload ran), the others failed with the behaviour the audit describes."""
+import io
+import json
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import evaluate  # noqa: E402
+import reproduce  # noqa: E402
+import train  # noqa: E402
+from agents.coordinator import latest_checkpoint, read_checkpoint  # noqa: E402
+from agents.run_folder import RunLock  # noqa: E402
+from agents.safe_io import MAGIC, UnsafeFileError, read_file, to_bytes  # noqa: E402
+from test_train_cli import TINY  # noqa: E402
+
+torch.set_num_threads(1)
+
+
+class _Payload:
+    """Unpickling this runs ``touch <marker>``: what a crafted run-folder file would do."""
+
+    def __init__(self, marker: Path):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
+
+
+def _pickled(marker: Path) -> bytes:
+    buffer = io.BytesIO()
+    torch.save({"num_timesteps": 1, "models": {}, "x": _Payload(marker)}, buffer)
+    return buffer.getvalue()
+
+
+def _with_valid_header(payload: bytes) -> bytes:
+    import hashlib
+
+    return MAGIC + hashlib.sha256(payload).hexdigest().encode() + b"\n" + payload
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("runs") / "done"
+    assert train.main(TINY + ["--run-dir", str(run)]) == 0
+    return run
+
+
+def _copy_run(run: Path, to: Path) -> Path:
+    import shutil
+
+    shutil.copytree(run, to, ignore=shutil.ignore_patterns(".lock"))
+    return to
+
+
+# ------------------------------------------------------------------ 1-3: security
+@pytest.mark.parametrize("header", [False, True])
+def test_crafted_checkpoint_is_refused_and_never_runs(tmp_path, finished_run, header):
+    run = _copy_run(finished_run, tmp_path / "run")
+    marker = tmp_path / "pwned"
+    for old in (run / "checkpoints").glob("*.pt"):
+        old.unlink()
+    payload = _pickled(marker)
+    (run / "checkpoints" / "checkpoint_000000001.pt").write_bytes(_with_valid_header(payload) if header else payload)
+    with pytest.warns(UserWarning, match="checkpoint_000000001.pt"):
+        with pytest.raises(FileNotFoundError, match="no readable checkpoint"):
+            latest_checkpoint(run / "checkpoints")
+    assert train.main(["--resume", str(run), "--no-progress"]) == 2
+    assert not marker.exists()
+
+
+def test_crafted_normaliser_is_refused_and_never_runs(tmp_path, finished_run, capsys):
+    run = _copy_run(finished_run, tmp_path / "run")
+    marker = tmp_path / "pwned"
+    (run / "models" / "obs_normalizer.pt").write_bytes(_pickled(marker))
+    assert evaluate.main([str(run), "--episodes", "1", "--out", str(tmp_path / "ev"), "--baselines"]) != 0
+    assert "not a thz-uav data file" in capsys.readouterr().err
+    assert not marker.exists()
+
+
+def test_crafted_model_zip_never_runs(tmp_path, finished_run, capsys):
+    run = _copy_run(finished_run, tmp_path / "run")
+    marker = tmp_path / "pwned"
+    zpath = run / "models" / "w_ul.zip"
+    entries = {}
+    with zipfile.ZipFile(zpath) as archive:
+        for name in archive.namelist():
+            entries[name] = archive.read(name)
+    data = json.loads(entries["data"])
+    import base64
+
+    # SB3 cloudpickle-loads every ':serialized:' field of 'data' in PPO.load
+    data["policy_class"][":serialized:"] = base64.b64encode(pickle.dumps(_Payload(marker))).decode()
+    data["lr_schedule"] = {":type:": "<class 'function'>", ":serialized:": base64.b64encode(pickle.dumps(_Payload(marker))).decode()}
+    entries["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(zpath, "w") as archive:
+        for name, raw in entries.items():
+            archive.writestr(name, raw)
+    out = tmp_path / "ev"
+    assert evaluate.main([str(run), "--episodes", "1", "--out", str(out), "--baselines"]) == 0  # data is ignored
+    assert not marker.exists()
+    # a crafted policy.pth (the weights themselves) is refused
+    entries["policy.pth"] = _pickled(marker)
+    with zipfile.ZipFile(zpath, "w") as archive:
+        for name, raw in entries.items():
+            archive.writestr(name, raw)
+    assert evaluate.main([str(run), "--episodes", "1", "--out", str(tmp_path / "ev2"), "--baselines"]) != 0
+    assert "policy.pth holds something other than tensors" in capsys.readouterr().err
+    assert not marker.exists()
+
+
+def test_data_files_round_trip_numpy_and_refuse_objects(tmp_path):
+    import numpy as np
+
+    state = {"a": np.arange(5, dtype=np.uint32), "b": np.float64(0.1), "c": (1, 2**100, None, "s"),
+             "d": [np.zeros((2, 3), dtype=bool)], "rng": np.random.get_state()}
+    back = read_file_bytes(to_bytes(state))
+    assert back["a"].dtype == np.uint32 and (back["a"] == state["a"]).all()
+    assert type(back["b"]) is np.float64 and back["b"] == state["b"]
+    assert back["c"] == state["c"] and back["d"][0].dtype == bool
+    np.random.set_state(back["rng"])
+    with pytest.raises(TypeError, match="cannot be saved as data"):
+        to_bytes({"f": object()})
+
+
+def read_file_bytes(data: bytes):
+    from agents.safe_io import from_bytes
+
+    return from_bytes(data)
+
+
+# ------------------------------------------------------------------ 4-5: integrity, stale temp files
+@pytest.mark.parametrize("damage", ["flip", "truncate"])
+def test_damaged_newest_checkpoint_is_named_and_skipped(tmp_path, finished_run, damage):
+    run = _copy_run(finished_run, tmp_path / "run")
+    newest, older = sorted((run / "checkpoints").glob("checkpoint_*.pt"), reverse=True)[:2]
+    raw = bytearray(newest.read_bytes())
+    if damage == "flip":
+        mid = len(raw) // 2
+        raw[mid:mid + 64] = bytes(b ^ 0xFF for b in raw[mid:mid + 64])
+    else:
+        raw = raw[: len(raw) // 2]
+    newest.write_bytes(bytes(raw))
+    with pytest.raises(UnsafeFileError, match="SHA-256 does not match"):
+        read_checkpoint(newest)
+    with pytest.warns(UserWarning, match=newest.name):
+        assert latest_checkpoint(run / "checkpoints") == older
+
+
+def test_kill_during_first_checkpoint_write_is_not_a_dead_end(tmp_path):
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    stale = run / "checkpoints" / "checkpoint_000000012.pt.tmp"
+    stale.write_bytes(b"half a checkpoint")
+    assert train.main(["--resume", str(run), "--no-progress"]) == 2  # nothing to resume: says so
+    assert not stale.exists()  # and the leftover is gone
+    stale.write_bytes(b"half a checkpoint")
+    assert train.main(TINY + ["--run-dir", str(run)]) == 0  # a fresh start in the same folder works
+    assert not list((run / "checkpoints").glob("*.tmp"))
+
+
+def test_failed_checkpoint_write_leaves_no_temp_file(tmp_path, monkeypatch):
+    from agents import safe_io
+    from agents.coordinator import Coordinator
+    from test_coordinator import tiny
+
+    c = Coordinator(tiny())
+
+    def disk_full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(safe_io.os, "fsync", disk_full)
+    with pytest.raises(OSError, match="No space"):
+        c.save_checkpoint(tmp_path)
+    assert not list(tmp_path.iterdir())
+
+
+# ------------------------------------------------------------------ 6: one writer per folder
+def test_second_writer_is_refused_naming_the_holder(tmp_path, capsys):
+    run = tmp_path / "run"
+    with RunLock(run):
+        assert train.main(TINY + ["--run-dir", str(run)]) == 2
+        err = capsys.readouterr().err
+        assert "is in use by train.py pid" in err and str(os.getpid()) in err
+        assert not (run / "config.yaml").exists()
+    assert train.main(TINY + ["--run-dir", str(run)]) == 0  # free again once the holder is gone
+
+
+def test_lock_of_a_killed_process_does_not_block(tmp_path):
+    run = tmp_path / "run"
+    code = f"import sys; sys.path.insert(0, {str(ROOT)!r}); from agents.run_folder import RunLock; RunLock({str(run)!r}).acquire(); import os; os._exit(0)"
+    subprocess.run([sys.executable, "-c", code], check=True)
+    with RunLock(run):  # the dead holder's lock is gone with it
+        pass
+
+
+# ------------------------------------------------------------------ 7: reproduce resumes, never deletes
+def test_reproduce_resumes_an_interrupted_job_and_keeps_outdated_ones(tmp_path):
+    from test_reproduce import _tiny_jobs
+
+    (job,) = _tiny_jobs(tmp_path, [("j", [])])
+    argv = [a for a in job.args]
+    assert train.main(argv + ["--set", "train.total_steps=24"]) == 0  # a shorter attempt: outdated settings
+    (job.run_dir / "job.json").write_text(json.dumps(["something", "else"]))
+    reproduce.run_jobs([job], 1, "local")
+    assert job.status == "done"
+    assert [p.name for p in tmp_path.glob("j.outdated-*")]  # the other attempt was moved aside, not deleted
+    # an interrupted attempt (checkpoint, no evaluation) is resumed
+    (job.run_dir / "eval" / "summary.json").unlink()
+    reproduce.run_jobs([job], 1, "local")
+    assert job.status == "done" and job.resume
+    assert "resuming" in job.log.read_text()
+
+
+# ------------------------------------------------------------------ 8-10: resume keeps its events, its config; SIGTERM
+def _scalar_steps(folder: Path, tag: str) -> list[int]:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(folder))
+    acc.Reload()
+    return [e.step for e in acc.Scalars(tag)]
+
+
+def test_resume_keeps_the_events_logged_at_the_checkpoint_step(tmp_path):
+    straight, split = tmp_path / "straight", tmp_path / "split"
+    assert train.main(TINY + ["--run-dir", str(straight)]) == 0
+    assert train.main(TINY + ["--run-dir", str(split), "--total-steps", "24"]) == 0
+    assert train.main(["--resume", str(split), "--total-steps", "36", "--no-progress"]) == 0
+    for tag in ("train/value_loss", "rollout/ep_rew_mean"):
+        assert _scalar_steps(split / "tb" / "w_ul", tag) == _scalar_steps(straight / "tb" / "w_ul", tag)
+
+
+def test_resume_refuses_an_edited_config(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert train.main(TINY + ["--run-dir", str(run), "--total-steps", "24"]) == 0
+    text = (run / "config.yaml").read_text()
+    (run / "config.yaml").write_text(text.replace("absorption_per_m: ", "absorption_per_m: 0.5 #", 1))
+    assert train.main(["--resume", str(run), "--total-steps", "36", "--no-progress"]) == 2
+    assert "channel.absorption_per_m" in capsys.readouterr().err
+    (run / "config.yaml").write_text(text)
+    assert train.main(["--resume", str(run), "--total-steps", "36", "--no-progress"]) == 0
+
+
+def test_sigterm_writes_a_checkpoint_like_ctrl_c(tmp_path):
+    import time
+
+    run = tmp_path / "terminated"
+    argv = [a if a != "36" else "100000" for a in TINY]
+    proc = subprocess.Popen([sys.executable, "train.py", *argv, "--run-dir", str(run)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((run / "checkpoints").glob("checkpoint_*.pt")):
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "SIGTERM: writing a checkpoint" in err and "continue with: python train.py --resume" in out
+    assert read_file(sorted((run / "checkpoints").glob("checkpoint_*.pt"))[-1])["num_timesteps"] > 0

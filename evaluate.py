@@ -54,6 +54,10 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def evaluate(args: argparse.Namespace) -> dict:
     torch.set_num_threads(1)
+    if args.episodes < 1:
+        raise ConfigError(f"--episodes must be ≥ 1, got {args.episodes}")
+    if args.trace_episodes < 0 or args.trace_episodes > args.episodes:
+        raise ConfigError(f"--trace-episodes must lie in [0, --episodes = {args.episodes}], got {args.trace_episodes}")
     methods: dict[str, list[tuple[str, object, list]]] = {}
     params = None
     for arg in args.runs:

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from thz_uav.params import (ActionParams, ChannelParams, ObservationParams, ComputeParams, ConfigError, ObjectiveParams, Params, RewardParams,
+from thz_uav.params import (ActionParams, ChannelParams, ChecksParams, ObservationParams, ComputeParams, ConfigError, ObjectiveParams, Params, RewardParams,
                             ScenarioParams, UavParams, apply_overrides, from_dict, parse_overrides, preset_path,
                             read_yaml, validate)
 
@@ -117,6 +118,7 @@ class RunConfig:
     reward: RewardParams = field(default_factory=RewardParams)
     actions: ActionParams = field(default_factory=ActionParams)
     observation: ObservationParams = field(default_factory=ObservationParams)
+    checks: ChecksParams = field(default_factory=ChecksParams)
     train: TrainParams = field(default_factory=TrainParams)
     eval: EvalParams = field(default_factory=EvalParams)
 
@@ -128,7 +130,7 @@ class RunConfig:
             actions = dataclasses.replace(actions, allocation="optimal")
         return Params(scenario=self.scenario, channel=self.channel, compute=self.compute, uav=self.uav,
                       objective=self.objective, reward=self.reward, actions=actions,
-                      observation=self.observation)
+                      observation=self.observation, checks=self.checks)
 
     @property
     def rows(self) -> int:
@@ -142,6 +144,20 @@ class RunConfig:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+
+def core_memory_bytes(params: Params, num_scenarios: int) -> int:
+    """What a :class:`thz_uav.core.SimCore` of ``num_scenarios`` allocates, about: its per-episode task sizes
+    and MU walks (K × (N + 1) × U × 3 float64) and its per-slot arrays."""
+    s = params.scenario
+    return 8 * num_scenarios * ((s.num_slots + 1) * s.num_mus * 3 + 64 * s.num_uavs * s.max_mus_per_uav)
+
+
+def _machine_memory_bytes() -> int | None:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        return None
 
 
 def validate_run(cfg: RunConfig) -> RunConfig:
@@ -176,7 +192,20 @@ def validate_run(cfg: RunConfig) -> RunConfig:
     for key in ("gamma", "gae_lambda"):
         value = getattr(t, key)
         require(0.0 <= value <= 1.0, f"train.{key}", f"must lie in [0, 1], got {value}")
-    require(t.ent_coef >= 0, "train.ent_coef", f"must be ≥ 0, got {t.ent_coef}")
+    require(math.isfinite(t.ent_coef) and 0 <= t.ent_coef <= 10, "train.ent_coef", f"must lie in [0, 10], got {t.ent_coef}")
+    require(t.learning_rate <= 1.0, "train.learning_rate", f"{t.learning_rate} is far above any PPO learning rate (3e-4 is typical); must be ≤ 1")
+    require(math.isfinite(t.log_std_init) and -20.0 <= t.log_std_init <= 5.0, "train.log_std_init",
+            f"must lie in [-20, 5] (a log standard deviation; -2 gives std 0.14), got {t.log_std_init}")
+    for key, value in (("seed", cfg.seed), ("eval.seed", e.seed)):
+        require(0 <= value < 2**63, key, f"must be a non-negative integer (numpy seeds are), got {value}")
+    require(t.num_scenarios <= 4096, "train.num_scenarios", f"{t.num_scenarios} scenarios side by side is beyond any "
+            "machine's memory for this simulator; at most 4096 (8 is the default)")
+    for key, k in (("train.num_scenarios", t.num_scenarios), ("eval.episodes", e.episodes)):
+        need, have = core_memory_bytes(cfg.params, k), _machine_memory_bytes()
+        require(have is None or need <= have / 2, key,
+                f"{k} scenarios of {cfg.scenario.num_slots} slots × {cfg.scenario.num_mus} MUs need about "
+                f"{need / 2**30:.1f} GiB for the simulator alone, more than half of this machine's {(have or 0) / 2**30:.1f} GiB; "
+                f"lower {key}, scenario.num_slots or scenario.num_mus")
     rollout = cfg.n_steps * cfg.rows
     require(t.batch_size <= rollout, "train.batch_size",
             f"{t.batch_size} exceeds the {rollout} transitions of a rollout (K·V = {cfg.rows} rows × {cfg.n_steps} ticks); "

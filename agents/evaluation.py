@@ -18,7 +18,7 @@ from thz_uav import views
 from thz_uav.baselines import fairness_all
 from thz_uav.core import SimCore
 from thz_uav.metrics import METRICS, slot_metrics
-from thz_uav.params import Params
+from thz_uav.params import ConfigError, Params
 from thz_uav.trace import TraceWriter
 
 Predict = Callable[[Mapping[str, np.ndarray]], np.ndarray]
@@ -124,6 +124,27 @@ def method_label(cfg) -> str:
     return cfg.train.algo
 
 
+def _check_config_is_what_ran(run_dir: Path, cfg) -> None:
+    """Refuse a run folder whose ``config.yaml`` was edited after training (the newest checkpoint keeps
+    the config it ran with); evaluating under other settings is what ``--set`` is for."""
+    import warnings
+
+    from agents.coordinator import latest_checkpoint, read_checkpoint
+    from agents.run_folder import check_resume_config
+
+    if not (run_dir / "checkpoints").is_dir():
+        return
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            path = latest_checkpoint(run_dir / "checkpoints")
+        except FileNotFoundError:
+            return
+    check_resume_config(run_dir, read_checkpoint(path)["config"],
+                        hint="Its models were trained as the checkpoint says: undo the edit, and evaluate under "
+                             "other settings with --set")
+
+
 def load_run(run_dir: str | Path, overrides: Sequence[str] = ()):
     """A trained run folder's (config, agents): its models for the learned resources and its fixed
     policies for the others. ``overrides`` change the simulator (e.g. ``scenario.num_mus=35``).
@@ -142,10 +163,20 @@ def load_run(run_dir: str | Path, overrides: Sequence[str] = ()):
     if not (run_dir / "config.yaml").exists():
         raise FileNotFoundError(f"{run_dir} has no config.yaml: is it a run folder of train.py?")
     cfg = run_config_from_dict(read_yaml(run_dir / "config.yaml"))
+    _check_config_is_what_ran(run_dir, cfg)
     if overrides:
         from agents.config import validate_run
 
+        trained = cfg
         cfg = validate_run(apply_overrides(cfg, parse_overrides(list(overrides))))
+        for spec in agent_specs(trained):
+            if spec.learnable and (views.observation_space(cfg.params) != views.observation_space(trained.params)
+                                   or views.action_space(cfg.params, spec.resources)
+                                   != views.action_space(trained.params, spec.resources)):
+                raise ConfigError(f"{run_dir}: under {' '.join(overrides)} the agents would observe or act on other "
+                                  f"shapes than they were trained on (agent {spec.name}); the models fit only settings "
+                                  "with the same number of UAVs and MU slots (scenario.num_uavs, "
+                                  "scenario.max_mus_per_uav) and the same observation and action maps")
     agents = []
     specs = agent_specs(cfg)
     if any(spec.learnable for spec in specs):

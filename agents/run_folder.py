@@ -98,8 +98,11 @@ def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def check_resume_config(run_dir: Path, checkpoint_config: Mapping[str, Any]) -> None:
-    """Refuse to resume when ``run_dir/config.yaml`` no longer describes the run the checkpoint continues."""
+RESUME_HINT = "A resume continues the run as it ran: undo the edit, or start a new run with --set"
+
+
+def check_resume_config(run_dir: Path, checkpoint_config: Mapping[str, Any], hint: str = RESUME_HINT) -> None:
+    """Refuse (naming the keys) when ``run_dir/config.yaml`` no longer describes the run the checkpoint holds."""
     from agents.config import run_config_from_dict
 
     path = run_dir / "config.yaml"
@@ -111,5 +114,4 @@ def check_resume_config(run_dir: Path, checkpoint_config: Mapping[str, Any]) -> 
     if differ:
         shown = ", ".join(f"{k} ({ran.get(k)!r} in the checkpoint, {on_disk.get(k)!r} in config.yaml)" for k in differ[:6])
         more = f" and {len(differ) - 6} more" if len(differ) > 6 else ""
-        raise ConfigError(f"{path} was edited after the run started: {shown}{more}. A resume continues the run "
-                          "as it ran: undo the edit, or start a new run with --set")
+        raise ConfigError(f"{path} was edited after the run started: {shown}{more}. {hint}")

@@ -82,6 +82,9 @@ actions:
 observation:
   motion: true                # + MUs' centroid relative to the UAV and its last velocity   ours
 
+checks:
+  unbounded: []               # keys allowed outside their plausible range (thz_uav.params.PLAUSIBLE)   ours
+
 # ----- training run (agents/config.py documents every key) -----
 seed: 0                       # the one seed: simulator episodes, models, torch and numpy
 

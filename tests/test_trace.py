@@ -124,7 +124,7 @@ def test_config_round_trips(trace):
     with open(out / "config.yaml", encoding="utf-8") as fh:
         data = yaml.safe_load(fh)
     assert list(data) == ["scenario", "channel", "compute", "uav", "objective", "reward", "actions",
-                          "observation"]  # sort_keys=False
+                          "observation", "checks"]  # sort_keys=False
     assert from_dict(Params, data) == params
     assert read_params(out) == params
 

@@ -99,11 +99,23 @@ class MecUavEnv(gym.Env):
 
     def step(self, action):
         V = self.params.scenario.num_uavs
-        action = np.asarray(action, dtype=np.float64).reshape(1, V, self._per_uav_actions)
+        action = _finite_action(action, "action").reshape(1, V, self._per_uav_actions)
         blocks = views.split_action(action, views.RESOURCES, self.params)
         result = self.core.step(views.physical_actions(self.core, blocks))
         reward = self.rewards(result, blocks)[0]["network"]
         return self._obs(), float(reward.sum()), False, bool(result.truncated), slot_info(result, self.params)
+
+
+def _finite_action(action, name: str) -> np.ndarray:
+    """The action as float64; a NaN or infinite entry is the caller's bug, refused here with its position
+    (the core itself maps non-finite actions to 0 for its internal callers, see :mod:`thz_uav.core`)."""
+    arr = np.asarray(action, dtype=np.float64)
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        where = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ValueError(f"{name} has a non-finite entry ({arr[where]} at index {where}); actions must be finite "
+                         "numbers (a NaN usually means the policy diverged)")
+    return arr
 
 
 def _agent_name(v: int, resource: str) -> str:
@@ -167,7 +179,7 @@ class MecUavParallelEnv(ParallelEnv):
             for v in range(V):
                 name = _agent_name(v, r)
                 if name in actions:
-                    block[0, v] = np.asarray(actions[name], dtype=np.float64).reshape(size)
+                    block[0, v] = _finite_action(actions[name], f"actions['{name}']").reshape(size)
                 else:
                     block[0, v] = -1.0 if r != "move" else 0.0  # an absent agent allocates nothing, hovers
             blocks[r] = block

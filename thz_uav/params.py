@@ -235,6 +235,15 @@ class ActionParams:
 
 
 @dataclass(frozen=True)
+class ChecksParams:
+    """Sanity bounds of the configuration (see :data:`PLAUSIBLE`)."""
+
+    unbounded: tuple[str, ...] = ()
+    """Keys allowed outside their plausible range (e.g. ``[channel.gain_ref_db]``): an explicit opt-in for a
+    study that needs an extreme value; every other field must lie in its range of :data:`PLAUSIBLE`."""
+
+
+@dataclass(frozen=True)
 class Params:
     """Everything the simulator needs; one section per group."""
 
@@ -246,6 +255,7 @@ class Params:
     reward: RewardParams = field(default_factory=RewardParams)
     actions: ActionParams = field(default_factory=ActionParams)
     observation: ObservationParams = field(default_factory=ObservationParams)
+    checks: ChecksParams = field(default_factory=ChecksParams)
 
     def replace(self, **overrides: Any) -> "Params":
         """Copy with dotted overrides, validated: ``p.replace(**{"scenario.num_mus": 20})``."""
@@ -400,6 +410,38 @@ def max_mus_any_uav(scenario: ScenarioParams) -> int:
     return scenario.num_mus
 
 
+PLAUSIBLE: dict[str, tuple[float, float]] = {
+    "scenario.num_uavs": (1, 64), "scenario.num_mus": (1, 10_000), "scenario.max_mus_per_uav": (1, 1024),
+    "scenario.num_slots": (1, 100_000), "scenario.slot_s": (1e-3, 3600.0), "scenario.area_side_m": (1.0, 1e5),
+    "scenario.altitude_m": (1.0, 1e4), "scenario.cluster_std_m": (0.0, 1e5), "scenario.mu_speed_mps": (0.0, 100.0),
+    "scenario.task_bits_min": (1.0, 1e13), "scenario.task_bits_max": (1.0, 1e13),
+    "channel.bandwidth_ul_hz": (1e3, 1e13), "channel.bandwidth_dl_hz": (1e3, 1e13),
+    "channel.noise_dbm_per_hz": (-230.0, -100.0), "channel.gain_ref_db": (-200.0, 60.0),
+    "channel.absorption_per_m": (0.0, 10.0), "channel.power_ul_w": (1e-6, 100.0), "channel.power_dl_max_w": (1e-6, 1e3),
+    "channel.rate_min_bps": (0.0, 1e13), "channel.rate_floor_bps": (1.0, 1e13),
+    "compute.cycles_per_bit_mu": (1e-3, 1e4), "compute.cycles_per_bit_uav": (1e-3, 1e4),
+    "compute.cpu_min_hz": (1e3, 1e12), "compute.cpu_mu_max_hz": (1e3, 1e12), "compute.cpu_uav_max_hz": (1e3, 1e13),
+    "compute.capacitance_mu": (1e-35, 1e-20), "compute.capacitance_uav": (1e-35, 1e-20),
+    "uav.speed_max_mps": (0.1, 200.0), "uav.separation_min_m": (0.0, 1e4), "uav.blade_power_w": (0.0, 1e5),
+    "uav.induced_power_w": (0.0, 1e5), "uav.tip_speed_mps": (1.0, 1e3), "uav.induced_velocity_mps": (1e-2, 100.0),
+    "uav.fuselage_drag_ratio": (0.0, 10.0), "uav.air_density_kg_per_m3": (1e-2, 10.0), "uav.rotor_solidity": (1e-3, 1.0),
+    "uav.rotor_area_m2": (1e-3, 1e3), "uav.fixed_wing_c1": (0.0, 1e3), "uav.fixed_wing_c2": (0.0, 1e8),
+    "uav.speed_floor_mps": (1e-3, 100.0), "uav.accel_max_mps2": (0.0, 1e3),
+    "reward.cost_scale": (1e-6, 1e9), "reward.zeta_ul": (0.0, 1e9), "reward.zeta_dl": (0.0, 1e9),
+    "reward.nu_per_w": (0.0, 1e9), "reward.xi": (0.0, 1e9), "actions.softmax_scale": (1e-3, 100.0),
+}
+"""Plausible range of every physical field (SI units, inclusive), wide enough for any study we know of and
+narrow enough that nothing overflows: outside it a value is refused unless its key is in
+``checks.unbounded``."""
+
+
+def _lookup(params: Any, key: str) -> Any:
+    value = params
+    for part in key.split("."):
+        value = getattr(value, part)
+    return value
+
+
 def validate(params: Params) -> Params:
     """Check a :class:`Params` before anything runs; return it unchanged or raise :class:`ConfigError`."""
     s, ch, c, u, o, r = params.scenario, params.channel, params.compute, params.uav, params.objective, params.reward
@@ -436,6 +478,13 @@ def validate(params: Params) -> Params:
         _require(math.isfinite(value) and value >= 0, key, f"must be ≥ 0 and finite, got {value}")
     for key, value in {"channel.noise_dbm_per_hz": ch.noise_dbm_per_hz, "channel.gain_ref_db": ch.gain_ref_db}.items():
         _require(math.isfinite(value), key, f"must be finite, got {value}")
+    unknown = [k for k in params.checks.unbounded if k not in PLAUSIBLE]
+    _require(not unknown, "checks.unbounded", f"{unknown} have no plausible range; choose from {', '.join(PLAUSIBLE)}")
+    for key, (lo, hi) in PLAUSIBLE.items():
+        value = _lookup(params, key)
+        _require(key in params.checks.unbounded or lo <= value <= hi, key,
+                 f"{value:g} is outside its plausible range [{lo:g}, {hi:g}]; if you mean it, also set "
+                 f"checks.unbounded=[{key}]")
     choices = {
         "scenario.placement": (s.placement, ("clusters", "uniform")),
         "scenario.association": (s.association, ("cluster", "nearest")),
@@ -502,9 +551,38 @@ def preset_path(name_or_path: str | Path) -> Path:
     return candidate
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a key given twice in one mapping (YAML's last-wins hides typos)."""
+
+
+def _unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(None, None, f"key '{key}' is given twice", key_node.start_mark)
+        seen.add(key)
+    return loader.construct_mapping(node, deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
+
+
 def read_yaml(path: str | Path) -> dict:
-    with open(path, encoding="utf-8") as fh:
-        data = yaml.safe_load(fh) or {}
+    """A config file as a dict: plain YAML only (no tags), each key once; any problem is a ConfigError."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = yaml.load(fh, Loader=_UniqueKeyLoader) or {}
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a text file in UTF-8 (byte {exc.start}); a config is a YAML text file") from None
+    except yaml.YAMLError as exc:
+        where = getattr(exc, "problem_mark", None)
+        line = f" at line {where.line + 1}, column {where.column + 1}" if where is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(f"{path}: invalid YAML{line}: {problem} (indent with spaces, close every bracket; "
+                          "no !tags)") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read it ({exc.strerror or exc})") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping of sections at the top level")
     return data

@@ -1,6 +1,6 @@
 """The run configuration: simulator parameters, training hyperparameters, evaluation, one seed.
 
-A preset YAML (``configs/paper.yaml``) holds every section; ``key=value`` overrides use dotted keys
+A preset YAML (``thz_uav/configs/paper.yaml``) holds every section; ``key=value`` overrides use dotted keys
 (``train.total_steps=20000``, ``channel.absorption_per_m=0.01``). Hyperparameters default to the
 authors' ML-Agents settings (Table II and their trainer file) where they are known.
 """

@@ -91,11 +91,14 @@ def load_normalizer(path) -> ObsNormalizer:
     """Read ``models/obs_normalizer.pt`` written by :func:`save_normalizer` (verified, data only)."""
     from pathlib import Path
 
-    from agents.safe_io import UnsafeFileError, read_file
+    from agents.safe_io import MAGIC, UnsafeFileError, read_file, read_legacy_file
 
     if not Path(path).exists():
         raise FileNotFoundError(f"{path} is missing: did the run finish? (python train.py --resume {Path(path).parent.parent})")
-    state = read_file(path)
+    with open(path, "rb") as fh:
+        verified = fh.read(len(MAGIC)) == MAGIC
+    # run folders of versions before the data format hold a plain torch.save of numpy arrays: read as data
+    state = read_file(path) if verified else read_legacy_file(path)
     try:
         normalizer = ObsNormalizer(state["uav"][0].shape[0], state["mu"][0].shape[0])
         normalizer.load_state_dict(state)

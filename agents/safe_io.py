@@ -117,6 +117,30 @@ def read_file(path: str | Path) -> Any:
     return from_bytes(path.read_bytes(), str(path))
 
 
+def _numpy_globals() -> list:
+    """What a pickle of numpy arrays and scalars needs, under both module spellings of numpy 1 and 2; each
+    entry only builds an array, a dtype or a scalar."""
+    core = getattr(np, "_core", None) or np.core
+    out = []
+    for module in ("numpy.core.multiarray", "numpy._core.multiarray"):
+        out += [(core.multiarray._reconstruct, f"{module}._reconstruct"), (core.multiarray.scalar, f"{module}.scalar")]
+    out += [np.ndarray, np.dtype]
+    out += [type(np.dtype(t)) for t in ("float64", "float32", "float16", "int64", "int32", "int16", "int8",
+                                        "uint64", "uint32", "uint16", "uint8", "bool")]
+    return out
+
+
+def read_legacy_file(path: str | Path) -> Any:
+    """A file of an older thz-uav (a plain ``torch.save``, no digest), read with ``weights_only=True`` and numpy
+    arrays allowed: data still, never code (anything else is refused), but unverified."""
+    try:
+        with torch.serialization.safe_globals(_numpy_globals()):
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001
+        raise UnsafeFileError(f"{path} holds something other than tensors, numpy arrays and plain data; refused "
+                              f"({type(exc).__name__}: {str(exc).splitlines()[0][:200]})") from None
+
+
 def read_policy_weights(zip_path: str | Path) -> dict[str, torch.Tensor]:
     """The policy state dict of an SB3 model zip, read as tensors only (its ``data`` entry is ignored)."""
     zip_path = Path(zip_path)

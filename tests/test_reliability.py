@@ -86,7 +86,7 @@ def test_crafted_normaliser_is_refused_and_never_runs(tmp_path, finished_run, ca
     marker = tmp_path / "pwned"
     (run / "models" / "obs_normalizer.pt").write_bytes(_pickled(marker))
     assert evaluate.main([str(run), "--episodes", "1", "--out", str(tmp_path / "ev"), "--baselines"]) != 0
-    assert "not a thz-uav data file" in capsys.readouterr().err
+    assert "holds something other than tensors, numpy arrays and plain data; refused" in capsys.readouterr().err
     assert not marker.exists()
 
 
@@ -268,3 +268,16 @@ def test_sigterm_writes_a_checkpoint_like_ctrl_c(tmp_path):
     assert proc.returncode == 130, err
     assert "SIGTERM: writing a checkpoint" in err and "continue with: python train.py --resume" in out
     assert read_file(sorted((run / "checkpoints").glob("checkpoint_*.pt"))[-1])["num_timesteps"] > 0
+
+
+def test_legacy_normaliser_of_older_run_folders_still_loads(tmp_path):
+    """Run folders of versions before the data format hold a plain torch.save of numpy arrays: read as data."""
+    import numpy as np
+
+    from agents.normalize import ObsNormalizer, load_normalizer
+
+    n = ObsNormalizer(4, 3)
+    n.update({"uav": np.ones((5, 4)), "mus": np.ones((5, 2, 3)), "mu_mask": np.ones((5, 2))})
+    torch.save(n.state_dict(), tmp_path / "obs_normalizer.pt")  # how older versions wrote it
+    back = load_normalizer(tmp_path / "obs_normalizer.pt")
+    assert np.array_equal(back.uav_rms.mean, n.uav_rms.mean) and back.uav_rms.count == n.uav_rms.count

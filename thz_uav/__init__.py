@@ -2,7 +2,7 @@
 
 The simulator is independent of any learning library. Entry points:
 
-- :func:`thz_uav.params.load_params` — presets (``configs/*.yaml``) with ``key=value`` overrides;
+- :func:`thz_uav.params.load_params` — presets (``thz_uav/configs/*.yaml``, package data) with ``key=value`` overrides;
 - :class:`thz_uav.core.SimCore` — K scenarios advanced one slot at a time;
 - :mod:`thz_uav.views` — per-resource-agent observations, actions and rewards;
 - ``gymnasium.make("thz_uav/MecUav-v0")`` and :func:`thz_uav.envs.parallel_env` (PettingZoo).

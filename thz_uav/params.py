@@ -4,13 +4,14 @@ Every physical value is in SI units and its unit is in its name (``_m``, ``_hz``
 ``_s``, ``_j``...). Dimensionless values say so in their docstring. Derived quantities are properties,
 never stored, so they cannot go stale when a field is overridden.
 
-A preset is a YAML file with one section per dataclass below (``configs/paper.yaml``). Load it with
+A preset is a YAML file with one section per dataclass below (``thz_uav/configs/paper.yaml``). Load it with
 :func:`load_params`, which applies dotted overrides such as ``channel.absorption_per_m=0.01`` and
 validates the result before anything runs. Every error names the field and the fix.
 """
 from __future__ import annotations
 
 import dataclasses
+import importlib.resources
 import difflib
 import math
 import typing
@@ -529,8 +530,9 @@ def validate(params: Params) -> Params:
 # Presets
 # ---------------------------------------------------------------------------------------------
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
-"""Where the shipped presets live (``configs/`` beside the package)."""
+CONFIG_DIR = Path(str(importlib.resources.files("thz_uav") / "configs"))
+"""Where the shipped presets live: ``thz_uav/configs/``, package data, so that every kind of install (editable,
+wheel, sdist) finds them."""
 
 
 RUN_SECTIONS = ("seed", "train", "eval")
@@ -538,7 +540,7 @@ RUN_SECTIONS = ("seed", "train", "eval")
 
 
 def preset_path(name_or_path: str | Path) -> Path:
-    """``"paper"`` -> ``configs/paper.yaml``; a path is returned as is (it must exist)."""
+    """``"paper"`` -> ``thz_uav/configs/paper.yaml``; a path is returned as is (it must exist)."""
     path = Path(name_or_path)
     if path.suffix in (".yaml", ".yml"):
         if not path.exists():

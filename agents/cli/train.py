@@ -1,0 +1,215 @@
+"""Train RMAPPO (or another algorithm) on a preset, log to TensorBoard, checkpoint, evaluate.
+
+    python train.py                                   # RMAPPO on the paper preset, seed 0
+    python train.py --algo gmappo --seed 1
+    python train.py --algo fixed_alpha --alpha 0.3
+    python train.py --algo rmappo_opt                 # hybrid: α and trajectory learned, shares/powers solved
+    python train.py --set train.total_steps=20000 --set reward.basis=delta
+    python train.py --resume runs/rmappo__s0__20261214-170000  # continue an interrupted run
+
+The run folder (default ``runs/{algo}__s{seed}__{time}``) receives ``config.yaml`` (everything
+resolved), ``tb/`` (TensorBoard: ``tensorboard --logdir runs``), ``checkpoints/``, ``models/<agent>.zip``,
+``history.csv`` (one row per training episode: each agent's reward and penalty, the network's utility,
+energy, delay, QoS and violation rates) and ``eval/`` (``summary.json`` and per-slot traces of the final
+policies). Ctrl-C writes a checkpoint and exits; ``--resume`` continues the same run to its budget.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import torch
+import yaml
+
+from agents.config import ALGOS, load_run_config
+from agents.coordinator import Coordinator, latest_checkpoint, read_checkpoint, remove_stale_temp_files
+from agents.evaluation import evaluate_coordinator
+from agents.run_folder import RunLock, check_resume_config, prepare_fresh
+from agents.safe_io import UnsafeFileError
+from thz_uav.params import ConfigError
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--config", default="paper", help="preset name (thz_uav/configs/) or a YAML file (default: paper)")
+    parser.add_argument("--algo", choices=ALGOS, help="algorithm (default: the preset's train.algo, rmappo)")
+    parser.add_argument("--alpha", type=float, help="α of --algo fixed_alpha")
+    parser.add_argument("--seed", type=int, help="the run's seed (default: the preset's, 0)")
+    parser.add_argument("--total-steps", type=int, help="training budget in transitions (default 200000)")
+    parser.add_argument("--run-dir", type=Path, help="output folder (default runs/{algo}__s{seed}__{time})")
+    parser.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its newest checkpoint")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a config key, e.g. --set channel.absorption_per_m=0.01 (repeatable)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar (one line per update instead)")
+    parser.add_argument("--workers", type=int, default=default_workers(),
+                        help="threads for the models' PPO updates; the results do not depend on it (default: the "
+                             f"CPUs this process may use, at most 2: {default_workers()}; give 1 per job when "
+                             "several runs share the machine)")
+    return parser.parse_args(argv)
+
+
+def default_workers() -> int:
+    """The CPUs this process may run on (its affinity), at most 2: five models keep two busy."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(2, cpus))
+
+
+def build(args: argparse.Namespace) -> tuple[Coordinator, Path, RunLock]:
+    """A fresh coordinator and its run folder, or the resumed one; the folder stays locked by this process."""
+    if args.resume is not None:
+        if args.algo or args.alpha is not None or args.seed is not None or args.set or args.config != "paper":
+            raise ConfigError("--resume continues a run with its own config.yaml; only --total-steps may be given with it")
+        run_dir = args.resume
+        if not (run_dir / "checkpoints").is_dir():
+            raise ConfigError(f"--resume {run_dir}: no checkpoints/ folder there; is it a run folder of train.py?")
+        lock = RunLock(run_dir).acquire()
+        try:
+            remove_stale_temp_files(run_dir / "checkpoints")
+            with warnings.catch_warnings(record=True) as skipped:
+                warnings.simplefilter("always")
+                path = latest_checkpoint(run_dir / "checkpoints")
+            for w in skipped:
+                print(f"warning: {w.message}", file=sys.stderr)
+            check_resume_config(run_dir, read_checkpoint(path)["config"])
+            coordinator = Coordinator.from_checkpoint(path, run_dir=run_dir, workers=args.workers)
+        except BaseException:
+            lock.release()
+            raise
+        print(f"resuming {run_dir} from {path.name} at {coordinator.num_timesteps} steps")
+        return coordinator, run_dir, lock
+    overrides = list(args.set)
+    if args.algo:
+        overrides.append(f"train.algo={args.algo}")
+    if args.alpha is not None:
+        overrides.append(f"train.fixed_alpha={args.alpha}")
+    if args.seed is not None:
+        overrides.append(f"seed={args.seed}")
+    if args.total_steps is not None:
+        overrides.append(f"train.total_steps={args.total_steps}")
+    cfg = load_run_config(args.config, overrides)
+    if args.alpha is not None and cfg.train.algo != "fixed_alpha":
+        raise ConfigError("--alpha only applies to --algo fixed_alpha")
+    run_dir = args.run_dir or Path("runs") / f"{cfg.train.algo}__s{cfg.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        lock = RunLock(run_dir).acquire()
+    except OSError as exc:
+        raise ConfigError(f"--run-dir {run_dir}: cannot write a run folder there ({exc.strerror or exc})") from None
+    try:
+        purge_old_events = prepare_fresh(run_dir)
+        (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+        coordinator = Coordinator(cfg, run_dir=run_dir, workers=args.workers,
+                                  _purge_step=0 if purge_old_events else None)
+    except BaseException:
+        lock.release()
+        raise
+    return coordinator, run_dir, lock
+
+
+class Progress:
+    """tqdm bar with steps, steps/s, ETA and the latest episodes' mean utility per slot."""
+
+    def __init__(self, total: int, initial: int, enabled: bool):
+        self.enabled = enabled
+        self.last_episode = 0
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, unit="step", dynamic_ncols=True, smoothing=0.05)
+        self.done = initial
+        self.start = time.perf_counter()
+
+    def __call__(self, coordinator: Coordinator) -> None:
+        if self.bar is not None:
+            self.bar.update(coordinator.num_timesteps - self.done)
+        self.done = coordinator.num_timesteps
+        if coordinator.history and coordinator.episodes_done != self.last_episode:
+            self.last_episode = coordinator.episodes_done
+            row = coordinator.history[-1]
+            text = f"ep {row['episode']} utility {row['utility']:.2f} qos_ul {row['qos_ul']:.2f}"
+            if self.bar is not None:
+                self.bar.set_postfix_str(text)
+            else:
+                rate = self.done / max(time.perf_counter() - self.start, 1e-9)
+                print(f"{self.done} steps ({rate:.0f}/s): {text}", flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    torch.set_num_threads(1)
+    if args.workers < 1:
+        print(f"error: --workers must be ≥ 1, got {args.workers}", file=sys.stderr)
+        return 2
+    try:
+        coordinator, run_dir, lock = build(args)
+    except (ConfigError, FileNotFoundError, UnsafeFileError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        return run(args, coordinator, run_dir)
+    finally:
+        lock.release()
+
+
+def run(args: argparse.Namespace, coordinator: Coordinator, run_dir: Path) -> int:
+    """Train (to the budget or a signal), save, evaluate; the exit code."""
+    cfg = coordinator.cfg
+    total = args.total_steps or cfg.train.total_steps
+    target = coordinator.target_steps(total) if coordinator.models else 0
+    learners = ", ".join(coordinator.models) or "none (fixed policies)"
+    print(f"{cfg.train.algo}: {target} steps, K = {cfg.train.num_scenarios} scenarios × V = {cfg.scenario.num_uavs} "
+          f"UAVs, learners: {learners}\nrun folder: {run_dir}  (tensorboard --logdir {run_dir.parent})")
+
+    def on_signal(signum, frame):
+        print(f"\n{signal.Signals(signum).name}: writing a checkpoint at the end of this tick…", file=sys.stderr)
+        coordinator.request_stop()
+
+    # Ctrl-C and a batch scheduler's SIGTERM alike: checkpoint, then exit
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    progress = Progress(target, coordinator.num_timesteps, enabled=not args.no_progress and sys.stderr.isatty())
+    try:
+        finished = coordinator.learn(total, on_tick=progress, checkpoint_dir=run_dir / "checkpoints") if coordinator.models else True
+    finally:
+        progress.close()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if coordinator.history:
+        import pandas as pd
+
+        pd.DataFrame(coordinator.history).to_csv(run_dir / "history.csv", index=False)
+    if not finished:
+        coordinator.close()
+        print(f"stopped at {coordinator.num_timesteps} steps; continue with: python train.py --resume {run_dir}")
+        return 130
+    if coordinator.models:
+        coordinator.save_checkpoint(run_dir / "checkpoints")
+        coordinator.save_models(run_dir / "models")
+    summary = evaluate_coordinator(coordinator, cfg.eval.episodes, cfg.eval.seed, out_dir=run_dir / "eval",
+                                   trace_episodes=cfg.eval.trace_episodes)
+    coordinator.close()
+    ours, fair = summary["policy"], summary["fairness_all"]
+    print(f"evaluation over {cfg.eval.episodes} episodes (seed {cfg.eval.seed}), per slot:")
+    for key, label in (("utility", "utility"), ("energy_j", "energy [J]"), ("delay_s", "delay [s]"),
+                       ("qos_ul", "UL QoS"), ("qos_dl", "DL QoS")):
+        print(f"  {label:<11} {cfg.train.algo}: {ours[key]['mean']:9.3f} ± {ours[key]['ci95']:.3f}   "
+              f"fairness_all: {fair[key]['mean']:9.3f} ± {fair[key]['ci95']:.3f}")
+    print(f"  cost reduction vs Fairness_All: {100 * summary['cost_reduction_vs_fairness_all']:.2f} %")
+    print(f"wrote {run_dir / 'eval' / 'summary.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

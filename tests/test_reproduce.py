@@ -36,6 +36,10 @@ def test_smoke_budget_end_to_end(smoke):
     assert (out / "tradeoff" / "tradeoff.csv").exists()
     pngs = list((out / "figures").glob("*.png"))
     assert len(pngs) >= 8 and all(p.stat().st_size > 0 for p in pngs)
+    import re
+
+    images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
+    assert len(images) >= 8 and all((out / image).is_file() for image in images), images  # no '.png.png' links
 
 
 def test_repeated_grid_skips_finished_jobs(smoke):

@@ -3,21 +3,12 @@
 Each tick, every agent acts for every (scenario, UAV) row, the core advances one slot, each learnable
 agent receives its own reward, and every ``n_steps`` ticks each PPO model is trained on its rollout.
 A learnable agent is an ordinary SB3 ``PPO`` whose ``env`` is a spaces-only ``VecEnv`` of K·V rows;
-this module fills its rollout buffer exactly as ``OnPolicyAlgorithm.collect_rollouts`` would:
-
-- the buffer stores ``_last_episode_starts`` (whether ``_last_obs`` began an episode), not the dones;
-- truncation (the N-slot limit) bootstraps, r ← r + γ V(terminal obs); termination never happens here;
-- the raw Gaussian action is stored, the clipped one is applied;
-- observations are fresh arrays every tick; models get distinct seeds derived from the run seed.
-
-This is the only module that touches SB3 internals (``rollout_buffer``, ``_last_obs``,
-``_last_episode_starts``, ``_update_current_progress_remaining``, ``train``); SB3 is pinned in setup.cfg
-and the loop is covered by determinism, resume and hand-checked bootstrapping tests.
+everything that touches SB3's internals (buffer writes, update preparation, model state) is in
+:mod:`agents.sb3_bridge`. Observations are fresh arrays every tick; models get distinct seeds derived
+from the run seed.
 """
 from __future__ import annotations
 
-import itertools
-import os
 import random
 import time
 from collections import defaultdict
@@ -29,10 +20,8 @@ import numpy as np
 import torch
 import yaml
 from stable_baselines3 import PPO
-from stable_baselines3.common.buffers import DictRolloutBuffer
 from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat
 from stable_baselines3.common.utils import obs_as_tensor, set_random_seed
-from stable_baselines3.common.vec_env import VecEnv
 from torch.utils.tensorboard import SummaryWriter
 
 from thz_uav import views
@@ -40,67 +29,14 @@ from thz_uav.core import SimCore
 from thz_uav.metrics import slot_metrics
 from thz_uav.rewards import RewardModel
 
+from agents import sb3_bridge as sb3
 from agents.algorithms import AgentSpec, agent_specs
-from agents.attention import MuAttentionExtractor, per_mu_policy_class
 from agents.config import RunConfig, run_config_from_dict, validate_run
 from agents.normalize import ObsNormalizer, RewardScaler, save_normalizer
 from agents.safe_io import UnsafeFileError, read_file, write_file
 
 CHECKPOINT_VERSION = 2
 """2: the verified data format of :mod:`agents.safe_io` (1 was a plain pickle, refused now)."""
-
-
-class SpacesOnlyVecEnv(VecEnv):
-    """A ``VecEnv`` that only carries spaces and the number of rows; the coordinator does the stepping."""
-
-    def __init__(self, num_envs: int, observation_space, action_space):
-        super().__init__(num_envs, observation_space, action_space)
-
-    def _refuse(self, *args, **kwargs):
-        raise RuntimeError("this VecEnv is stepped by agents.coordinator.Coordinator, not by model.learn()")
-
-    reset = step_async = step_wait = _refuse
-
-    def close(self) -> None:
-        pass
-
-    def get_attr(self, attr_name, indices=None):
-        return [None] * self.num_envs
-
-    def set_attr(self, attr_name, value, indices=None) -> None:
-        pass
-
-    def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
-        return [None] * self.num_envs
-
-    def env_is_wrapped(self, wrapper_class, indices=None):
-        return [False] * self.num_envs
-
-
-class PredrawnRolloutBuffer(DictRolloutBuffer):
-    """SB3's ``DictRolloutBuffer`` whose minibatch orders can be drawn ahead of ``PPO.train``.
-
-    SB3 draws each epoch's permutation from the global numpy RNG when ``train`` iterates ``get``. The
-    coordinator draws them with :meth:`draw` on its own thread, model after model, in exactly the order the
-    sequential updates would, so the models can then train on worker threads with the same result, bit for
-    bit, whatever the number of workers. ``get`` serves the drawn epochs first, then behaves as SB3's.
-    """
-
-    def reset(self) -> None:
-        super().reset()
-        self._drawn: list = []
-
-    def draw(self, batch_size: int, epochs: int) -> None:
-        for _ in range(epochs):
-            epoch = DictRolloutBuffer.get(self, batch_size)
-            first = next(epoch)  # SB3 draws the permutation (and flattens the buffer once) on the first batch
-            self._drawn.append(itertools.chain([first], epoch))
-
-    def get(self, batch_size: int | None = None):
-        if self._drawn:
-            yield from self._drawn.pop(0)
-        else:
-            yield from super().get(batch_size)
 
 
 def _derived_seeds(seed: int, count: int) -> list[int]:
@@ -125,35 +61,6 @@ def _tb_logger(folder: Path, purge_step: int | None) -> Logger:
         fmt.writer.close()
         fmt.writer = SummaryWriter(log_dir=str(folder), purge_step=purge_step)
     return Logger(str(folder), [fmt])
-
-
-def build_model(cfg: RunConfig, spec: AgentSpec, seed: int | None = None) -> PPO:
-    """The SB3 PPO model of one learnable agent, on a spaces-only VecEnv of the run's K·V rows. With
-    ``seed=None`` it leaves the global RNGs alone (for loading weights into it)."""
-    t, params = cfg.train, cfg.params
-    obs_space = views.observation_space(params)
-    action_space = views.action_space(params, spec.resources)
-    env = SpacesOnlyVecEnv(cfg.rows, obs_space, action_space)
-    hidden = [t.hidden_units] * spec.hidden_layers
-    lr = t.learning_rate
-    schedule: Callable[[float], float] | float = (lambda progress: lr * progress) if t.lr_schedule == "linear" else lr
-    per_mu = t.head == "per_mu" and len(spec.resources) == 1 and views.get_resource(spec.resources[0]).per_mu
-    policy = per_mu_policy_class() if per_mu else "MultiInputPolicy"
-    policy_kwargs = dict(
-        net_arch=dict(pi=[t.per_mu_hidden] * 2 if per_mu else hidden, vf=hidden), log_std_init=t.log_std_init,
-        features_extractor_class=MuAttentionExtractor,
-        features_extractor_kwargs=dict(embed_dim=t.embed_dim, num_heads=t.num_heads, pooling=t.pooling,
-                                       kernels=t.kernels))
-    if t.kernels == "fast":  # SB3's own Adam default is eps=1e-5, single-tensor; fused is the same update
-        policy_kwargs["optimizer_kwargs"] = dict(eps=1e-5, fused=True)
-    model = PPO(policy, env, learning_rate=schedule, n_steps=cfg.n_steps, batch_size=t.batch_size,
-                n_epochs=t.n_epochs, gamma=t.gamma, gae_lambda=t.gae_lambda, clip_range=t.clip_range,
-                ent_coef=t.ent_coef, vf_coef=t.vf_coef, max_grad_norm=t.max_grad_norm,
-                policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0)
-    # swapped in after construction, so that saved models name no class of ours (plain PPO.load works)
-    model.rollout_buffer = PredrawnRolloutBuffer(cfg.n_steps, obs_space, action_space, device=model.device,
-                                                 gamma=model.gamma, gae_lambda=model.gae_lambda, n_envs=cfg.rows)
-    return model
 
 
 class Coordinator:
@@ -220,8 +127,7 @@ class Coordinator:
         self.normalizer.update(self._raw_obs)
         last_obs = self.normalizer(self._raw_obs)
         for model in self.models.values():
-            model._last_obs = last_obs
-            model._last_episode_starts = np.ones(self.rows, dtype=bool)
+            sb3.reset_episode_starts(model, last_obs)
         self.reward_scalers = {name: RewardScaler(self.rows, cfg.train.gamma, enabled=cfg.train.normalize_reward)
                                for name in self.models}
         self._episode_rewards = {s.name: np.zeros(self.rows) for s in self.specs if s.learnable}
@@ -234,7 +140,7 @@ class Coordinator:
 
     # ------------------------------------------------------------------ models
     def _make_model(self, spec: AgentSpec, seed: int) -> PPO:
-        return build_model(self.cfg, spec, seed)
+        return sb3.build_model(self.cfg, spec, seed)
 
     # ------------------------------------------------------------------ acting
     def act(self, raw_obs: dict[str, np.ndarray], deterministic: bool = False,
@@ -263,7 +169,7 @@ class Coordinator:
         """One slot of every scenario: act, step the core, store each model's transition."""
         p = self.params
         # the models' _last_obs is this tick's observation, already normalised at the end of the last tick
-        last_obs = next(iter(self.models.values()))._last_obs if self.models else None
+        last_obs = sb3.last_obs(next(iter(self.models.values()))) if self.models else None
         blocks, rollout = self.act(self._raw_obs, norm_obs=last_obs)
         start = time.perf_counter()
         result = self.core.step(views.physical_actions(self.core, blocks, self.encoding_of))
@@ -282,9 +188,7 @@ class Coordinator:
         if truncated:
             terminal_obs = self.normalizer(views.rows(views.observe(self.core)))
             for name, model in self.models.items():
-                with torch.no_grad():
-                    terminal_value = model.policy.predict_values(obs_as_tensor(terminal_obs, model.device))
-                rewards[name] = rewards[name] + model.gamma * terminal_value.cpu().numpy().reshape(-1).astype(np.float32)
+                rewards[name] = rewards[name] + model.gamma * sb3.predict_values(model, terminal_obs)
             self._end_episode()
             self.core.reset()
             self.rewards.reset()
@@ -294,11 +198,7 @@ class Coordinator:
         new_obs = self.normalizer(self._raw_obs)
         dones = np.full(self.rows, truncated, dtype=bool)
         for name, model in self.models.items():
-            actions, values, log_probs = rollout[name]
-            model.rollout_buffer.add(model._last_obs, actions, rewards[name], model._last_episode_starts, values, log_probs)
-            model._last_obs = new_obs
-            model._last_episode_starts = dones
-            model.num_timesteps += self.rows
+            sb3.store_transition(model, rollout[name], rewards[name], new_obs, dones)
         self.num_timesteps += self.rows
 
     def _end_episode(self) -> None:
@@ -329,11 +229,7 @@ class Coordinator:
         # on this thread, model after model: values, advantages and each epoch's minibatch order (the global
         # numpy RNG draws of sequential SB3 updates, in their order); then the PPO updates, side by side
         for model in self.models.values():
-            with torch.no_grad():
-                last_values = model.policy.predict_values(obs_as_tensor(model._last_obs, model.device))
-            model.rollout_buffer.compute_returns_and_advantage(last_values=last_values, dones=model._last_episode_starts)
-            model._update_current_progress_remaining(model.num_timesteps, total_steps)
-            model.rollout_buffer.draw(model.batch_size, model.n_epochs)
+            sb3.prepare_update(model, total_steps)
         models = list(self.models.values())
         if self.workers > 1 and len(models) > 1:
             if self._pool is None:
@@ -349,8 +245,7 @@ class Coordinator:
                     if values:
                         model.logger.record(f"rollout/{key}", float(np.mean(values)))
                 model.logger.dump(step=self.num_timesteps)
-            model.rollout_buffer.reset()
-            model.policy.set_training_mode(False)
+            sb3.finish_update(model)
 
     @property
     def rollout_steps(self) -> int:
@@ -398,21 +293,7 @@ class Coordinator:
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
-        models = {}
-        for name, model in self.models.items():
-            buffer = {k: (v.copy() if isinstance(v, np.ndarray) else {kk: vv.copy() for kk, vv in v.items()})
-                      for k, v in vars(model.rollout_buffer).items()
-                      if isinstance(v, np.ndarray) or (isinstance(v, dict) and v
-                                                       and all(isinstance(x, np.ndarray) for x in v.values()))}
-            buffer.update(pos=model.rollout_buffer.pos, full=model.rollout_buffer.full,
-                          generator_ready=model.rollout_buffer.generator_ready)
-            models[name] = {
-                "policy": model.policy.state_dict(), "optimizer": model.policy.optimizer.state_dict(),
-                "num_timesteps": model.num_timesteps, "n_updates": model._n_updates,
-                "progress_remaining": model._current_progress_remaining,
-                "last_obs": {k: v.copy() for k, v in model._last_obs.items()},
-                "last_episode_starts": model._last_episode_starts.copy(), "buffer": buffer,
-            }
+        models = {name: sb3.model_state(model) for name, model in self.models.items()}
         fixed = {s.name: s.policy.rng.bit_generator.state for s in self.specs
                  if not s.learnable and hasattr(s.policy, "rng")}
         return {
@@ -447,14 +328,7 @@ class Coordinator:
         for name, scaler_state in state["reward_scalers"].items():
             self.reward_scalers[name].load_state_dict(scaler_state)
         for name, saved in state["models"].items():
-            model = self.models[name]
-            model.policy.load_state_dict(saved["policy"])
-            model.policy.optimizer.load_state_dict(saved["optimizer"])
-            model.num_timesteps, model._n_updates = saved["num_timesteps"], saved["n_updates"]
-            model._current_progress_remaining = saved["progress_remaining"]
-            model._last_obs, model._last_episode_starts = saved["last_obs"], saved["last_episode_starts"]
-            for key, value in saved["buffer"].items():
-                setattr(model.rollout_buffer, key, value)
+            sb3.load_model_state(self.models[name], saved)
         for spec in self.specs:
             if spec.name in state["fixed"]:
                 spec.policy.rng.bit_generator.state = state["fixed"][spec.name]

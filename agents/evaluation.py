@@ -153,7 +153,7 @@ def load_run(run_dir: str | Path, overrides: Sequence[str] = ()):
     model's weights are read from the ``policy.pth`` of its zip as tensors only (:mod:`agents.safe_io`) into
     a policy built from the config, so a run folder from anyone is safe to evaluate."""
     from agents.algorithms import agent_specs
-    from agents.coordinator import build_model
+    from agents.sb3_bridge import build_model
     from agents.safe_io import read_policy_weights
     from agents.config import run_config_from_dict
     from agents.normalize import load_normalizer
@@ -203,13 +203,19 @@ BASELINES = ("fairness_all", "fairness_all_orbit", "random", "optimization", "op
 orbit; random allocation; the optimisation reference flying the orbit (the yardstick) and hovering."""
 
 
+def optimization_agents(params: Params, trajectory: str = "orbit"):
+    """Agents of the optimisation reference (:mod:`thz_uav.reference`) for :func:`run_episodes` (``orbit``:
+    the flying reference; ``centroid``: the hovering one)."""
+    from thz_uav.reference import OptimizationReference
+
+    return [(views.RESOURCES, fixed_predict(OptimizationReference(params, trajectory=trajectory)))]
+
+
 def baseline_agents(name: str, params: Params, seed: int = 0):
     """Agents of a non-learning method of :data:`BASELINES`."""
     from thz_uav.baselines import fairness_all_orbit, random_allocation
 
     if name in ("optimization", "optimization_hover"):
-        from agents.optimization import optimization_agents
-
         return optimization_agents(params, trajectory="orbit" if name == "optimization" else "centroid")
     if name == "fairness_all":
         return [(views.RESOURCES, fixed_predict(fairness_all(params)))]

@@ -21,7 +21,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agents.evaluation import run_slots  # noqa: E402
-from agents.optimization import OptimizationReference, slot_cost  # noqa: E402
+from thz_uav.reference import OptimizationReference, slot_cost  # noqa: E402
 
 
 def main(argv=None) -> int:

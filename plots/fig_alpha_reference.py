@@ -28,7 +28,7 @@ def alpha_pairs(run_dir, episodes: int = 3, seed: int = 10_000) -> dict[str, np.
     import torch
 
     from agents.evaluation import run_slots
-    from agents.optimization import OptimizationReference
+    from thz_uav.reference import OptimizationReference
 
     torch.set_num_threads(1)
     out = {"distance_m": [], "alpha": [], "alpha_ref": []}

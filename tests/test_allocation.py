@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from agents.config import load_run_config
-from agents.optimization import slot_cost
+from thz_uav.reference import slot_cost
 from thz_uav import views
 from thz_uav.allocation import allocate_given_alpha
 from thz_uav.core import SimCore

@@ -253,7 +253,7 @@ def test_per_mu_head_is_permutation_equivariant_and_loads():
     from stable_baselines3 import PPO
 
     from agents.attention import MuAttentionExtractor, PerMuLinear, per_mu_policy_class
-    from agents.coordinator import SpacesOnlyVecEnv
+    from agents.sb3_bridge import SpacesOnlyVecEnv
 
     M, F = 5, 5
     obs_space = spaces.Dict({"uav": spaces.Box(-1, 1, (4,), dtype=np.float32),

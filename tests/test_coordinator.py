@@ -81,7 +81,7 @@ def test_predrawn_minibatches_are_sb3s_own():
     """Drawn ahead or drawn by SB3 inside ``get``: the same permutations, batches and global RNG after."""
     from stable_baselines3.common.buffers import DictRolloutBuffer
 
-    from agents.coordinator import PredrawnRolloutBuffer
+    from agents.sb3_bridge import PredrawnRolloutBuffer
 
     space, action_space = views.observation_space(tiny().params), views.action_space(tiny().params, ("alpha",))
     rng = np.random.default_rng(0)

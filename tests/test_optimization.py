@@ -1,4 +1,4 @@
-"""Optimisation reference (agents/optimization.py): exact slot cost, monotone BCD blocks, feasibility,
+"""Optimisation reference (thz_uav/reference.py): exact slot cost, monotone BCD blocks, feasibility,
 never worse than Fairness_All, convergence, block solvers against CVXPY / brute force, near-optimality."""
 import functools
 import itertools
@@ -6,7 +6,8 @@ import itertools
 import numpy as np
 import pytest
 
-from agents.optimization import (BLOCKS, OptimizationReference, optimization_agents, slot_cost, solve_powers,
+from agents.evaluation import optimization_agents
+from thz_uav.reference import (BLOCKS, OptimizationReference, slot_cost, solve_powers,
                                  solve_shares)
 from thz_uav import views
 from thz_uav.core import PhysicalActions, SimCore

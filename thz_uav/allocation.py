@@ -1,6 +1,6 @@
 r"""Exact per-UAV bandwidth and power allocation for given offloading decisions (convex subproblems).
 
-The share and power blocks of the optimisation reference (:mod:`agents.optimization`, whose docstring
+The share and power blocks of the optimisation reference (:mod:`thz_uav.reference`, whose docstring
 derives them) and :func:`allocate_given_alpha`, which the core uses under ``actions.allocation=optimal``
 (the hybrid ``rmappo_opt``: α and the trajectory learned, shares and powers solved each slot the way P1.1
 solves the CPU frequencies). Everything is vectorised over leading dimensions, MU slots last.

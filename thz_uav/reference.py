@@ -438,11 +438,3 @@ def _accept(st, cost, new, new_cost):
     """Per row, the new state where its cost is lower (the cost never increases)."""
     better = new_cost < cost
     return {k: np.where(better[:, None], new[k], st[k]) for k in st}, np.where(better, new_cost, cost)
-
-
-def optimization_agents(params: Params, trajectory: str = "orbit"):
-    """Agents of the optimisation reference for :func:`agents.evaluation.run_episodes` (``orbit``: the
-    flying reference; ``centroid``: the hovering one)."""
-    from agents.evaluation import fixed_predict
-
-    return [(views.RESOURCES, fixed_predict(OptimizationReference(params, trajectory=trajectory)))]

@@ -1,0 +1,182 @@
+"""Everything the coordinator needs of SB3's internals, in one place (SB3 is pinned in setup.cfg).
+
+The lockstep coordinator (:mod:`agents.coordinator`) fills each model's rollout buffer exactly as
+``OnPolicyAlgorithm.collect_rollouts`` would, then calls ``PPO.train``:
+
+- the buffer stores ``_last_episode_starts`` (whether ``_last_obs`` began an episode), not the dones;
+- truncation (the N-slot limit) bootstraps, r ← r + γ V(terminal obs); termination never happens here;
+- the raw Gaussian action is stored, the clipped one is applied.
+
+This module builds the models on a spaces-only ``VecEnv`` (:func:`build_model`), writes transitions
+(:func:`store_transition`), prepares and runs updates (:func:`prepare_update`, ``PPO.train``) and saves and
+restores a model's training state (:func:`model_state`, :func:`load_model_state`). The loop is covered by
+determinism, resume and hand-checked bootstrapping tests.
+"""
+from __future__ import annotations
+
+import itertools
+from typing import Any, Callable
+
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import DictRolloutBuffer
+from stable_baselines3.common.utils import obs_as_tensor
+from stable_baselines3.common.vec_env import VecEnv
+
+from thz_uav import views
+
+from agents.algorithms import AgentSpec
+from agents.attention import MuAttentionExtractor, per_mu_policy_class
+from agents.config import RunConfig
+
+
+class SpacesOnlyVecEnv(VecEnv):
+    """A ``VecEnv`` that only carries spaces and the number of rows; the coordinator does the stepping."""
+
+    def __init__(self, num_envs: int, observation_space, action_space):
+        super().__init__(num_envs, observation_space, action_space)
+
+    def _refuse(self, *args, **kwargs):
+        raise RuntimeError("this VecEnv is stepped by agents.coordinator.Coordinator, not by model.learn()")
+
+    reset = step_async = step_wait = _refuse
+
+    def close(self) -> None:
+        pass
+
+    def get_attr(self, attr_name, indices=None):
+        return [None] * self.num_envs
+
+    def set_attr(self, attr_name, value, indices=None) -> None:
+        pass
+
+    def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
+        return [None] * self.num_envs
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False] * self.num_envs
+
+
+class PredrawnRolloutBuffer(DictRolloutBuffer):
+    """SB3's ``DictRolloutBuffer`` whose minibatch orders can be drawn ahead of ``PPO.train``.
+
+    SB3 draws each epoch's permutation from the global numpy RNG when ``train`` iterates ``get``. The
+    coordinator draws them with :meth:`draw` on its own thread, model after model, in exactly the order the
+    sequential updates would, so the models can then train on worker threads with the same result, bit for
+    bit, whatever the number of workers. ``get`` serves the drawn epochs first, then behaves as SB3's.
+    """
+
+    def reset(self) -> None:
+        super().reset()
+        self._drawn: list = []
+
+    def draw(self, batch_size: int, epochs: int) -> None:
+        for _ in range(epochs):
+            epoch = DictRolloutBuffer.get(self, batch_size)
+            first = next(epoch)  # SB3 draws the permutation (and flattens the buffer once) on the first batch
+            self._drawn.append(itertools.chain([first], epoch))
+
+    def get(self, batch_size: int | None = None):
+        if self._drawn:
+            yield from self._drawn.pop(0)
+        else:
+            yield from super().get(batch_size)
+
+
+def build_model(cfg: RunConfig, spec: AgentSpec, seed: int | None = None) -> PPO:
+    """The SB3 PPO model of one learnable agent, on a spaces-only VecEnv of the run's K·V rows. With
+    ``seed=None`` it leaves the global RNGs alone (for loading weights into it)."""
+    t, params = cfg.train, cfg.params
+    obs_space = views.observation_space(params)
+    action_space = views.action_space(params, spec.resources)
+    env = SpacesOnlyVecEnv(cfg.rows, obs_space, action_space)
+    hidden = [t.hidden_units] * spec.hidden_layers
+    lr = t.learning_rate
+    schedule: Callable[[float], float] | float = (lambda progress: lr * progress) if t.lr_schedule == "linear" else lr
+    per_mu = t.head == "per_mu" and len(spec.resources) == 1 and views.get_resource(spec.resources[0]).per_mu
+    policy = per_mu_policy_class() if per_mu else "MultiInputPolicy"
+    policy_kwargs = dict(
+        net_arch=dict(pi=[t.per_mu_hidden] * 2 if per_mu else hidden, vf=hidden), log_std_init=t.log_std_init,
+        features_extractor_class=MuAttentionExtractor,
+        features_extractor_kwargs=dict(embed_dim=t.embed_dim, num_heads=t.num_heads, pooling=t.pooling,
+                                       kernels=t.kernels))
+    if t.kernels == "fast":  # SB3's own Adam default is eps=1e-5, single-tensor; fused is the same update
+        policy_kwargs["optimizer_kwargs"] = dict(eps=1e-5, fused=True)
+    model = PPO(policy, env, learning_rate=schedule, n_steps=cfg.n_steps, batch_size=t.batch_size,
+                n_epochs=t.n_epochs, gamma=t.gamma, gae_lambda=t.gae_lambda, clip_range=t.clip_range,
+                ent_coef=t.ent_coef, vf_coef=t.vf_coef, max_grad_norm=t.max_grad_norm,
+                policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0)
+    # swapped in after construction, so that saved models name no class of ours (plain PPO.load works)
+    model.rollout_buffer = PredrawnRolloutBuffer(cfg.n_steps, obs_space, action_space, device=model.device,
+                                                 gamma=model.gamma, gae_lambda=model.gae_lambda, n_envs=cfg.rows)
+    return model
+
+
+def predict_values(model: PPO, obs: dict[str, np.ndarray]) -> np.ndarray:
+    """V(obs) per row, float32 (no gradients)."""
+    with torch.no_grad():
+        return model.policy.predict_values(obs_as_tensor(obs, model.device)).cpu().numpy().reshape(-1).astype(np.float32)
+
+
+def reset_episode_starts(model: PPO, obs: dict[str, np.ndarray]) -> None:
+    """The model's next transition starts an episode at ``obs`` (every row)."""
+    model._last_obs = obs
+    model._last_episode_starts = np.ones(len(next(iter(obs.values()))), dtype=bool)
+
+
+def last_obs(model: PPO) -> dict[str, np.ndarray]:
+    """The observation the model acts on this tick (normalised, stored at the end of the last one)."""
+    return model._last_obs
+
+
+def store_transition(model: PPO, rollout, rewards: np.ndarray, new_obs: dict[str, np.ndarray],
+                     dones: np.ndarray) -> None:
+    """One tick's transition into the buffer, as ``collect_rollouts`` stores it; ``rollout`` is the
+    (raw actions, values, log-probs) of the policy's forward on ``last_obs(model)``."""
+    actions, values, log_probs = rollout
+    model.rollout_buffer.add(model._last_obs, actions, rewards, model._last_episode_starts, values, log_probs)
+    model._last_obs = new_obs
+    model._last_episode_starts = dones
+    model.num_timesteps += len(rewards)
+
+
+def prepare_update(model: PPO, total_steps: int) -> None:
+    """GAE on the finished rollout, the learning-rate progress, and the epochs' minibatch orders (drawn here,
+    on the caller's thread: see :class:`PredrawnRolloutBuffer`)."""
+    with torch.no_grad():
+        last_values = model.policy.predict_values(obs_as_tensor(model._last_obs, model.device))
+    model.rollout_buffer.compute_returns_and_advantage(last_values=last_values, dones=model._last_episode_starts)
+    model._update_current_progress_remaining(model.num_timesteps, total_steps)
+    model.rollout_buffer.draw(model.batch_size, model.n_epochs)
+
+
+def finish_update(model: PPO) -> None:
+    model.rollout_buffer.reset()
+    model.policy.set_training_mode(False)
+
+
+def model_state(model: PPO) -> dict[str, Any]:
+    """Everything of one model that a bit-identical resume needs (tensors, arrays, numbers)."""
+    buffer = {k: (v.copy() if isinstance(v, np.ndarray) else {kk: vv.copy() for kk, vv in v.items()})
+              for k, v in vars(model.rollout_buffer).items()
+              if isinstance(v, np.ndarray) or (isinstance(v, dict) and v and all(isinstance(x, np.ndarray) for x in v.values()))}
+    buffer.update(pos=model.rollout_buffer.pos, full=model.rollout_buffer.full,
+                  generator_ready=model.rollout_buffer.generator_ready)
+    return {
+        "policy": model.policy.state_dict(), "optimizer": model.policy.optimizer.state_dict(),
+        "num_timesteps": model.num_timesteps, "n_updates": model._n_updates,
+        "progress_remaining": model._current_progress_remaining,
+        "last_obs": {k: v.copy() for k, v in model._last_obs.items()},
+        "last_episode_starts": model._last_episode_starts.copy(), "buffer": buffer,
+    }
+
+
+def load_model_state(model: PPO, saved: dict[str, Any]) -> None:
+    model.policy.load_state_dict(saved["policy"])
+    model.policy.optimizer.load_state_dict(saved["optimizer"])
+    model.num_timesteps, model._n_updates = saved["num_timesteps"], saved["n_updates"]
+    model._current_progress_remaining = saved["progress_remaining"]
+    model._last_obs, model._last_episode_starts = saved["last_obs"], saved["last_episode_starts"]
+    for key, value in saved["buffer"].items():
+        setattr(model.rollout_buffer, key, value)

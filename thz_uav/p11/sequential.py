@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -43,10 +45,36 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
         return c
 
     a = act[rows]
-    cr = c_rem[rows]
-    na = n_act[rows]
+    start = _kkt_start(d_mec[rows], a, c_rem[rows], n_act[rows], compute, eta, c_free, tol)
+    cu_x = _kkt_newton(start, max_iter)
+    sub = np.where(a, np.maximum(start.unit * cu_x, cmin), c[rows])  # C_min exactly, whatever the rounding of unit
+    _project_budget(sub, mask[rows], cmin, cmax)
+    c[rows] = sub
+    return c
+
+
+@dataclass
+class _KktStart:
+    """The Newton iteration's start for the rows whose budget binds (see :func:`_kkt_start`)."""
+
+    rho0: np.ndarray
+    unit: float
+    roots: Callable
+    x_min: float
+    budget_x: np.ndarray
+    tol_x: float
+    lam: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    tangent_lo: np.ndarray
+
+
+def _kkt_start(d_mec, a, cr, na, compute: ComputeParams, eta: float, c_free: float, tol: float) -> _KktStart:
+    """The multiplier's start and bracket, and the roots' units, for rows [B, M] of D_mec with active mask ``a``,
+    budget left ``cr`` and active count ``na`` (the rows of :func:`_uav_cpu_hz` whose budget binds)."""
+    cmin, cmax = compute.cpu_min_hz, compute.cpu_uav_max_hz
     # σ_u = (β_v D_mec)^{1/2} in (cycles)^{1/2}, rooted factor by factor (no underflow); 1 on unused slots
-    sigma = math.sqrt(compute.cycles_per_bit_uav) * np.sqrt(np.where(a, d_mec[rows], 1.0))
+    sigma = math.sqrt(compute.cycles_per_bit_uav) * np.sqrt(np.where(a, d_mec, 1.0))
     # Initial s0: exact for the linear model Σ max(C_min, s k_u) = c_rem, k_u = ((1−η) w_u)^{1/2}, which
     # overestimates every c_u: s0 ≤ s* = λ*^{-1/2}.
     k = np.where(a, math.sqrt(1.0 - eta) * sigma, 0.0)
@@ -102,7 +130,13 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
             tangent_lo = 6.0 * eta * compute.capacitance_uav * (na * c_free - cr) / inv_w_norm
     else:
         tangent_lo = np.zeros_like(lam)
+    return _KktStart(rho0, unit, roots, x_min, budget_x, tol_x, lam, lo, hi, tangent_lo)
 
+
+def _kkt_newton(st: _KktStart, max_iter: int) -> np.ndarray:
+    """Safeguarded Newton in the multiplier from ``st``; max(x_u, C_min / unit) per row of the last evaluation."""
+    rho0, roots, x_min, budget_x, tol_x = st.rho0, st.roots, st.x_min, st.budget_x, st.tol_x
+    lam, lo, hi, tangent_lo = st.lam, st.lo, st.hi, st.tangent_lo
     # Rows leave the iteration as they converge (all computations are per row), so late iterations
     # only pay for the few rows still moving.
     # Each evaluation after the first starts Newton from the previous roots' tangent: ρ moves by the
@@ -140,10 +174,7 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
                 todo[keep], rho0[keep], budget_x[keep], lam[keep], lo[keep], hi[keep], tangent_lo[keep], inv_s_prev[keep])
             if warm is not None:
                 warm = (warm[0][keep], warm[1][keep])
-    sub = np.where(a, np.maximum(unit * cu_x, cmin), c[rows])  # C_min exactly, whatever the rounding of unit
-    _project_budget(sub, mask[rows], cmin, cmax)
-    c[rows] = sub
-    return c
+    return cu_x
 
 
 def solve_p11_exact(bits_local, bits_offload, mask, compute: ComputeParams, eta: float,

@@ -16,7 +16,8 @@ algorithm             agents
 
 To swap in an agent of your own, build the list yourself: an :class:`AgentSpec` with ``policy`` set to
 any object with ``predict(obs_rows) -> (actions, state)`` (see :mod:`thz_uav.baselines`) is stepped in
-lockstep with the learned ones.
+lockstep with the learned ones. A model trained alone on ``gymnasium.make("thz_uav/MecUavResource-v0",
+resource=...)`` plugs in as ``AgentSpec(name, (resource,), policy=model, learned_encoding=True)``.
 """
 from __future__ import annotations
 
@@ -42,6 +43,9 @@ class AgentSpec:
     """A fixed policy (``predict(obs_rows)``); ``None`` means a learnable SB3 PPO model."""
     hidden_layers: int = 2
     """Hidden layers of its policy and value networks (learnable agents)."""
+    learned_encoding: bool = False
+    """A fixed ``policy`` whose actions are in the learned agents' maps (e.g. an SB3 model trained alone on
+    ``thz_uav/MecUavResource-v0``), not the ``linear`` encoding of :mod:`thz_uav.baselines`."""
 
     @property
     def learnable(self) -> bool:

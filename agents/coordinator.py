@@ -92,7 +92,8 @@ class Coordinator:
         self.n_steps = cfg.n_steps
         self.core = SimCore(self.params, cfg.train.num_scenarios)
         # how each resource's block is read: the configured maps for learned agents, linear for fixed policies
-        self.encoding_of = {r: views.encoding(r, self.params, spec.learnable) for spec in self.specs for r in spec.resources}
+        self.encoding_of = {r: views.encoding(r, self.params, spec.learnable or spec.learned_encoding)
+                            for spec in self.specs for r in spec.resources}
         self.rewards = RewardModel(self.params, {s.name: s.resources for s in self.specs if s.learnable})
         self.obs_space = views.observation_space(self.params)
         self.normalizer = ObsNormalizer(self.obs_space["uav"].shape[0], self.obs_space["mus"].shape[1],
@@ -103,7 +104,7 @@ class Coordinator:
         for spec, seed in zip(self.specs, seeds):
             if spec.learnable:
                 self.models[spec.name] = self._make_model(spec, seed)
-            elif hasattr(spec.policy, "seed"):
+            elif callable(getattr(spec.policy, "seed", None)):  # a baseline's own RNG (an SB3 model's .seed is an int)
                 spec.policy.seed(seed)
         set_random_seed(seeds[-1])  # global torch/numpy/random state of the run, after the models' own seeding
         self._rng_state = _global_rng_state()  # swapped in while learning, so two coordinators never share it

@@ -261,7 +261,7 @@ def evaluate_coordinator(coordinator, episodes: int, seed: int, out_dir: str | P
         if spec.learnable:
             agents.append((spec.resources, model_predict(coordinator.models[spec.name], coordinator.normalizer), True))
         else:
-            agents.append((spec.resources, fixed_predict(spec.policy)))
+            agents.append((spec.resources, fixed_predict(spec.policy), spec.learned_encoding))
     out_dir = Path(out_dir) if out_dir is not None else None
     learned = run_episodes(params, agents, episodes, seed, trace_dir=out_dir, trace_episodes=trace_episodes)
     baseline = run_episodes(params, [(views.RESOURCES, fixed_predict(fairness_all(params)))], episodes, seed)

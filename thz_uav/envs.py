@@ -213,3 +213,78 @@ class MecUavParallelEnv(ParallelEnv):
 def parallel_env(**kwargs) -> MecUavParallelEnv:
     """PettingZoo-style constructor: ``thz_uav.envs.parallel_env(overrides={...})``."""
     return MecUavParallelEnv(**kwargs)
+
+
+_FIELD = {"w_ul": "w_ul", "w_dl": "w_dl", "power": "p_dl_w", "alpha": "alpha", "move": "move_m"}
+"""The :class:`~thz_uav.core.PhysicalActions` field of each resource."""
+
+
+class MecUavResourceEnv(gym.Env):
+    """One resource agent of the coordinator as a plain Gymnasium env (``thz_uav/MecUavResource-v0``).
+
+    The agent sets ``resource`` (``w_ul``, ``w_dl``, ``power``, ``alpha`` or ``move``) of one UAV; every
+    other decision, the same resource of the other UAVs included, comes from ``others`` (a policy of
+    :mod:`thz_uav.baselines` with ``predict(obs_rows) -> (actions, state)`` over all five resources; default
+    Fairness_All). The UAV is drawn per episode from the env's RNG, or given as ``reset(options={"uav": v})``.
+
+    The spaces, observation and reward are the coordinator's for that agent: the observation is the UAV's
+    row of :func:`thz_uav.views.observe` (raw, not normalised: wrap in SB3's ``VecNormalize`` if wanted),
+    the action space :func:`thz_uav.views.action_space` with the configured maps, and the reward the
+    agent's row of :class:`thz_uav.rewards.RewardModel` (counterfactual credit by default). So plain
+    ``PPO("MultiInputPolicy", env).learn(...)`` trains one resource agent alone, and its model plugs into
+    the coordinator as ``AgentSpec(name, (resource,), policy=model, learned_encoding=True)``.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, resource: str = "alpha", others=None, params: Params | None = None, overrides=None):
+        super().__init__()
+        self.params = _resolve_params(params, overrides)
+        if resource not in views.RESOURCES:
+            raise ValueError(f"unknown resource '{resource}'; choose from {', '.join(views.RESOURCES)}")
+        self.resource = resource
+        from thz_uav.baselines import fairness_all
+
+        self.others = others if others is not None else fairness_all(self.params)
+        self.core = SimCore(self.params, num_scenarios=1)
+        self.rewards = RewardModel(self.params, {"agent": (resource,)})
+        self.observation_space = views.observation_space(self.params)
+        self.action_space = views.action_space(self.params, (resource,))
+        self.uav = 0
+
+    def _row(self) -> dict[str, np.ndarray]:
+        obs = views.rows(views.observe(self.core))
+        return {k: v[self.uav].astype(np.float32) for k, v in obs.items()}
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.core.reset(seed=int(self.np_random.integers(2**63 - 1)))
+        self.rewards.reset()
+        V = self.params.scenario.num_uavs
+        uav = (options or {}).get("uav")
+        self.uav = int(self.np_random.integers(V)) if uav is None else int(uav)
+        if not 0 <= self.uav < V:
+            raise ValueError(f"options['uav'] = {uav} is not a UAV index in [0, {V})")
+        return self._row(), {"uav": self.uav}
+
+    def step(self, action):
+        p, V = self.params, self.params.scenario.num_uavs
+        size = views.resource_size(self.resource, p)
+        mine = _finite_action(action, "action").reshape(size)
+        linear = views.encodings(views.RESOURCES, p, learned=False)
+        blocks = views.split_action(np.asarray(self.others.predict(views.rows(views.observe(self.core)))[0],
+                                               dtype=np.float64).reshape(1, V, -1), views.RESOURCES, p)
+        phys = views.physical_actions(self.core, blocks, linear)
+        # the agent's block under the configured map, on its UAV's row only
+        ours = dict(blocks, **{self.resource: np.broadcast_to(mine, (1, V, size)).copy()})
+        learned = views.physical_actions(self.core, ours, {**linear, self.resource: views.encoding(self.resource, p)})
+        field = _FIELD[self.resource]
+        values = getattr(phys, field).copy()
+        values[0, self.uav] = getattr(learned, field)[0, self.uav]
+        setattr(phys, field, values)
+        result = self.core.step(phys)
+        applied = views.from_physical(phys, p, result.mu_mask)  # every block in the linear encoding
+        reward = self.rewards(result, applied, linear)[0]["agent"][0, self.uav]
+        info = slot_info(result, p)
+        info["uav"] = self.uav
+        return self._row(), float(reward), False, bool(result.truncated), info

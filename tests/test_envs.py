@@ -124,3 +124,58 @@ def test_env_accepts_params_object():
     params = load_params("paper", SMALL)
     env = MecUavEnv(params=params)
     assert env.params is params
+
+
+def _pz_module():
+    import types
+
+    from thz_uav import envs
+
+    return types.SimpleNamespace(parallel_env=lambda **kw: envs.parallel_env(overrides=SMALL, **kw),
+                                 env=lambda **kw: envs.env(overrides=SMALL, **kw))
+
+
+def test_pettingzoo_aec_api_seed_max_cycles_render_and_state():
+    """Every PettingZoo test utility that applies passes (the performance benchmark is quoted in the README)."""
+    import warnings
+
+    from pettingzoo.test import api_test, max_cycles_test, render_test, seed_test, state_test
+
+    mod = _pz_module()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # api_test's notes on mixed Box/MultiBinary action spaces, by design
+        api_test(mod.env(), num_cycles=10)
+    seed_test(mod.env)
+    max_cycles_test(mod)
+    render_test(lambda render_mode=None: mod.env(render_mode=render_mode))
+    state_test(mod.env(), mod.parallel_env())
+
+
+def test_pettingzoo_infos_are_per_agent_with_the_same_keys_at_reset():
+    env = _pz_module().parallel_env()
+    _, infos = env.reset(seed=0)
+    reset_keys = {k for info in infos.values() for k in info}
+    _, _, _, _, infos = env.step({a: env.action_space(a).sample() for a in env.agents})
+    a, b = env.agents[:2]
+    assert infos[a] is not infos[b]
+    infos[a]["terminal_observation"] = "only a's"
+    assert "terminal_observation" not in infos[b]
+    assert reset_keys == set(infos[b]) and "utility" in reset_keys
+
+
+def test_pettingzoo_resource_naming_group_map_and_render():
+    from thz_uav.envs import parallel_env
+
+    env = parallel_env(overrides=SMALL, naming="resource", render_mode="rgb_array")
+    env.reset(seed=0)
+    assert env.possible_agents[:5] == ["w_ul_0", "w_dl_0", "power_0", "alpha_0", "move_0"]
+    groups = env.group_map()
+    assert groups["alpha"] == ["alpha_0", "alpha_1", "alpha_2"]
+    assert all(env.action_space(a) == env.action_space(group[0]) for group in groups.values() for a in group)
+    image = env.render()
+    assert image.dtype == np.uint8 and image.shape[2] == 3 and image.std() > 0
+    text = parallel_env(overrides=SMALL, render_mode="ansi")
+    text.reset(seed=0)
+    assert "UAV 0 at (" in text.render()
+    with pytest.raises(ValueError, match="naming"):
+        parallel_env(naming="nope")

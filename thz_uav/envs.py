@@ -118,8 +118,10 @@ def _finite_action(action, name: str) -> np.ndarray:
     return arr
 
 
-def _agent_name(v: int, resource: str) -> str:
-    return f"uav{v}_{resource}"
+def _agent_name(v: int, resource: str, naming: str = "uav") -> str:
+    """``uav{v}_{resource}`` (default) or, typed by resource as PettingZoo's and SuperSuit's tools expect,
+    ``{resource}_{v}``."""
+    return f"uav{v}_{resource}" if naming == "uav" else f"{resource}_{v}"
 
 
 class MecUavParallelEnv(ParallelEnv):
@@ -131,19 +133,41 @@ class MecUavParallelEnv(ParallelEnv):
     the counterfactual gain or the basis, minus the penalty of its own resource, paper §IV-B). All agents are truncated after N slots.
     """
 
-    metadata = {"render_modes": [], "name": "thz_uav_mec_uav_v0", "is_parallelizable": True}
+    metadata = {"render_modes": ["rgb_array", "ansi"], "name": "thz_uav_mec_uav_v0", "is_parallelizable": True}
 
-    def __init__(self, params: Params | None = None, overrides: dict | None = None, render_mode=None):
+    def __init__(self, params: Params | None = None, overrides: dict | None = None, render_mode: str | None = None,
+                 max_cycles: int | None = None, naming: str = "uav"):
+        if max_cycles is not None:  # PettingZoo's name for the episode length: the number of slots N
+            overrides = {**(overrides or {}), "scenario.num_slots": int(max_cycles)}
         self.params = _resolve_params(params, overrides)
         self.core = SimCore(self.params, num_scenarios=1)
+        if render_mode not in (None, "human", *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode '{render_mode}' is not one of {self.metadata['render_modes']} (or None)")
         self.render_mode = render_mode
+        if naming not in ("uav", "resource"):
+            raise ValueError(f"naming '{naming}' is not 'uav' (uav0_alpha) or 'resource' (alpha_0)")
+        self.naming = naming
         V = self.params.scenario.num_uavs
-        self.possible_agents = [_agent_name(v, r) for v in range(V) for r in views.RESOURCES]
+        self._names = {(v, r): _agent_name(v, r, naming) for v in range(V) for r in views.RESOURCES}
+        self._of = {name: key for key, name in self._names.items()}  # name -> (uav, resource)
+        self.possible_agents = list(self._names.values())
         self.agents: list[str] = []
         self._obs_space = views.observation_space(self.params)
         self._act_spaces = {r: views.action_space(self.params, (r,)) for r in views.RESOURCES}
         self.rewards = RewardModel(self.params, {r: (r,) for r in views.RESOURCES})
         self._np_random = None
+        low = np.concatenate([np.broadcast_to(self._obs_space[k].low, (V, *self._obs_space[k].shape)).reshape(-1)
+                              for k in self._obs_space.spaces])
+        high = np.concatenate([np.broadcast_to(self._obs_space[k].high, (V, *self._obs_space[k].shape)).reshape(-1)
+                               for k in self._obs_space.spaces])
+        self.state_space = spaces.Box(low=low.astype(np.float32), high=high.astype(np.float32), dtype=np.float32)
+        """Every UAV's view, concatenated (:meth:`state`)."""
+        self._last_info = {k: 0.0 for k in slot_info_keys(self.params)}
+
+    def group_map(self) -> dict[str, list[str]]:
+        """One group per resource, its agents in UAV order (e.g. TorchRL's ``PettingZooWrapper(group_map=...)``;
+        agents of one resource share spaces and may share a policy)."""
+        return {r: [self._names[(v, r)] for v in range(self.params.scenario.num_uavs)] for r in views.RESOURCES}
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> spaces.Space:
@@ -151,13 +175,13 @@ class MecUavParallelEnv(ParallelEnv):
 
     @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> spaces.Space:
-        return self._act_spaces[agent.split("_", 1)[1]]
+        return self._act_spaces[self._of[agent][1]]
 
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:
         obs = views.observe(self.core)
         out = {}
         for agent in self.agents:
-            v = int(agent[3:].split("_", 1)[0])
+            v = self._of[agent][0]
             out[agent] = {k: x[0, v].copy() for k, x in obs.items()}
         return out
 
@@ -167,7 +191,9 @@ class MecUavParallelEnv(ParallelEnv):
         self.core.reset(seed=seed)
         self.agents = list(self.possible_agents)
         self.rewards.reset()
-        return self._observations(), {a: {} for a in self.agents}
+        self._last_info = {k: 0.0 for k in self._last_info}
+        # the same info keys as every step (metrics of the slot just simulated; 0 before the first), one dict per agent
+        return self._observations(), {a: dict(self._last_info) for a in self.agents}
 
     def step(self, actions: dict[str, np.ndarray]):
         p = self.params
@@ -177,7 +203,7 @@ class MecUavParallelEnv(ParallelEnv):
             size = views.resource_size(r, p)
             block = np.zeros((1, V, size))
             for v in range(V):
-                name = _agent_name(v, r)
+                name = self._names[(v, r)]
                 if name in actions:
                     block[0, v] = _finite_action(actions[name], f"actions['{name}']").reshape(size)
                 else:
@@ -187,10 +213,11 @@ class MecUavParallelEnv(ParallelEnv):
         per_resource = self.rewards(result, blocks)[0]  # once per resource, [1, V] each
         rewards, infos = {}, {}
         info = slot_info(result, p)
+        self._last_info = info
         for agent in self.agents:
-            v_str, r = agent[3:].split("_", 1)
-            rewards[agent] = float(per_resource[r][0, int(v_str)])
-            infos[agent] = info
+            v, r = self._of[agent]
+            rewards[agent] = float(per_resource[r][0, v])
+            infos[agent] = dict(info)  # each agent its own dict (wrappers write per-agent keys into it)
         truncated = bool(result.truncated)
         terminations = {a: False for a in self.agents}
         truncations = {a: truncated for a in self.agents}
@@ -200,19 +227,80 @@ class MecUavParallelEnv(ParallelEnv):
         return observations, rewards, terminations, truncations, infos
 
     def render(self):
+        """``rgb_array``: UAVs, MUs and associations seen from above; ``ansi``: the same as text."""
+        if self.render_mode == "ansi":
+            return render_ansi(self.core)
+        if self.render_mode == "rgb_array":
+            return render_rgb(self.core)
         return None
 
     def close(self):
         pass
 
     def state(self) -> np.ndarray:
-        obs = views.observe(self.core)
-        return np.concatenate([x.reshape(-1) for x in obs.values()])
+        obs = views.observe(self.core)  # in the order of the state space: the observation space's keys
+        return np.concatenate([obs[k].reshape(-1) for k in self._obs_space.spaces]).astype(np.float32)
+
+
+def slot_info_keys(params: Params) -> list[str]:
+    """The keys of :func:`slot_info` (the per-slot metrics)."""
+    from thz_uav.metrics import METRICS
+
+    return list(METRICS)
+
+
+def render_ansi(core: SimCore, k: int = 0) -> str:
+    """One scenario's slot as text: each UAV's position, its MUs and their distances."""
+    lines = [f"slot {core.slot} of {core.params.scenario.num_slots}"]
+    for v in range(core.params.scenario.num_uavs):
+        present = core.mu_mask[k, v]
+        xy = core.uav_xy_m[k, v]
+        mus = core.padded_mu_xy_m[k, v][present]
+        d = np.sqrt(((mus - xy) ** 2).sum(axis=-1) + core.params.scenario.altitude_m ** 2) if len(mus) else np.zeros(0)
+        lines.append(f"UAV {v} at ({xy[0]:7.1f}, {xy[1]:7.1f}) m serves {int(present.sum())} MUs"
+                     + (f", {d.min():.1f}–{d.max():.1f} m away" if len(d) else ""))
+    return "\n".join(lines)
+
+
+def render_rgb(core: SimCore, k: int = 0, size_px: int = 400) -> np.ndarray:
+    """One scenario's slot from above as an RGB array ``[size_px, size_px, 3]`` uint8: MUs as dots in their
+    UAV's colour, a line from each UAV to each of its MUs, UAVs as triangles."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    side = core.params.scenario.area_side_m
+    fig = plt.figure(figsize=(size_px / 100, size_px / 100), dpi=100)
+    ax = fig.add_axes([0, 0, 1, 1])
+    ax.set_xlim(0, side)
+    ax.set_ylim(0, side)
+    ax.set_axis_off()
+    colours = plt.get_cmap("tab10")
+    for v in range(core.params.scenario.num_uavs):
+        present = core.mu_mask[k, v]
+        mus = core.padded_mu_xy_m[k, v][present]
+        xy = core.uav_xy_m[k, v]
+        for m in mus:
+            ax.plot([xy[0], m[0]], [xy[1], m[1]], color=colours(v), lw=0.5, alpha=0.4)
+        ax.scatter(mus[:, 0], mus[:, 1], s=8, color=colours(v))
+        ax.scatter([xy[0]], [xy[1]], s=80, marker="^", color=colours(v), edgecolors="black")
+    fig.canvas.draw()
+    image = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    plt.close(fig)
+    return image
 
 
 def parallel_env(**kwargs) -> MecUavParallelEnv:
-    """PettingZoo-style constructor: ``thz_uav.envs.parallel_env(overrides={...})``."""
+    """PettingZoo-style constructor: ``thz_uav.envs.parallel_env(overrides={...}, max_cycles=N, render_mode=...)``."""
     return MecUavParallelEnv(**kwargs)
+
+
+def env(**kwargs):
+    """The AEC form (PettingZoo's ``parallel_to_aec`` of :func:`parallel_env`), for tools that need one."""
+    from pettingzoo.utils import parallel_to_aec
+
+    return parallel_to_aec(parallel_env(**kwargs))
 
 
 _FIELD = {"w_ul": "w_ul", "w_dl": "w_dl", "power": "p_dl_w", "alpha": "alpha", "move": "move_m"}

@@ -1,20 +1,12 @@
 """Readers shared by the figure scripts: run folders, evaluation folders, traces, confidence intervals."""
 from __future__ import annotations
 
-import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 
 DEFAULT_OUT = Path("plots/out")
-
-
-def ensure_repo_on_path() -> None:
-    """Let ``python plots/figXX.py`` import ``plots`` and ``thz_uav`` (the repository root on sys.path)."""
-    root = str(Path(__file__).resolve().parent.parent)
-    if root not in sys.path:
-        sys.path.insert(0, root)
 
 
 def ci95(values, axis=0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -12,11 +12,6 @@ from pathlib import Path
 
 import numpy as np
 
-if __package__ in (None, ""):
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
 from plots import style
 from plots.data import DEFAULT_OUT, read_trace, select_episode, trace_config
 

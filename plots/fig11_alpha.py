@@ -7,11 +7,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-if __package__ in (None, ""):
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
 from plots import style
 from plots.data import DEFAULT_OUT, read_trace, select_episode
 

@@ -9,7 +9,7 @@ from hypothesis.extra.numpy import arrays
 from thz_uav import views
 from thz_uav.params import load_params
 
-SMALL = ["scenario.num_mus=7", "scenario.max_mus_per_uav=4"]
+from conftest import SMALL_MAPS as SMALL  # noqa: E402
 
 
 def params(*extra):

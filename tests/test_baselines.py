@@ -10,7 +10,7 @@ from thz_uav.baselines import BaselinePolicy
 from thz_uav.core import SimCore
 from thz_uav.params import load_params
 
-SMALL = ["scenario.num_slots=5", "scenario.num_uavs=3", "scenario.num_mus=7", "scenario.max_mus_per_uav=4"]
+from conftest import SMALL_SCENARIO as SMALL  # noqa: E402
 # U_v = 12 and 11: counts for which 1/U_v does not survive a float32 action unless rounded down
 AWKWARD = ["scenario.num_slots=5", "scenario.num_uavs=2", "scenario.num_mus=23", "scenario.max_mus_per_uav=12"]
 K = 2

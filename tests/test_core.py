@@ -14,7 +14,7 @@ from thz_uav import views
 from thz_uav.core import BOUND_SHARE, PhysicalActions, SimCore, SlotResult, zero_actions
 from thz_uav.params import load_params
 
-SMALL = ["scenario.num_slots=5", "scenario.num_uavs=3", "scenario.num_mus=7", "scenario.max_mus_per_uav=4"]
+from conftest import SMALL_SCENARIO as SMALL  # noqa: E402
 K = 2
 
 

@@ -9,7 +9,7 @@ from thz_uav.core import SimCore
 from thz_uav.params import load_params
 from thz_uav.rewards import RewardModel
 
-SMALL = ["scenario.num_mus=7", "scenario.max_mus_per_uav=4"]
+from conftest import SMALL_MAPS as SMALL  # noqa: E402
 K = 3
 
 

@@ -294,3 +294,20 @@ def test_slot_metrics(all_ones):
         np.testing.assert_allclose(m["violation_w_ul"], (r.mu_mask.sum(-1) > 1).mean(-1))
     else:
         np.testing.assert_array_equal(m["violation_power"], 0.0)
+
+
+def test_named_feature_columns_hold_what_they_say():
+    from thz_uav.core import SimCore
+
+    params = load_params("paper", SMALL)
+    core = SimCore(params, 2)
+    core.reset(seed=4)
+    obs = views.observe(core)
+    mask = core.mu_mask
+    mus = obs["mus"]
+    s = params.scenario
+    np.testing.assert_allclose(mus[..., views.MU_TASK][mask], (core.task_bits / s.task_bits_max)[mask], rtol=1e-6)
+    rel = (core.padded_mu_xy_m - core.uav_xy_m[:, :, None, :]) / s.area_side_m
+    np.testing.assert_allclose(mus[..., views.MU_REL_XY][mask], rel[mask], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(obs["uav"][..., views.UAV_OWN_XY], 2 * core.uav_xy_m / s.area_side_m - 1, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(mus[..., views.MU_CPU_MIN][mask], params.compute.cpu_min_hz / params.compute.cpu_mu_max_hz, rtol=1e-6)

@@ -25,7 +25,7 @@ import numpy as np
 
 from thz_uav.energy import economical_speed_mps
 from thz_uav.params import Params
-from thz_uav.views import RESOURCES, check_resources
+from thz_uav.views import MU_REL_XY, RESOURCES, check_resources
 
 ORBIT_ACCEL_MPS2 = 5.0
 """Centripetal acceleration of the ``orbit`` trajectory when ``uav.accel_max_mps2`` sets no limit."""
@@ -85,7 +85,7 @@ class BaselinePolicy:
             return np.zeros((mask.shape[0], 2))
         if self.trajectory == "random":
             return self.rng.uniform(-1.0, 1.0, size=(mask.shape[0], 2))
-        rel_m = np.asarray(obs["mus"], dtype=np.float64)[..., :2] * s.area_side_m
+        rel_m = np.asarray(obs["mus"], dtype=np.float64)[..., MU_REL_XY] * s.area_side_m
         count = mask.sum(axis=-1)
         centroid_m = np.where(mask[..., None], rel_m, 0.0).sum(axis=1) / np.maximum(count, 1)[:, None]
         step_m = u.speed_max_mps * s.slot_s

@@ -408,13 +408,13 @@ class OptimizationReference:
         mask = np.asarray(obs["mu_mask"]) > 0.5
         move_action = self._centroid.predict(obs)[0]
         mus = np.asarray(obs["mus"], dtype=np.float64)
-        own = (np.asarray(obs["uav"], dtype=np.float64)[:, :2] + 1.0) / 2.0 * area
+        own = (np.asarray(obs["uav"], dtype=np.float64)[:, views.UAV_OWN_XY] + 1.0) / 2.0 * area
         step_m = u.speed_max_mps * s.slot_s
         move_m = limit_move_m(np.clip(move_action.astype(np.float64), -1.0, 1.0) * step_m, step_m)
         moved = np.clip(own + move_m, 0.0, area) - own  # as mobility.move_uavs_m
-        rel = mus[..., :2] * area - moved[:, None, :]
+        rel = mus[..., views.MU_REL_XY] * area - moved[:, None, :]
         distance = np.sqrt(s.altitude_m**2 + np.sum(rel**2, axis=-1))
-        bits = mus[..., 3] * s.task_bits_max
+        bits = mus[..., views.MU_TASK] * s.task_bits_max
         return np.where(mask, distance, s.altitude_m), np.where(mask, bits, 0.0), mask, move_action
 
     def predict(self, obs: Mapping[str, np.ndarray], state=None, episode_start=None, deterministic: bool = True):

@@ -94,6 +94,14 @@ ENCODINGS = ("linear", "softmax", "binary", "move", "move_centroid")
 MU_FEATURES = 5
 """Features per MU slot in the observation."""
 
+MU_REL_XY = slice(0, 2)
+"""The ``mus`` columns of the MU's position relative to its UAV, over the area side."""
+MU_DISTANCE, MU_TASK, MU_CPU_MIN = 2, 3, 4
+"""The ``mus`` columns of the UAV-MU distance over the area side, the task size over its maximum, and C_min
+over the MU's maximum CPU frequency (see :func:`observe`)."""
+UAV_OWN_XY = slice(0, 2)
+"""The ``uav`` columns of the UAV's own position, mapped to [−1, 1] over the area."""
+
 
 def resource_size(resource: str, params: Params) -> int:
     """Action entries of ``resource`` per UAV: M for per-MU resources, 2 for ``move``."""

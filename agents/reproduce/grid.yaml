@@ -1,0 +1,38 @@
+# The reproduction grid of reproduce.py (read by agents/reproduce/grid.py): budgets, trained methods, baselines.
+
+budgets:
+  smoke:        # a few minutes: the whole pipeline on a tiny budget (CI runs it)
+    overrides: [scenario.num_slots=10, train.total_steps=480, train.rollout_transitions=240, train.batch_size=48,
+                eval.episodes=2]
+    seeds: 1
+    eval_episodes: 2
+    num_mus: [20, 50, 80]
+    etas: [0.05, 0.5]
+  quick:        # 100,000 steps per run
+    overrides: [train.total_steps=100000]
+    seeds: 3
+    eval_episodes: 10
+    num_mus: [20, 35, 50, 65, 80]
+    etas: [0.01, 0.05, 0.2, 0.5, 0.9]
+  paper:        # the paper's 200,000 steps
+    overrides: []
+    seeds: 3
+    eval_episodes: 20
+    num_mus: [20, 35, 50, 65, 80]
+    etas: [0.01, 0.05, 0.2, 0.5, 0.9]
+
+# Every trained method: its extra overrides; the label doubles as train.algo unless an override sets it.
+# serve_up_to_mus: the method is the pooled-encoder one of the generalisation study, trained with enough MU
+# slots M for that many MUs (derived from the scenario: ceil(U / V) under cluster association).
+methods:
+  rmappo: {}
+  rmappo_opt: {}
+  gmappo: {}
+  fairness_w: {}
+  fairness_p: {}
+  fixed_alpha_0.3: {overrides: [train.algo=fixed_alpha, train.fixed_alpha=0.3]}
+  fixed_alpha_0.5: {overrides: [train.algo=fixed_alpha, train.fixed_alpha=0.5]}
+  fixed_alpha_0.7: {overrides: [train.algo=fixed_alpha, train.fixed_alpha=0.7]}
+  rmappo_mean: {overrides: [train.algo=rmappo, train.pooling=mean, train.head=mlp], serve_up_to_mus: 80}
+
+baselines: [fairness_all, fairness_all_orbit, random, optimization, optimization_hover]

@@ -1,0 +1,132 @@
+"""``RESULTS.md``: our numbers beside each of the paper's claims, with 95 % confidence intervals."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from agents.reproduce.grid import BUDGETS
+from agents.reproduce.jobs import Job
+
+PAPER_CLAIMS = {
+    "utility": "RMAPPO's network utility beats the benchmarks by 2.22 %, 15.55 % and 17.77 %",
+    "rates": "MU rates beat fair and random allocation by 3.53 % and 19.74 %",
+    "alpha": "optimised α beats fixed α = 0.3, 0.5, 0.7 by 30.45 %, 13.97 % and 5.22 %",
+}
+
+
+def _paired(per_slot, ours: str, other: str, metric: str, higher_is_better: bool):
+    """Improvement of ``ours`` over ``other`` per evaluation episode (paired by common random numbers),
+    averaged over training runs: mean and 95 % CI in %."""
+    from agents.evaluation import mean_ci95
+
+    def per_episode(method):
+        df = per_slot[per_slot.method == method]
+        return df.groupby(["eval_seed", "episode"])[metric].mean()
+
+    a, b = per_episode(ours), per_episode(other)
+    a, b = a.align(b, join="inner")
+    if a.empty:
+        return None
+    if higher_is_better:
+        values = 100 * (a.values - b.values) / np.abs(b.values)
+    else:  # a cost: improvement is the relative reduction
+        values = 100 * (b.values - a.values) / np.abs(b.values)
+    return mean_ci95(values)
+
+
+def _budget_steps(budget: str) -> str:
+    steps = [o.split("=", 1)[1] for o in BUDGETS[budget]["overrides"] if o.startswith("train.total_steps=")]
+    return f"{int(steps[0]):,}" if steps else "200,000"
+
+
+def _fmt(result) -> str:
+    if result is None:
+        return "n/a"
+    mean, half = result
+    return f"{mean:+.2f} % ± {half:.2f}"
+
+
+def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: list[Job], figures: list[Path],
+                  command: str, minutes: float) -> Path:
+    import pandas as pd
+
+    per_slot = pd.read_csv(out / "eval" / "per_slot.csv")
+    methods = eval_summary["methods"]
+    lines = [f"# Results ({budget} budget, {seeds} training seed(s))", "",
+             f"Produced by `{command}` in {minutes:.0f} minutes on a 2-core CPU machine, "
+             f"{_budget_steps(budget)} training steps per run (the paper: 200,000). "
+             f"Evaluation: {eval_summary['episodes_per_seed']} episodes × seeds {eval_summary['seeds']}, the same "
+             "episodes for every method (common random numbers). ± is a 95 % confidence half-width over "
+             "episodes (paired differences for the improvements).", ""]
+    failed = [j for j in jobs if not j.status.startswith("done")]
+    if failed:
+        lines += ["**Failed jobs:** " + ", ".join(f"{j.name} ({j.status})" for j in failed), ""]
+    lines += ["## Every method, per slot", "",
+              "| method | utility | energy [J] | delay [s] | UL rate [Gbit/s] | UL / DL QoS | violations (ω_ul, ω_dl, p, C14) |",
+              "|---|---|---|---|---|---|---|"]
+    for label, body in methods.items():
+        v = [body[k]["mean"] for k in ("violation_w_ul", "violation_w_dl", "violation_power", "violation_separation")]
+        lines.append(f"| {label} | {body['utility']['mean']:.3f} ± {body['utility']['ci95']:.3f}"
+                     f"{' (seeds ± ' + format(body['utility']['ci95_seeds'], '.3f') + ')' if len(body['runs']) > 1 else ''}"
+                     f" | {body['energy_j']['mean']:.1f} | {body['delay_s']['mean']:.3f} | "
+                     f"{body['mean_rate_ul_bps']['mean'] / 1e9:.1f} | {body['qos_ul']['mean']:.2f} / {body['qos_dl']['mean']:.2f} | "
+                     + " / ".join(f"{x:.2f}" for x in v) + " |")
+    lines += ["", "## The paper's claims beside ours", "",
+              "| claim (paper §V) | paper | ours: RMAPPO's improvement | agrees? |", "|---|---|---|---|"]
+
+    def row(claim, paper, ours_result, expect_positive=True):
+        agrees = "n/a" if ours_result is None else (
+            "yes" if (ours_result[0] - ours_result[1] > 0) == expect_positive and ours_result[0] - ours_result[1] > 0
+            else ("no (CI spans 0)" if ours_result[0] - ours_result[1] <= 0 <= ours_result[0] + ours_result[1]
+                  else "no"))
+        lines.append(f"| {claim} | {paper} | {_fmt(ours_result)} | {agrees} |")
+
+    for other in ("gmappo", "fairness_w", "fairness_p", "fairness_all"):
+        row(f"utility vs {other}", "one of 2.22 / 15.55 / 17.77 %", _paired(per_slot, "rmappo", other, "cost", False))
+    row("mean UL rate vs fair allocation (Fairness_All)", "+3.53 %", _paired(per_slot, "rmappo", "fairness_all", "mean_rate_ul_bps", True))
+    row("mean UL rate vs random allocation", "+19.74 %", _paired(per_slot, "rmappo", "random", "mean_rate_ul_bps", True))
+    for alpha, claim in (("0.3", "+30.45 %"), ("0.5", "+13.97 %"), ("0.7", "+5.22 %")):
+        row(f"utility vs fixed α = {alpha}", claim, _paired(per_slot, "rmappo", f"fixed_alpha_{alpha}", "cost", False))
+    gap = _paired(per_slot, "optimization", "rmappo", "cost", False)
+    if gap is None:
+        gap_text = "not evaluated"
+    elif gap[0] > 0:
+        gap_text = (f"the reference's cost is {gap[0]:.2f} % ± {gap[1]:.2f} below RMAPPO's (the reference circles its "
+                    "MUs' centroid at the flight model's economical speed, 126 W against 168.5 W hovering)")
+    else:
+        gap_text = (f"RMAPPO's cost is {-gap[0]:.2f} % ± {gap[1]:.2f} below the flying reference's")
+    lines += ["", "## Beyond the paper", "",
+              f"- **Gap to the optimisation reference** (economical orbit around the centroid, BCD over ω, p, α, c each "
+              f"slot): {gap_text}."]
+    hist = []
+    for j in jobs:
+        if j.name.startswith("rmappo__") and (j.run_dir / "history.csv").exists():
+            hist.append(pd.read_csv(j.run_dir / "history.csv"))
+    if hist:
+        agents = [c.split("/")[0] for c in hist[0].columns if c.endswith("/reward")]
+        finals = {a: np.mean([h[f"{a}/reward"].tail(5).mean() for h in hist]) for a in agents}
+        firsts = {a: np.mean([h[f"{a}/reward"].head(5).mean() for h in hist]) for a in agents}
+        best = max(finals, key=finals.get)
+        lines.append("- **Convergence** (RMAPPO's per-episode reward, first 5 → last 5 training episodes, mean over "
+                     "seeds): " + ", ".join(f"{a} {firsts[a]:.1f} → {finals[a]:.1f}" for a in agents)
+                     + f". Largest final reward: **{best}** (paper: the trajectory agent). Rewards of agents differ "
+                     "by their penalties, so this ordering says little about influence on utility.")
+    gen = out / "generalisation" / "generalisation.csv"
+    if gen.exists():
+        g = pd.read_csv(gen)
+        lines += ["", "**Generalisation** (trained with U = 50, evaluated on other U without retraining; utility per slot):", "",
+                  "| method | " + " | ".join(f"U = {u}" for u in sorted(g.num_mus.unique())) + " |",
+                  "|---|" + "---|" * g.num_mus.nunique()]
+        for label, body in g.groupby("method"):
+            cells = {r.num_mus: f"{r.utility_mean:.2f} ± {r.utility_ci95:.2f}" for r in body.itertuples()}
+            lines.append(f"| {label} | " + " | ".join(cells.get(u, "—") for u in sorted(g.num_mus.unique())) + " |")
+    lines += ["", "## Figures", ""]
+    for fig in figures:
+        if fig.suffix == ".png":
+            lines.append(f"![{fig.stem}](figures/{fig.name})")
+    lines += ["", "## Runs", "", "| job | status | seconds |", "|---|---|---|"]
+    lines += [f"| {j.name} | {j.status} | {j.seconds:.0f} |" for j in jobs]
+    path = out / "RESULTS.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path

@@ -164,11 +164,14 @@ def test_pettingzoo_infos_are_per_agent_with_the_same_keys_at_reset():
 
 
 def test_pettingzoo_resource_naming_group_map_and_render():
+    import re
+
     from thz_uav.envs import parallel_env
 
     env = parallel_env(overrides=SMALL, naming="resource", render_mode="rgb_array")
     env.reset(seed=0)
-    assert env.possible_agents[:5] == ["w_ul_0", "w_dl_0", "power_0", "alpha_0", "move_0"]
+    assert env.possible_agents[:5] == ["uplink_0", "downlink_0", "power_0", "alpha_0", "move_0"]
+    assert all(re.fullmatch(r"[a-z]+_[0-9]+", a) for a in env.possible_agents)  # SuperSuit's type_only form
     groups = env.group_map()
     assert groups["alpha"] == ["alpha_0", "alpha_1", "alpha_2"]
     assert all(env.action_space(a) == env.action_space(group[0]) for group in groups.values() for a in group)

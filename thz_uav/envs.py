@@ -118,10 +118,14 @@ def _finite_action(action, name: str) -> np.ndarray:
     return arr
 
 
+AGENT_TYPES = {"w_ul": "uplink", "w_dl": "downlink", "power": "power", "alpha": "alpha", "move": "move"}
+"""The agent type of each resource under ``naming="resource"``: ``<type>_<n>`` names with ``[a-z]+`` types, the
+form SuperSuit's ``agent_indicator_v0(type_only=True)`` and TorchRL's default grouping expect."""
+
+
 def _agent_name(v: int, resource: str, naming: str = "uav") -> str:
-    """``uav{v}_{resource}`` (default) or, typed by resource as PettingZoo's and SuperSuit's tools expect,
-    ``{resource}_{v}``."""
-    return f"uav{v}_{resource}" if naming == "uav" else f"{resource}_{v}"
+    """``uav{v}_{resource}`` (default) or typed by resource, ``{type}_{v}`` (``alpha_0``, ``uplink_2``)."""
+    return f"uav{v}_{resource}" if naming == "uav" else f"{AGENT_TYPES[resource]}_{v}"
 
 
 class MecUavParallelEnv(ParallelEnv):
@@ -145,7 +149,7 @@ class MecUavParallelEnv(ParallelEnv):
             raise ValueError(f"render_mode '{render_mode}' is not one of {self.metadata['render_modes']} (or None)")
         self.render_mode = render_mode
         if naming not in ("uav", "resource"):
-            raise ValueError(f"naming '{naming}' is not 'uav' (uav0_alpha) or 'resource' (alpha_0)")
+            raise ValueError(f"naming '{naming}' is not 'uav' (uav0_alpha) or 'resource' (alpha_0, uplink_0)")
         self.naming = naming
         V = self.params.scenario.num_uavs
         self._names = {(v, r): _agent_name(v, r, naming) for v in range(V) for r in views.RESOURCES}

@@ -39,20 +39,23 @@ def _select(mu, episode, slot, uav):
 
 
 def _same_geometry(mu, params, seed: int):
-    """Rows of ``mu`` with the rates of the fair and random allocations on the same positions."""
+    """Rows of ``mu`` with the rates of the fair and random allocations on the same positions: the budget
+    fractions are those of the baselines themselves (:meth:`thz_uav.baselines.BaselinePolicy.shares`, per
+    slot and UAV over the MUs it serves; random: one Dirichlet(1) draw per resource)."""
+    from thz_uav.baselines import BaselinePolicy
     from thz_uav.channel import thz_rate_bps
 
     ch = params.channel
     link = dict(gain_ref_lin=ch.gain_ref_lin, absorption_per_m=ch.absorption_per_m, noise_w_per_hz=ch.noise_w_per_hz)
-    rng = np.random.default_rng(seed)
     groups = mu.groupby(["scenario", "slot", "uav"]).ngroup().to_numpy()
-    count = np.bincount(groups)[groups]
-    draws = rng.exponential(size=(3, len(mu)))  # Dirichlet(1) per (slot, UAV) via normalised exponentials
-    shares = draws / np.stack([np.bincount(groups, weights=d)[groups] for d in draws])
+    position = mu.groupby(groups).cumcount().to_numpy()  # the row's place among its UAV's MUs in that slot
+    mask = np.zeros((groups.max() + 1, position.max() + 1), dtype=bool)
+    mask[groups, position] = True
     d = mu["distance_m"].to_numpy()
     out = {}
-    for name, (w_ul, w_dl, frac_p) in {"fair_alloc": (1.0 / count, 1.0 / count, 1.0 / count),
-                                       "random_alloc": (shares[0], shares[1], shares[2])}.items():
+    for name, allocation in (("fair_alloc", "fair"), ("random_alloc", "random")):
+        policy = BaselinePolicy(params, ("w_ul", "w_dl", "power"), allocation=allocation, seed=seed)
+        w_ul, w_dl, frac_p = (policy.shares(mask)[groups, position] for _ in range(3))
         out[name] = mu.assign(
             rate_ul_bps=thz_rate_bps(w_ul, ch.bandwidth_ul_hz, np.full(len(mu), ch.power_ul_w), d, **link),
             rate_dl_bps=thz_rate_bps(w_dl, ch.bandwidth_dl_hz, frac_p * ch.power_dl_max_w, d, **link))

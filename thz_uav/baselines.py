@@ -67,7 +67,7 @@ class BaselinePolicy:
     def seed(self, seed: int | None) -> None:
         self.rng = np.random.default_rng(seed)
 
-    def _shares(self, mask: np.ndarray) -> np.ndarray:
+    def shares(self, mask: np.ndarray) -> np.ndarray:
         """Fractions of a budget per MU slot ``[B, M]`` summing to 1 over present MUs (0 if none)."""
         count = mask.sum(axis=-1, keepdims=True)
         if self.allocation == "fair":
@@ -120,7 +120,7 @@ class BaselinePolicy:
         blocks = []
         for r in self.resources:
             if r in ("w_ul", "w_dl", "power"):
-                blocks.append(_budget_action(self._shares(mask)))
+                blocks.append(_budget_action(self.shares(mask)))
             elif r == "alpha":
                 x = self.rng.uniform(size=mask.shape) if self.alpha is None else np.full(mask.shape, self.alpha)
                 blocks.append(2.0 * x - 1.0)

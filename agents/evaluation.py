@@ -7,7 +7,6 @@ method evaluated with the same seed faces exactly the same episodes.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -17,7 +16,7 @@ import torch
 from thz_uav import views
 from thz_uav.baselines import fairness_all
 from thz_uav.core import SimCore
-from thz_uav.metrics import METRICS, slot_metrics
+from thz_uav.metrics import METRICS, ci95, slot_metrics
 from thz_uav.params import ConfigError, Params
 from thz_uav.trace import TraceWriter
 
@@ -227,16 +226,10 @@ def baseline_agents(name: str, params: Params, seed: int = 0):
 
 
 def mean_ci95(values: np.ndarray) -> tuple[float, float]:
-    """Mean and half-width of the 95 % Student-t confidence interval of a 1-D sample (0 for n = 1)."""
-    values = np.asarray(values, dtype=np.float64)
-    n = values.size
-    mean = float(values.mean())
-    if n < 2:
-        return mean, 0.0
-    from scipy import stats
-
-    half = float(stats.t.ppf(0.975, n - 1) * values.std(ddof=1) / math.sqrt(n))
-    return mean, half
+    """Mean and half-width of the 95 % Student-t confidence interval of a 1-D sample (0 for n = 1): the
+    1-D case of :func:`thz_uav.metrics.ci95`."""
+    mean, half, _ = ci95(np.asarray(values, dtype=np.float64).reshape(-1))
+    return float(mean), float(half)
 
 
 def summarise(per_slot: Mapping[str, np.ndarray]) -> dict[str, dict[str, float]]:

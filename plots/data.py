@@ -1,27 +1,13 @@
 """Readers shared by the figure scripts: run folders, evaluation folders, traces, confidence intervals."""
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
 
+from thz_uav.metrics import ci95  # noqa: F401 - the one CI helper, re-exported for the figures
+
 DEFAULT_OUT = Path("plots/out")
-
-
-def ci95(values, axis=0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(mean, 95 % Student-t half-width, n) along ``axis``, ignoring NaN; half-width 0 where n < 2."""
-    from scipy import stats
-
-    values = np.asarray(values, dtype=np.float64)
-    n = np.sum(np.isfinite(values), axis=axis)
-    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        mean = np.nanmean(values, axis=axis) if values.size else np.nan
-        std = np.nanstd(values, axis=axis, ddof=1) if values.size else np.nan
-        half = stats.t.ppf(0.975, np.maximum(n - 1, 1)) * std / np.sqrt(np.maximum(n, 1))
-    half = np.where(n >= 2, half, 0.0)
-    return mean, half, n
 
 
 def read_yaml(path) -> dict:

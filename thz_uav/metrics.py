@@ -1,6 +1,8 @@
 """Network-level metrics of a slot, per scenario (``[K]`` arrays), for logs, infos and evaluation."""
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from thz_uav.core import SlotResult
@@ -44,3 +46,19 @@ def slot_metrics(result: SlotResult, params: Params) -> dict[str, np.ndarray]:
         "accel_mps2": result.accel_mps2.mean(axis=-1),
         "alpha_mean": mu_mean(result.alpha),
     }
+
+
+def ci95(values, axis=0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(mean, 95 % Student-t half-width, n) along ``axis``, ignoring NaN; half-width 0 where n < 2. The one
+    confidence-interval helper of the project: evaluation summaries and every figure use it."""
+    from scipy import stats
+
+    values = np.asarray(values, dtype=np.float64)
+    n = np.sum(np.isfinite(values), axis=axis)
+    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(values, axis=axis) if values.size else np.nan
+        std = np.nanstd(values, axis=axis, ddof=1) if values.size else np.nan
+        half = stats.t.ppf(0.975, np.maximum(n - 1, 1)) * std / np.sqrt(np.maximum(n, 1))
+    half = np.where(n >= 2, half, 0.0)
+    return mean, half, n

@@ -182,3 +182,22 @@ def test_pettingzoo_resource_naming_group_map_and_render():
     assert "UAV 0 at (" in text.render()
     with pytest.raises(ValueError, match="naming"):
         parallel_env(naming="nope")
+
+
+def test_pettingzoo_resource_subset_others_follow_fairness_all():
+    from pettingzoo.test import parallel_api_test
+
+    from thz_uav.envs import parallel_env
+
+    env = parallel_env(overrides=SMALL, resources=("alpha",))
+    assert env.possible_agents == ["uav0_alpha", "uav1_alpha", "uav2_alpha"] and list(env.group_map()) == ["alpha"]
+    parallel_api_test(parallel_env(overrides=SMALL, resources=("alpha",)), num_cycles=5)
+    env.reset(seed=0)
+    captured = {}
+    step = env.core.step
+    env.core.step = lambda actions: captured.setdefault("a", actions) and step(actions)
+    env.step({a: np.ones(env.action_space(a).shape, dtype=np.int8) for a in env.agents})
+    phys, mask = captured["a"], env.core.mu_mask
+    count = mask.sum(axis=-1, keepdims=True)
+    np.testing.assert_allclose(np.where(mask, phys.w_ul, 0), np.where(mask, 1.0 / count, 0), rtol=1e-6)  # fair shares
+    assert np.all(phys.alpha[mask] == 1.0)  # the agents' own α

@@ -131,6 +131,10 @@ def _agent_name(v: int, resource: str, naming: str = "uav") -> str:
 class MecUavParallelEnv(ParallelEnv):
     """PettingZoo ``ParallelEnv``: one agent per (UAV, resource), ``uav{v}_{resource}``.
 
+    ``resources`` (default all five) are the agents' resources; the others follow ``others`` (default
+    Fairness_All over them), e.g. ``resources=("alpha",)`` for three offloading agents of one type, which
+    SuperSuit can share one policy over (``examples/supersuit_sb3.py``).
+
     Every agent of UAV v observes UAV v's view (:func:`thz_uav.views.observation_space`); its action is
     its resource's block (Box(−1, 1), M entries, or 2 for ``move``; ``MultiBinary(M)`` for α under the
     binary map); its reward is UAV v's reward of its resource (:class:`thz_uav.rewards.RewardModel`:
@@ -140,7 +144,7 @@ class MecUavParallelEnv(ParallelEnv):
     metadata = {"render_modes": ["rgb_array", "ansi"], "name": "thz_uav_mec_uav_v0", "is_parallelizable": True}
 
     def __init__(self, params: Params | None = None, overrides: dict | None = None, render_mode: str | None = None,
-                 max_cycles: int | None = None, naming: str = "uav"):
+                 max_cycles: int | None = None, naming: str = "uav", resources=None, others=None):
         if max_cycles is not None:  # PettingZoo's name for the episode length: the number of slots N
             overrides = {**(overrides or {}), "scenario.num_slots": int(max_cycles)}
         self.params = _resolve_params(params, overrides)
@@ -151,14 +155,22 @@ class MecUavParallelEnv(ParallelEnv):
         if naming not in ("uav", "resource"):
             raise ValueError(f"naming '{naming}' is not 'uav' (uav0_alpha) or 'resource' (alpha_0, uplink_0)")
         self.naming = naming
+        # the agents' resources; the others follow a fixed policy (default Fairness_All), as in the coordinator
+        self.resources = views.check_resources(resources) if resources is not None else views.RESOURCES
+        self._fixed = tuple(r for r in views.RESOURCES if r not in self.resources)
+        if self._fixed:
+            from thz_uav.baselines import fairness_all
+
+            self.others = others if others is not None else fairness_all(self.params, self._fixed)
+        self._encoding = {r: views.encoding(r, self.params, learned=r in self.resources) for r in views.RESOURCES}
         V = self.params.scenario.num_uavs
-        self._names = {(v, r): _agent_name(v, r, naming) for v in range(V) for r in views.RESOURCES}
+        self._names = {(v, r): _agent_name(v, r, naming) for v in range(V) for r in self.resources}
         self._of = {name: key for key, name in self._names.items()}  # name -> (uav, resource)
         self.possible_agents = list(self._names.values())
         self.agents: list[str] = []
         self._obs_space = views.observation_space(self.params)
         self._act_spaces = {r: views.action_space(self.params, (r,)) for r in views.RESOURCES}
-        self.rewards = RewardModel(self.params, {r: (r,) for r in views.RESOURCES})
+        self.rewards = RewardModel(self.params, {r: (r,) for r in self.resources})
         self._np_random = None
         low = np.concatenate([np.broadcast_to(self._obs_space[k].low, (V, *self._obs_space[k].shape)).reshape(-1)
                               for k in self._obs_space.spaces])
@@ -171,7 +183,7 @@ class MecUavParallelEnv(ParallelEnv):
     def group_map(self) -> dict[str, list[str]]:
         """One group per resource, its agents in UAV order (e.g. TorchRL's ``PettingZooWrapper(group_map=...)``;
         agents of one resource share spaces and may share a policy)."""
-        return {r: [self._names[(v, r)] for v in range(self.params.scenario.num_uavs)] for r in views.RESOURCES}
+        return {r: [self._names[(v, r)] for v in range(self.params.scenario.num_uavs)] for r in self.resources}
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> spaces.Space:
@@ -203,7 +215,11 @@ class MecUavParallelEnv(ParallelEnv):
         p = self.params
         V = p.scenario.num_uavs
         blocks = {}
-        for r in views.RESOURCES:
+        if self._fixed:  # the fixed policy's blocks, in its linear encoding
+            rows = views.rows(views.observe(self.core))
+            fixed = np.asarray(self.others.predict(rows)[0], dtype=np.float64).reshape(1, V, -1)
+            blocks.update(views.split_action(fixed, self._fixed, p))
+        for r in self.resources:
             size = views.resource_size(r, p)
             block = np.zeros((1, V, size))
             for v in range(V):
@@ -213,8 +229,8 @@ class MecUavParallelEnv(ParallelEnv):
                 else:
                     block[0, v] = -1.0 if r != "move" else 0.0  # an absent agent allocates nothing, hovers
             blocks[r] = block
-        result = self.core.step(views.physical_actions(self.core, blocks))
-        per_resource = self.rewards(result, blocks)[0]  # once per resource, [1, V] each
+        result = self.core.step(views.physical_actions(self.core, blocks, self._encoding))
+        per_resource = self.rewards(result, blocks, self._encoding)[0]  # once per agent resource, [1, V] each
         rewards, infos = {}, {}
         info = slot_info(result, p)
         self._last_info = info

@@ -23,3 +23,18 @@ def test_supersuit_sb3_parameter_sharing_trains_reproducibly():
     obs, _ = env.reset(seed=0)
     for agent, o in obs.items():
         np.testing.assert_array_equal(a.predict(o, deterministic=True)[0], b.predict(o, deterministic=True)[0])
+
+
+def test_torchrl_groups_one_resource_per_group_and_checks_specs():
+    pytest.importorskip("torchrl")
+    import torchrl_rollout as example
+    from torchrl.envs.utils import check_env_specs
+
+    env = example.make_env(TINY, seed=1)
+    check_env_specs(env)
+    assert set(env.group_map) == {"w_ul", "w_dl", "power", "alpha", "move"}
+    td = env.rollout(4)
+    assert tuple(td["alpha", "observation", "mus"].shape) == (4, 3, 4, 5)  # steps, UAVs, M slots, features
+    # one seed, the same episode (the rollouts' random actions come from torch's global RNG: compare the start)
+    first, second = (example.make_env(TINY, seed=1).rollout(2) for _ in range(2))
+    assert torch.equal(first["alpha", "observation", "mus"][0], second["alpha", "observation", "mus"][0])

@@ -1,7 +1,32 @@
 """Small presets shared by the test modules (import them: ``from conftest import SMALL_SCENARIO``)."""
+import functools
 
 SMALL_SCENARIO = ["scenario.num_slots=5", "scenario.num_uavs=3", "scenario.num_mus=7", "scenario.max_mus_per_uav=4"]
 """5 slots, 3 UAVs, 7 MUs in 4 padded slots: the core, views and baselines tests."""
 
 SMALL_MAPS = ["scenario.num_mus=7", "scenario.max_mus_per_uav=4"]
 """7 MUs in 4 padded slots, the paper preset otherwise: the action-map and reward tests."""
+
+
+def small_params(*extra):
+    """The paper preset on :data:`SMALL_SCENARIO` with extra ``key=value`` overrides (cached)."""
+    return _small_params(tuple(extra))
+
+
+def shared_core(*extra, num_scenarios: int = 2):
+    """One core of :func:`small_params` per configuration, reused across hypothesis examples (reset in each)."""
+    return _shared_core(tuple(extra), num_scenarios)
+
+
+@functools.lru_cache(maxsize=None)
+def _small_params(extra):
+    from thz_uav.params import load_params
+
+    return load_params("paper", SMALL_SCENARIO + list(extra))
+
+
+@functools.lru_cache(maxsize=None)
+def _shared_core(extra, num_scenarios):
+    from thz_uav.core import SimCore
+
+    return SimCore(_small_params(extra), num_scenarios)

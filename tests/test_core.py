@@ -1,7 +1,6 @@
 """SimCore: sanitising and budgets, moves, reset and association, common random numbers, truncation,
 checkpoints and the rate floor. Small scenarios (V = 3, U = 7, M = 4, N = 5) keep every test fast."""
 import dataclasses
-import functools
 import itertools
 import math
 
@@ -12,21 +11,12 @@ from hypothesis.extra.numpy import arrays
 
 from thz_uav import views
 from thz_uav.core import BOUND_SHARE, PhysicalActions, SimCore, SlotResult, zero_actions
-from thz_uav.params import load_params
 
-from conftest import SMALL_SCENARIO as SMALL  # noqa: E402
+
+from conftest import shared_core, small_params  # noqa: E402
 K = 2
 
 
-@functools.lru_cache(maxsize=None)
-def small_params(*extra):
-    return load_params("paper", SMALL + list(extra))
-
-
-@functools.lru_cache(maxsize=None)
-def shared_core(*extra):
-    """One core per configuration, reused across hypothesis examples (reset in each example)."""
-    return SimCore(small_params(*extra), K)
 
 
 def shape(p, k=K):

@@ -19,8 +19,8 @@ def _anchors(text: str) -> set[str]:
     return out
 
 
-@pytest.mark.parametrize("doc", DOCS, ids=[str(d.relative_to(ROOT)) for d in DOCS])
-def test_relative_links_resolve(doc):
+def broken_links(doc: Path) -> list[str]:
+    """The relative links, images and in-page anchors of ``doc`` that resolve to nothing."""
     text = doc.read_text(encoding="utf-8")
     text_no_code = re.sub(r"```.*?```", "", text, flags=re.S)
     broken = []
@@ -34,4 +34,19 @@ def test_relative_links_resolve(doc):
             continue
         if not (doc.parent / path).exists():
             broken.append(target)
-    assert not broken, f"{doc.relative_to(ROOT)}: broken links {broken}"
+    return broken
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=[str(d.relative_to(ROOT)) for d in DOCS])
+def test_relative_links_resolve(doc):
+    assert not broken_links(doc), f"{doc.relative_to(ROOT)}: broken links {broken_links(doc)}"
+
+
+def test_the_checker_catches_broken_links(tmp_path):
+    (tmp_path / "figures").mkdir()
+    (tmp_path / "figures" / "fig.png").write_bytes(b"png")
+    doc = tmp_path / "RESULTS.md"
+    doc.write_text("# Results\n\n## Figures\n\n![ok](figures/fig.png) ![old generator](figures/fig.png.png) "
+                   "[up](#results) [nowhere](#no-such-heading) [missing](docs/nothing.md) [web](https://x.org/a)\n"
+                   "```\n[in code](not/checked.md)\n```\n")
+    assert broken_links(doc) == ["figures/fig.png.png", "#no-such-heading", "docs/nothing.md"]

@@ -1,5 +1,4 @@
 """Per-agent views: observations, action spaces and mapping, rewards and penalties; slot metrics."""
-import functools
 import math
 
 import numpy as np
@@ -12,18 +11,10 @@ from thz_uav import metrics, views
 from thz_uav.core import PhysicalActions, SimCore, zero_actions
 from thz_uav.params import load_params
 
-from conftest import SMALL_SCENARIO as SMALL  # noqa: E402
+from conftest import SMALL_SCENARIO as SMALL, shared_core, small_params  # noqa: E402,F401
 K = 2
 
 
-@functools.lru_cache(maxsize=None)
-def small_params(*extra):
-    return load_params("paper", SMALL + list(extra))
-
-
-@functools.lru_cache(maxsize=None)
-def shared_core(*extra):
-    return SimCore(small_params(*extra), K)
 
 
 def obs_rows_in_space(obs, p):

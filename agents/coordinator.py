@@ -9,6 +9,7 @@ from the run seed.
 """
 from __future__ import annotations
 
+import os
 import random
 import time
 from collections import defaultdict
@@ -407,6 +408,28 @@ def latest_checkpoint(folder: str | Path) -> Path:
         return path
     detail = "; ".join(reasons) if reasons else "none written yet"
     raise FileNotFoundError(f"no readable checkpoint in {folder} ({detail})")
+
+
+def newest_verified_checkpoint(folder: str | Path) -> Path | None:
+    """:func:`latest_checkpoint` without its warnings, or None when the folder holds no verified checkpoint."""
+    import warnings
+
+    if not Path(folder).is_dir():
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            return latest_checkpoint(folder)
+        except FileNotFoundError:
+            return None
+
+
+def available_cpus() -> int:
+    """The CPUs this process may run on (its affinity; all of them where affinity is unknown)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def remove_stale_temp_files(folder: str | Path) -> list[Path]:

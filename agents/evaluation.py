@@ -126,19 +126,12 @@ def method_label(cfg) -> str:
 def _check_config_is_what_ran(run_dir: Path, cfg) -> None:
     """Refuse a run folder whose ``config.yaml`` was edited after training (the newest checkpoint keeps
     the config it ran with); evaluating under other settings is what ``--set`` is for."""
-    import warnings
-
-    from agents.coordinator import latest_checkpoint, read_checkpoint
+    from agents.coordinator import newest_verified_checkpoint, read_checkpoint
     from agents.run_folder import check_resume_config
 
-    if not (run_dir / "checkpoints").is_dir():
+    path = newest_verified_checkpoint(run_dir / "checkpoints")
+    if path is None:
         return
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            path = latest_checkpoint(run_dir / "checkpoints")
-        except FileNotFoundError:
-            return
     check_resume_config(run_dir, read_checkpoint(path)["config"],
                         hint="Its models were trained as the checkpoint says: undo the edit, and evaluate under "
                              "other settings with --set")

@@ -67,23 +67,17 @@ def prepare_fresh(run_dir: Path) -> bool:
     there to be purged. Stale ``*.pt.tmp`` files (a kill mid-write) are removed first; a folder with a
     complete checkpoint is refused (resume it), and so is one with only damaged checkpoints (they are the
     user's to delete)."""
-    from agents.coordinator import latest_checkpoint, remove_stale_temp_files
+    from agents.coordinator import newest_verified_checkpoint, remove_stale_temp_files
 
     folder = run_dir / "checkpoints"
     if folder.is_dir():
         remove_stale_temp_files(folder)
         existing = sorted(folder.glob("checkpoint_*.pt"))
+        if existing and newest_verified_checkpoint(folder) is None:
+            names = ", ".join(p.name for p in existing)
+            raise ConfigError(f"{run_dir} holds only damaged checkpoints ({names}); delete them to start "
+                              "over, or give another --run-dir")
         if existing:
-            import warnings
-
-            with warnings.catch_warnings(record=True):
-                warnings.simplefilter("always")
-                try:
-                    latest_checkpoint(folder)
-                except FileNotFoundError:
-                    names = ", ".join(p.name for p in existing)
-                    raise ConfigError(f"{run_dir} holds only damaged checkpoints ({names}); delete them to start "
-                                      "over, or give another --run-dir") from None
             raise ConfigError(f"{run_dir} already holds a run; use --resume {run_dir} or another --run-dir")
     return any((run_dir / "tb").glob("*/events.out.tfevents.*"))
 

@@ -16,7 +16,6 @@ policies). Ctrl-C writes a checkpoint and exits; ``--resume`` continues the same
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import sys
 import time
@@ -54,12 +53,10 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def default_workers() -> int:
-    """The CPUs this process may run on (its affinity), at most 2: five models keep two busy."""
-    try:
-        cpus = len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        cpus = os.cpu_count() or 1
-    return max(1, min(2, cpus))
+    """The CPUs this process may run on, at most 2: five models keep two busy."""
+    from agents.coordinator import available_cpus
+
+    return max(1, min(2, available_cpus()))
 
 
 def build(args: argparse.Namespace) -> tuple[Coordinator, Path, RunLock]:

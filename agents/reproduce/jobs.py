@@ -62,28 +62,11 @@ def _run_command(args: list[str], log: str, cwd: str) -> int:
                                stderr=subprocess.STDOUT, env=env)
 
 
-def _cpus() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:
-        return os.cpu_count() or 1
-
-
 def _has_checkpoint(run_dir: Path) -> bool:
     """Whether ``run_dir`` holds a checkpoint that verifies (an interrupted job to resume)."""
-    import warnings
+    from agents.coordinator import newest_verified_checkpoint
 
-    from agents.coordinator import latest_checkpoint
-
-    if not (run_dir / "checkpoints").is_dir():
-        return False
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            latest_checkpoint(run_dir / "checkpoints")
-            return True
-        except FileNotFoundError:
-            return False
+    return newest_verified_checkpoint(run_dir / "checkpoints") is not None
 
 
 def run_jobs(jobs: list[Job], workers: int, backend: str) -> None:
@@ -104,7 +87,9 @@ def run_jobs(jobs: list[Job], workers: int, backend: str) -> None:
         j.resume = _has_checkpoint(j.run_dir)  # an interrupted attempt: continue it
         j.run_dir.mkdir(parents=True, exist_ok=True)
         spec.write_text(json.dumps(j.args))
-    threads = max(1, _cpus() // max(1, workers))
+    from agents.coordinator import available_cpus
+
+    threads = max(1, available_cpus() // max(1, workers))
     print(f"running {len(pending)} job(s) ({len(jobs) - len(pending)} already finished) on {backend} with {workers} worker(s)")
     if backend == "ray":
         import ray

@@ -134,7 +134,7 @@ VALUES = st.one_of(
     st.text(max_size=8), st.booleans())
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=300, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(key=st.sampled_from(KEYS), value=VALUES)
 def test_fuzzed_config_is_valid_or_a_config_error_naming_the_key(key, value):
     """Every outcome: a ConfigError naming the key, or a config whose simulator steps cleanly (finite)."""

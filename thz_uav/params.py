@@ -377,7 +377,7 @@ def validate(params: Params) -> Params:
     need = max_mus_any_uav(s)
     _require(s.max_mus_per_uav >= need, "scenario.max_mus_per_uav",
              f"M = {s.max_mus_per_uav} is smaller than the {need} MUs one UAV can get "
-             f"(U = {s.num_mus}, V = {s.num_uavs}, association '{s.association}'); set scenario.max_mus_per_uav={need} or more")
+             f"(scenario.num_mus U = {s.num_mus}, scenario.num_uavs V = {s.num_uavs}, association '{s.association}'); set scenario.max_mus_per_uav={need} or more")
     _require(s.task_bits_min <= s.task_bits_max, "scenario.task_bits_min",
              f"{s.task_bits_min} > scenario.task_bits_max = {s.task_bits_max}; swap them")
     _require(c.cpu_min_hz <= c.cpu_mu_max_hz, "compute.cpu_min_hz",

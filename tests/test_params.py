@@ -169,9 +169,9 @@ def test_boundary_values_accepted():
     ({"scenario.num_uavs": 60}, r"U = 50 < V = 60"),
     ({"scenario.max_mus_per_uav": 16},
      r"scenario\.max_mus_per_uav: M = 16 is smaller than the 17 MUs one UAV can get "
-     r"\(U = 50, V = 3, association 'cluster'\); set scenario\.max_mus_per_uav=17 or more"),
+     r"\(scenario.num_mus U = 50, scenario.num_uavs V = 3, association 'cluster'\); set scenario\.max_mus_per_uav=17 or more"),
     ({"scenario.association": "nearest"},
-     r"M = 20 is smaller than the 50 MUs one UAV can get \(U = 50, V = 3, association 'nearest'\)"),
+     r"M = 20 is smaller than the 50 MUs one UAV can get \(scenario.num_mus U = 50, scenario.num_uavs V = 3, association 'nearest'\)"),
     ({"scenario.association": "nearest", "scenario.max_mus_per_uav": 49}, r"M = 49 is smaller than the 50 MUs"),
     ({"compute.cpu_uav_max_hz": 1e9},
      r"compute\.cpu_uav_max_hz: a UAV may serve 17 MUs, which need 17 × C_min = 1\.7e\+09 Hz > C_v\^max = 1e\+09 Hz"),

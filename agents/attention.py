@@ -142,9 +142,11 @@ class MuAttentionExtractor(BaseFeaturesExtractor):
     :param num_layers: number of stacked attention blocks.
     :param kernels: ``"fast"`` (one QKV projection and batched matrix products) or ``"reference"``
         (``nn.MultiheadAttention``): the same function and parameters, see :class:`_AttentionBlock`.
+    :param keep_slots: with ``pooling="mean"``, also output the per-slot outputs before the pooled ones, for
+        the per-MU head (:class:`PerMuMlpExtractor`): ``[h_1 … h_M, mean h, e_uav]``.
 
-    ``features_dim = M * embed_dim + uav_embed_dim`` (concat) or
-    ``embed_dim + uav_embed_dim`` (mean).
+    ``features_dim = M * embed_dim + uav_embed_dim`` (concat),
+    ``embed_dim + uav_embed_dim`` (mean) or ``(M + 1) * embed_dim + uav_embed_dim`` (mean, keep_slots).
     """
 
     def __init__(
@@ -156,6 +158,7 @@ class MuAttentionExtractor(BaseFeaturesExtractor):
         uav_embed_dim: int = 64,
         num_layers: int = 1,
         kernels: str = "fast",
+        keep_slots: bool = False,
     ) -> None:
         f_uav, m, f_mu = _validate_space(observation_space)
         _check_positive_int("embed_dim", embed_dim)
@@ -174,8 +177,11 @@ class MuAttentionExtractor(BaseFeaturesExtractor):
         if kernels not in KERNELS:
             raise ValueError(f"unknown kernels {kernels!r}; use one of {KERNELS}")
 
-        pooled = m * embed_dim if pooling == "concat" else embed_dim
+        if keep_slots and pooling != "mean":
+            raise ValueError("keep_slots adds the per-slot outputs to the mean-pooled features; concat already has them")
+        pooled = m * embed_dim if pooling == "concat" else embed_dim * (1 + m * keep_slots)
         super().__init__(observation_space, features_dim=pooled + uav_embed_dim)
+        self.keep_slots = bool(keep_slots)
 
         self.max_mus = m
         self.mu_feature_dim = f_mu
@@ -232,6 +238,8 @@ class MuAttentionExtractor(BaseFeaturesExtractor):
         else:
             count = (mu_mask > 0.5).sum(dim=1, keepdim=True).to(h.dtype)
             pooled = h.sum(dim=1) / count.clamp(min=1.0)
+            if self.keep_slots:
+                pooled = torch.cat([h.reshape(h.shape[0], self.max_mus * self.embed_dim), pooled], dim=1)
         return torch.cat([pooled, self.uav_embed(uav)], dim=1)
 
 
@@ -248,25 +256,32 @@ class PerMuMlpExtractor(nn.Module):
     depends on MU j's features the same way in every slot (permuting the MUs permutes the actions), instead
     of one 256-wide MLP having to learn the diagonal structure once per slot. The critic is the usual MLP
     over all the features. ``latent_dim_pi = M · width``; :class:`PerMuLinear` then gives one output per slot.
+
+    ``pooled=True`` (``pooling=mean`` with ``keep_slots``): the features are ``[h_1 … h_M, mean h, e_uav]``; each
+    slot's actor input is ``[h_j, mean h, e_uav]`` and the critic reads ``[mean h, e_uav]`` only, so no weight
+    depends on M: the set version, for MU sets that change in size (the dynamic network).
     """
 
     def __init__(self, feature_dim: int, max_mus: int, embed_dim: int, uav_embed_dim: int,
                  actor_hidden: tuple[int, ...], critic_hidden: tuple[int, ...], activation_fn=nn.ReLU,
-                 kernels: str = "fast"):
+                 kernels: str = "fast", pooled: bool = False):
         super().__init__()
         self.kernels = kernels
-        if feature_dim != max_mus * embed_dim + uav_embed_dim:
-            raise ValueError(f"the per-MU head needs the concat features of MuAttentionExtractor "
-                             f"(M·embed_dim + uav_embed_dim = {max_mus * embed_dim + uav_embed_dim}), got {feature_dim}; "
-                             "use pooling='concat'")
+        self.pooled = bool(pooled)
+        context = uav_embed_dim + embed_dim * self.pooled  # what every slot's actor reads beside its own h_j
+        if feature_dim != max_mus * embed_dim + context:
+            raise ValueError(f"the per-MU head needs the per-slot features of MuAttentionExtractor "
+                             f"(M·embed_dim + {context} = {max_mus * embed_dim + context}), got {feature_dim}; "
+                             "use pooling='concat', or pooling='mean' with keep_slots=True")
         self.max_mus, self.embed_dim, self.uav_embed_dim = max_mus, embed_dim, uav_embed_dim
-        layers, width = [], embed_dim + uav_embed_dim
+        self.context_dim = context
+        layers, width = [], embed_dim + context
         for units in actor_hidden:
             layers += [nn.Linear(width, units), activation_fn()]
             width = units
         self.policy_net = nn.Sequential(*layers)
         self.slot_width = width
-        critic, width_vf = [], feature_dim
+        critic, width_vf = [], context if self.pooled else feature_dim
         for units in critic_hidden:
             critic += [nn.Linear(width_vf, units), activation_fn()]
             width_vf = units
@@ -285,11 +300,11 @@ class PerMuMlpExtractor(nn.Module):
             first = self.policy_net[0]
             z = F.linear(slots, first.weight[:, :e]) + F.linear(features[:, m * e:], first.weight[:, e:], first.bias).unsqueeze(1)
             return self.policy_net[1:](z).reshape(b, m * self.slot_width)
-        uav = features[:, m * e:].unsqueeze(1).expand(b, m, self.uav_embed_dim)
-        return self.policy_net(torch.cat([slots, uav], dim=-1)).reshape(b, m * self.slot_width)
+        context = features[:, m * e:].unsqueeze(1).expand(b, m, self.context_dim)
+        return self.policy_net(torch.cat([slots, context], dim=-1)).reshape(b, m * self.slot_width)
 
     def forward_critic(self, features: torch.Tensor) -> torch.Tensor:
-        return self.value_net(features)
+        return self.value_net(features[:, self.max_mus * self.embed_dim:] if self.pooled else features)
 
 
 class PerMuLinear(nn.Module):
@@ -320,7 +335,8 @@ def per_mu_policy_class():
             arch = self.net_arch if isinstance(self.net_arch, dict) else {"pi": self.net_arch, "vf": self.net_arch}
             self.mlp_extractor = PerMuMlpExtractor(self.features_dim, fx.max_mus, fx.embed_dim, fx.uav_embed_dim,
                                                    tuple(arch["pi"]), tuple(arch["vf"]), self.activation_fn,
-                                                   kernels=getattr(fx, "kernels", "reference"))
+                                                   kernels=getattr(fx, "kernels", "reference"),
+                                                   pooled=getattr(fx, "keep_slots", False))
 
         def _build(self, lr_schedule) -> None:
             super()._build(lr_schedule)
@@ -328,6 +344,9 @@ def per_mu_policy_class():
             if self.action_space.shape != (m,):
                 raise ValueError(f"the per-MU head needs one action per MU slot ({m}), got {self.action_space.shape}")
             self.action_net = PerMuLinear(self.mlp_extractor.slot_width, m)
+            if self.mlp_extractor.pooled and isinstance(getattr(self, "log_std", None), nn.Parameter):
+                # the set version: one log std for every slot (slots are interchangeable), so no weight depends on M
+                self.log_std = nn.Parameter(torch.full((1,), float(self.log_std_init)), requires_grad=True)
             if self.ortho_init:
                 self.action_net.apply(partial(self.init_weights, gain=0.01))
             self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from thz_uav.params import (ActionParams, ChannelParams, ChecksParams, ObservationParams, ComputeParams, ConfigError, ObjectiveParams, Params, RewardParams,
-                            ScenarioParams, UavParams, apply_overrides, from_dict, parse_overrides, preset_path,
-                            read_yaml, validate)
+from thz_uav.params import (ActionParams, ChannelParams, ChecksParams, ComputeParams, ConfigError, NetworkParams,
+                            ObjectiveParams, ObservationParams, Params, RewardParams, ScenarioParams, UavParams,
+                            apply_overrides, from_dict, parse_overrides, read_preset, validate)
 
 ALGOS = ("rmappo", "rmappo_opt", "gmappo", "fairness_w", "fairness_p", "fixed_alpha", "fairness_all", "random")
 """Algorithms as agent lists (see :mod:`agents.algorithms`); the last two learn nothing."""
@@ -73,7 +73,8 @@ class TrainParams:
     head: str = "per_mu"
     """Actor head of the agents of one per-MU resource (shares, power, α): ``mlp`` (the paper's: two 256-wide
     layers over all the features) or ``per_mu`` (ours: one MLP shared by the MU slots, ``per_mu_hidden``
-    wide, on each slot's attention output and the UAV embedding; needs ``pooling=concat``)."""
+    wide, on each slot's attention output and the UAV embedding; with ``pooling=mean`` also on the mean of the
+    slots' outputs, the critic then reading only the pooled features: the set version, no weight tied to M)."""
     per_mu_hidden: int = 64
     """Width of the two hidden layers of the ``per_mu`` head."""
     kernels: str = "fast"
@@ -118,6 +119,7 @@ class RunConfig:
     reward: RewardParams = field(default_factory=RewardParams)
     actions: ActionParams = field(default_factory=ActionParams)
     observation: ObservationParams = field(default_factory=ObservationParams)
+    network: NetworkParams = field(default_factory=NetworkParams)
     checks: ChecksParams = field(default_factory=ChecksParams)
     train: TrainParams = field(default_factory=TrainParams)
     eval: EvalParams = field(default_factory=EvalParams)
@@ -130,7 +132,7 @@ class RunConfig:
             actions = dataclasses.replace(actions, allocation="optimal")
         return Params(scenario=self.scenario, channel=self.channel, compute=self.compute, uav=self.uav,
                       objective=self.objective, reward=self.reward, actions=actions,
-                      observation=self.observation, checks=self.checks)
+                      observation=self.observation, network=self.network, checks=self.checks)
 
     @property
     def rows(self) -> int:
@@ -148,9 +150,11 @@ class RunConfig:
 
 def core_memory_bytes(params: Params, num_scenarios: int) -> int:
     """What a :class:`thz_uav.core.SimCore` of ``num_scenarios`` allocates, about: its per-episode task sizes
-    and MU walks (K × (N + 1) × U × 3 float64) and its per-slot arrays."""
+    and MU walks (K × (N + 1) × U × 3 float64, U counting the expected arrivals twice over under churn) and its
+    per-slot arrays."""
     s = params.scenario
-    return 8 * num_scenarios * ((s.num_slots + 1) * s.num_mus * 3 + 64 * s.num_uavs * s.max_mus_per_uav)
+    mus = s.num_mus + 2 * params.network.arrival_rate_per_slot * s.num_slots
+    return int(8 * num_scenarios * ((s.num_slots + 1) * mus * 3 + 64 * s.num_uavs * s.max_mus_per_uav))
 
 
 def _machine_memory_bytes() -> int | None:
@@ -181,8 +185,7 @@ def validate_run(cfg: RunConfig) -> RunConfig:
     require(t.pooling in ("concat", "mean"), "train.pooling", f"'{t.pooling}' is not 'concat' or 'mean'")
     require(t.head in ("mlp", "per_mu"), "train.head", f"'{t.head}' is not 'mlp' or 'per_mu'")
     require(t.kernels in ("fast", "reference"), "train.kernels", f"'{t.kernels}' is not 'fast' or 'reference'")
-    require(t.head == "mlp" or t.pooling == "concat", "train.head",
-            "the per_mu head reads each MU slot's attention output: set train.pooling=concat or train.head=mlp")
+
     require(t.embed_dim % t.num_heads == 0, "train.embed_dim",
             f"{t.embed_dim} is not divisible by train.num_heads = {t.num_heads}; e.g. set train.embed_dim={t.num_heads * max(1, round(t.embed_dim / t.num_heads))}")
     require(0.0 <= t.fixed_alpha <= 1.0, "train.fixed_alpha", f"α = {t.fixed_alpha} must lie in [0, 1]")
@@ -217,7 +220,7 @@ def validate_run(cfg: RunConfig) -> RunConfig:
 
 def load_run_config(preset: str | Path = "paper", overrides: Mapping[str, Any] | Sequence[str] = ()) -> RunConfig:
     """Load a preset (name or path) with all its sections, apply dotted overrides, validate."""
-    cfg = from_dict(RunConfig, read_yaml(preset_path(preset)))
+    cfg = from_dict(RunConfig, read_preset(preset))
     if not isinstance(overrides, Mapping):
         overrides = parse_overrides(list(overrides))
     return validate_run(apply_overrides(cfg, overrides))

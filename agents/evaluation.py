@@ -6,6 +6,7 @@ method evaluated with the same seed faces exactly the same episodes.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -16,7 +17,7 @@ import torch
 from thz_uav import views
 from thz_uav.baselines import fairness_all
 from thz_uav.core import SimCore
-from thz_uav.metrics import METRICS, ci95, slot_metrics
+from thz_uav.metrics import METRICS, NETWORK_METRICS, ci95, slot_metrics
 from thz_uav.params import ConfigError, Params
 from thz_uav.trace import TraceWriter
 
@@ -78,7 +79,7 @@ def run_episodes(params: Params, agents: Sequence[tuple[tuple[str, ...], Predict
                 blocks.update(views.split_action(action, resources, params))
             result = core.step(views.physical_actions(core, blocks, encoding_of))
             for key, value in slot_metrics(result, params).items():
-                per_slot[key].append(value)
+                per_slot.setdefault(key, []).append(value)  # METRICS, and NETWORK_METRICS under churn
             rates_ul.append(np.where(result.mu_mask, result.rate_ul_bps, np.nan))
             rates_dl.append(np.where(result.mu_mask, result.rate_dl_bps, np.nan))
             if writer is not None:
@@ -161,14 +162,19 @@ def load_run(run_dir: str | Path, overrides: Sequence[str] = ()):
 
         trained = cfg
         cfg = validate_run(apply_overrides(cfg, parse_overrides(list(overrides))))
+        # the same shapes up to the number of MU slots M (which the set version of the encoder does not depend on)
+        same_m = dataclasses.replace(trained.params, scenario=dataclasses.replace(
+            trained.scenario, max_mus_per_uav=cfg.scenario.max_mus_per_uav))
         for spec in agent_specs(trained):
-            if spec.learnable and (views.observation_space(cfg.params) != views.observation_space(trained.params)
+            if spec.learnable and (views.observation_space(cfg.params) != views.observation_space(same_m)
                                    or views.action_space(cfg.params, spec.resources)
-                                   != views.action_space(trained.params, spec.resources)):
+                                   != views.action_space(same_m, spec.resources)):
                 raise ConfigError(f"{run_dir}: under {' '.join(overrides)} the agents would observe or act on other "
                                   f"shapes than they were trained on (agent {spec.name}); the models fit only settings "
-                                  "with the same number of UAVs and MU slots (scenario.num_uavs, "
-                                  "scenario.max_mus_per_uav) and the same observation and action maps")
+                                  "with the same number of UAVs (scenario.num_uavs) and the same observation and action "
+                                  "maps (and the same MU slots scenario.max_mus_per_uav, unless trained with the set "
+                                  "version: train.pooling=mean, train.head=per_mu)")
+    m_changed = bool(overrides) and cfg.scenario.max_mus_per_uav != trained.scenario.max_mus_per_uav
     agents = []
     specs = agent_specs(cfg)
     if any(spec.learnable for spec in specs):
@@ -182,6 +188,12 @@ def load_run(run_dir: str | Path, overrides: Sequence[str] = ()):
             try:
                 model.policy.load_state_dict(read_policy_weights(path))
             except RuntimeError as exc:  # shapes or names differ from what the config builds
+                if m_changed:
+                    raise ConfigError(f"{path}: agent {spec.name} ties its weights to the M = "
+                                      f"{trained.scenario.max_mus_per_uav} MU slots it was trained with (concat pooling or "
+                                      f"the mlp head), so it cannot act on M = {cfg.scenario.max_mus_per_uav}; evaluate "
+                                      f"with scenario.max_mus_per_uav={trained.scenario.max_mus_per_uav}, or train the set "
+                                      "version (train.pooling=mean, train.head=per_mu)") from None
                 raise ValueError(f"{path} does not fit the policy its run's config.yaml describes: "
                                  f"{str(exc).splitlines()[0]}") from None
             agents.append((spec.resources, model_predict(model, normalizer), True))
@@ -225,10 +237,16 @@ def mean_ci95(values: np.ndarray) -> tuple[float, float]:
     return float(mean), float(half)
 
 
+def metric_names(per_slot: Mapping[str, np.ndarray]) -> tuple[str, ...]:
+    """:data:`~thz_uav.metrics.METRICS`, then the :data:`~thz_uav.metrics.NETWORK_METRICS` that ``per_slot`` holds
+    (a dynamic network's)."""
+    return METRICS + tuple(k for k in NETWORK_METRICS if k in per_slot)
+
+
 def summarise(per_slot: Mapping[str, np.ndarray]) -> dict[str, dict[str, float]]:
     """Per metric: mean over slots per episode, then mean and 95 % CI over episodes."""
     out = {}
-    for key in METRICS:
+    for key in metric_names(per_slot):
         mean, half = mean_ci95(np.asarray(per_slot[key]).mean(axis=1))
         out[key] = {"mean": mean, "ci95": half}
     return out

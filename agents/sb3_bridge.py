@@ -101,6 +101,8 @@ def build_model(cfg: RunConfig, spec: AgentSpec, seed: int | None = None) -> PPO
         features_extractor_class=MuAttentionExtractor,
         features_extractor_kwargs=dict(embed_dim=t.embed_dim, num_heads=t.num_heads, pooling=t.pooling,
                                        kernels=t.kernels))
+    if per_mu and t.pooling == "mean":  # the set version of the per-MU head
+        policy_kwargs["features_extractor_kwargs"]["keep_slots"] = True
     if t.kernels == "fast":  # SB3's own Adam default is eps=1e-5, single-tensor; fused is the same update
         policy_kwargs["optimizer_kwargs"] = dict(eps=1e-5, fused=True)
     model = PPO(policy, env, learning_rate=schedule, n_steps=cfg.n_steps, batch_size=t.batch_size,

@@ -1,10 +1,12 @@
-"""Simulator benchmark: slot throughput for K = 1, 8, 64 and the exact P1.1 solver against CVXPY.
+"""Simulator benchmark: slot throughput for K = 1, 8, 64, the dynamic network's cost, and the exact P1.1
+solver against CVXPY.
 
     python benchmarks/sim.py [--slots 300] [--instances 200] [--cvxpy-slots 20]
 
 Everything is measured side by side in one run on the paper preset and printed as tables: the slot
 throughput under the sequential delay model (the default) and under the parallel one (exact P1.1 for
-K = 1, 8, 64, and CVXPY P1.1 at K = 8), then both delay models' P1.1 solvers against CVXPY.
+K = 1, 8, 64, and CVXPY P1.1 at K = 8), the dynamic preset with its churn on and off (K = 8), then both
+delay models' P1.1 solvers against CVXPY.
 Throughput counts scenario-slots per second (K scenarios advanced by one slot = K scenario-slots),
 for ``core.step`` alone and for ``core.step`` plus the agents' observations (what a training tick needs),
 from the median time per slot over blocks of slots, the K values taken in turn (robust to other load on
@@ -26,27 +28,23 @@ from thz_uav.core import SimCore  # noqa: E402
 from thz_uav.params import load_params  # noqa: E402
 
 
-def bench_throughput(scenario_counts=(1, 8, 64), num_slots: int = 300, seed: int = 0,
-                     block: int = 10, overrides=()) -> list[dict[str, float]]:
-    """Scenario-slots/s of ``step`` and of ``step`` + ``observe`` for each K, with random Box(−1, 1) actions.
-
-    The K values (and, for each, ``step`` alone and ``step`` + ``observe``) are measured interleaved, in
-    blocks of ``block`` timed slots taken in turn (each after one untimed slot that brings that K's arrays
-    back into the caches), so that load from other work on a shared machine falls on all of them alike;
-    each figure is the median over blocks. ``overrides``:
-    ``key=value`` settings on top of the paper preset.
-    """
-    params = load_params("paper", list(overrides))
-    rng = np.random.default_rng(seed)
+def _random_actions(core: SimCore, rng: np.random.Generator, count: int = 16):
+    """``count`` random Box(−1, 1) action sets of the paper's linear map, in physical units."""
+    params = core.params
+    K, V, _ = core.shape
     size = views.action_space(params, views.RESOURCES).shape[0]
-    cores, actions = [], []
-    for K in scenario_counts:
-        core = SimCore(params, K)
-        V = core.shape[1]
-        cores.append(core)
-        linear = views.encodings(views.RESOURCES, params, learned=False)  # random actions of the paper's map
-        actions.append([views.to_physical(views.split_action(rng.uniform(-1, 1, (K, V, size)), views.RESOURCES, params),
-                                          params, encoding_of=linear) for _ in range(16)])
+    linear = views.encodings(views.RESOURCES, params, learned=False)
+    return [views.to_physical(views.split_action(rng.uniform(-1, 1, (K, V, size)), views.RESOURCES, params),
+                              params, encoding_of=linear) for _ in range(count)]
+
+
+def _interleaved(cores: list[SimCore], actions: list, num_slots: int, block: int, seed: int) -> list[dict[str, float]]:
+    """Median seconds per slot of ``step`` and of ``step`` + ``observe`` for each core, measured in turn.
+
+    Blocks of ``block`` timed slots are taken core after core (each after one untimed slot that brings
+    that core's arrays back into the caches), so that load from other work on a shared machine falls on all
+    of them alike; each figure is the median over blocks.
+    """
     samples = {(i, obs): [] for i in range(len(cores)) for obs in (False, True)}
     for core in cores:
         core.reset(seed=seed)
@@ -68,6 +66,42 @@ def bench_throughput(scenario_counts=(1, 8, 64), num_slots: int = 300, seed: int
         K = core.num_scenarios
         results.append({"K": K, "ms_per_slot": 1e3 * step, "ms_per_slot_obs": 1e3 * step_obs,
                         "scenario_slots_per_s": K / step, "scenario_slots_per_s_obs": K / step_obs})
+    return results
+
+
+def bench_throughput(scenario_counts=(1, 8, 64), num_slots: int = 300, seed: int = 0,
+                     block: int = 10, overrides=(), preset: str = "paper") -> list[dict[str, float]]:
+    """Scenario-slots/s of ``step`` and of ``step`` + ``observe`` for each K, with random Box(−1, 1) actions,
+    the K values measured interleaved (:func:`_interleaved`). ``overrides``: ``key=value`` settings on top of
+    the preset.
+    """
+    params = load_params(preset, list(overrides))
+    rng = np.random.default_rng(seed)
+    cores = [SimCore(params, K) for K in scenario_counts]
+    return _interleaved(cores, [_random_actions(core, rng) for core in cores], num_slots, block, seed)
+
+
+CHURN_OFF = ["network.arrival_rate_per_slot=0", "network.mean_lifetime_slots=0", "network.handover=false",
+             "scenario.mobility=static", "scenario.association=cluster"]
+"""The dynamic preset with its network static (same U, M, area; cluster association): the reference of
+:func:`bench_churn`."""
+
+CHURN_ONLY = ["network.handover=false", "scenario.association=cluster"]
+"""The dynamic preset's arrivals, departures and Gauss–Markov walks under the reference's cluster association:
+the same geometry as :data:`CHURN_OFF`, so that the difference is the churn alone."""
+
+
+def bench_churn(num_scenarios: int = 8, num_slots: int = 300, seed: int = 0, block: int = 10) -> dict[str, dict]:
+    """The slot cost of the dynamic network, K scenarios each, measured interleaved: ``off`` (:data:`CHURN_OFF`),
+    ``churn`` (:data:`CHURN_ONLY`) and ``full`` (the ``dynamic`` preset: also nearest association and
+    handover, a different geometry, whose P1.1 instances differ too). Ratios are against ``off``."""
+    rng = np.random.default_rng(seed)
+    setups = {"off": CHURN_OFF, "churn": CHURN_ONLY, "full": []}
+    cores = [SimCore(load_params("dynamic", overrides), num_scenarios) for overrides in setups.values()]
+    results = dict(zip(setups, _interleaved(cores, [_random_actions(core, rng) for core in cores], num_slots, block, seed)))
+    for r in results.values():
+        r["ratio"] = r["ms_per_slot"] / results["off"]["ms_per_slot"]
+        r["ratio_obs"] = r["ms_per_slot_obs"] / results["off"]["ms_per_slot_obs"]
     return results
 
 
@@ -95,6 +129,13 @@ def main(argv=None) -> None:
     print_throughput(bench_throughput((1, 8, 64), args.slots, overrides=parallel))
     slow = bench_throughput((8,), args.cvxpy_slots, block=2, overrides=parallel + ["compute.p11_solver=cvxpy"])[0]
     print(f"   8 {slow['ms_per_slot']:>9.3f}   (CVXPY P1.1, {args.cvxpy_slots} slots)")
+    print()
+    churn = bench_churn(8, args.slots)
+    print("Dynamic network, K = 8: the dynamic preset with its network off, with churn only (arrivals, departures,")
+    print("Gauss–Markov; cluster association as off), and in full (+ nearest association and handover)")
+    for name, r in churn.items():
+        print(f"  {name:<6} {r['ms_per_slot']:8.3f} ms/slot  {r['ratio']:5.2f}x   {r['ms_per_slot_obs']:8.3f} with observations  "
+              f"{r['ratio_obs']:5.2f}x")
     print()
     from p11_bench import bench_p11, print_p11  # noqa: E402  (same folder)
 

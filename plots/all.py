@@ -1,7 +1,7 @@
 """Draw every figure there is data for.
 
     python -m plots.all --runs runs/rmappo__s* runs/gmappo__s0__* --eval runs/eval__2026... \\
-        [--generalisation gen.csv] [--tradeoff tradeoff.csv] [--out plots/out]
+        [--generalisation gen.csv] [--tradeoff tradeoff.csv] [--churn churn.csv] [--out plots/out]
 
 Figures whose inputs are missing are skipped with the reason printed.
 """
@@ -25,7 +25,7 @@ def _trace_source(run_dirs, eval_dir):
 
 
 def make_all(run_dirs=(), eval_dir=None, out_dir=DEFAULT_OUT, generalisation_csv=None, tradeoff_csv=None,
-             verbose: bool = True) -> list[Path]:
+             verbose: bool = True, churn_csv=None) -> list[Path]:
     """Draw each figure whose inputs exist; returns the written files (PNG and PDF)."""
     from plots.fig06_rewards import plot_rewards
     from plots.fig07_violins import plot_violins
@@ -35,6 +35,7 @@ def make_all(run_dirs=(), eval_dir=None, out_dir=DEFAULT_OUT, generalisation_csv
     from plots.fig11_alpha import plot_alpha
     from plots.fig12_alpha_utility import plot_alpha_utility
     from plots.fig13_trajectories import plot_trajectories
+    from plots.fig_churn import plot_churn
     from plots.fig_gap import plot_gap
     from plots.fig_generalisation import plot_generalisation
     from plots.fig_tradeoff import plot_tradeoff
@@ -77,6 +78,7 @@ def make_all(run_dirs=(), eval_dir=None, out_dir=DEFAULT_OUT, generalisation_csv
         "fig_gap": lambda: plot_gap(need_eval(), out_dir, verbose=verbose),
         "fig_generalisation": lambda: plot_generalisation(need_csv(generalisation_csv, "generalisation"), out_dir),
         "fig_tradeoff": lambda: plot_tradeoff(need_csv(tradeoff_csv, "trade-off"), out_dir),
+        "fig_churn": lambda: plot_churn(need_csv(churn_csv, "churn"), out_dir),
     }
     written: list[Path] = []
     for name, job in jobs.items():
@@ -97,9 +99,10 @@ def main(argv=None) -> int:
     parser.add_argument("--eval", type=Path, help="evaluation folder of evaluate.py")
     parser.add_argument("--generalisation", type=Path, help="CSV: method, num_mus, utility_mean, utility_ci95")
     parser.add_argument("--tradeoff", type=Path, help="CSV: method, eta, energy_j_mean, delay_s_mean [+ *_ci95]")
+    parser.add_argument("--churn", type=Path, help="CSV of reproduce.py's churn study (study, value, method, utility_*)")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     args = parser.parse_args(argv)
-    written = make_all(args.runs, args.eval, args.out, args.generalisation, args.tradeoff)
+    written = make_all(args.runs, args.eval, args.out, args.generalisation, args.tradeoff, churn_csv=args.churn)
     print(f"{len(written)} files in {args.out}")
     return 0
 

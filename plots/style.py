@@ -54,6 +54,11 @@ METHOD_LABELS = {
     "fairness_p": r"Fairness$_\mathrm{P}$",
     "random": "Random",
     "optimization": "Optimisation ref.",
+    "optimization_hover": "Optimisation ref. (hover)",
+    "fairness_all_orbit": r"Fairness$_\mathrm{All}$ (orbit)",
+    "rmappo_mean": "RMAPPO (set encoder)",
+    "rmappo_dynamic": "RMAPPO trained under churn",
+    "rmappo_static": "RMAPPO trained static",
     "fixed_alpha_0.3": r"fixed $\alpha$ = 0.3",
     "fixed_alpha_0.5": r"fixed $\alpha$ = 0.5",
     "fixed_alpha_0.7": r"fixed $\alpha$ = 0.7",
@@ -66,13 +71,20 @@ METHOD_COLORS = {
     "fairness_p": "#ff7f0e",
     "random": "#8c564b",
     "optimization": "#000000",
+    "optimization_hover": "#555555",
+    "fairness_all_orbit": "#aaaaaa",
+    "rmappo_mean": "#e377c2",
+    "rmappo_dynamic": "#d62728",
+    "rmappo_static": "#e377c2",
     "fixed_alpha_0.3": "#9467bd",
     "fixed_alpha_0.5": "#17becf",
     "fixed_alpha_0.7": "#bcbd22",
 }
-METHOD_STYLES = {"optimization": "--", "fairness_all": "-.", "random": ":"}
-METHOD_ORDER = ("rmappo", "gmappo", "fairness_w", "fairness_p", "fairness_all", "fixed_alpha_0.3",
-                "fixed_alpha_0.5", "fixed_alpha_0.7", "random", "optimization")
+METHOD_STYLES = {"optimization": "--", "optimization_hover": "--", "fairness_all": "-.", "fairness_all_orbit": ":",
+                 "random": ":", "rmappo_static": "--"}
+METHOD_ORDER = ("rmappo", "rmappo_dynamic", "rmappo_static", "rmappo_mean", "gmappo", "fairness_w", "fairness_p", "fairness_all", "fixed_alpha_0.3",
+                "fixed_alpha_0.5", "fixed_alpha_0.7", "random", "fairness_all_orbit", "optimization",
+                "optimization_hover")
 
 AGENT_LABELS = {
     "w_ul": r"Agent $\omega^\mathrm{ul}$",

@@ -276,3 +276,53 @@ def test_per_mu_head_is_permutation_equivariant_and_loads():
                 t = {k: torch.as_tensor(v) for k, v in o.items()}
                 return model.policy.action_net(model.policy.mlp_extractor.forward_actor(model.policy.extract_features(t))).numpy()
             np.testing.assert_allclose(logits(permuted), logits(obs)[:, perm], rtol=1e-5, atol=1e-6)
+
+
+def test_set_head_is_equivariant_and_has_no_weight_tied_to_m():
+    """``pooling=mean`` with the per-MU head (the dynamic preset's): permuting the slots permutes the actions,
+    the value is permutation invariant, and a model built for M = 5 slots loads into one for M = 7."""
+    import numpy as np
+    from stable_baselines3 import PPO
+
+    from agents.attention import MuAttentionExtractor, per_mu_policy_class
+    from agents.sb3_bridge import SpacesOnlyVecEnv
+
+    def build(m, action_space):
+        obs_space = spaces.Dict({"uav": spaces.Box(-1, 1, (4,), dtype=np.float32),
+                                 "mus": spaces.Box(-2, 2, (m, 5), dtype=np.float32),
+                                 "mu_mask": spaces.Box(0, 1, (m,), dtype=np.float32)})
+        return PPO(per_mu_policy_class(), SpacesOnlyVecEnv(2, obs_space, action_space(m)), n_steps=8, batch_size=8,
+                   seed=0, device="cpu",
+                   policy_kwargs=dict(net_arch=dict(pi=[16, 16], vf=[32]), features_extractor_class=MuAttentionExtractor,
+                                      features_extractor_kwargs=dict(embed_dim=8, num_heads=2, pooling="mean",
+                                                                     keep_slots=True)))
+
+    for action_space in (spaces.MultiBinary, lambda m: spaces.Box(-1, 1, (m,), dtype=np.float32)):
+        small, large = build(5, action_space), build(7, action_space)
+        assert small.policy.mlp_extractor.pooled
+        large.policy.load_state_dict(small.policy.state_dict())  # every parameter has the same shape
+        rng = np.random.default_rng(1)
+        obs = {"uav": rng.uniform(-1, 1, (3, 4)).astype(np.float32), "mus": rng.uniform(-1, 1, (3, 5, 5)).astype(np.float32),
+               "mu_mask": np.array([[1, 1, 1, 1, 1], [1, 0, 1, 1, 0], [0, 0, 0, 0, 0]], dtype=np.float32)}
+        perm = np.array([3, 0, 4, 1, 2])
+        permuted = {**obs, "mus": obs["mus"][:, perm], "mu_mask": obs["mu_mask"][:, perm]}
+        padded = {"uav": obs["uav"], "mus": np.concatenate([obs["mus"], np.zeros((3, 2, 5), np.float32)], axis=1),
+                  "mu_mask": np.concatenate([obs["mu_mask"], np.zeros((3, 2), np.float32)], axis=1)}
+
+        def outputs(model, o):
+            t = {k: torch.as_tensor(v) for k, v in o.items()}
+            with torch.no_grad():
+                features = model.policy.extract_features(t)
+                logits = model.policy.action_net(model.policy.mlp_extractor.forward_actor(features)).numpy()
+                value = model.policy.value_net(model.policy.mlp_extractor.forward_critic(features)).numpy()
+            return logits, value
+
+        logits, value = outputs(small, obs)
+        logits_p, value_p = outputs(small, permuted)
+        np.testing.assert_allclose(logits_p, logits[:, perm], rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(value_p, value, rtol=1e-5, atol=1e-6)
+        logits_l, value_l = outputs(large, padded)  # two more empty slots change nothing on the present ones
+        np.testing.assert_allclose(logits_l[:, :5], logits, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(value_l, value, rtol=1e-5, atol=1e-6)
+        if isinstance(small.action_space, spaces.Box):
+            assert tuple(small.policy.log_std.shape) == (1,)

@@ -9,7 +9,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 from p11_bench import bench_p11  # noqa: E402
-from sim import bench_throughput  # noqa: E402
+from sim import bench_churn, bench_throughput  # noqa: E402
 
 
 def test_sim_throughput_reports_every_k():
@@ -17,6 +17,12 @@ def test_sim_throughput_reports_every_k():
     assert [r["K"] for r in results] == [1, 2]
     for r in results:
         assert r["ms_per_slot"] > 0 and r["scenario_slots_per_s"] == pytest.approx(r["K"] / (r["ms_per_slot"] / 1e3))
+
+
+def test_churn_bench_compares_the_dynamic_preset_with_its_network_off():
+    r = bench_churn(num_scenarios=2, num_slots=4, block=2)
+    assert list(r) == ["off", "churn", "full"] and r["off"]["ratio"] == 1.0
+    assert r["full"]["K"] == 2 and r["full"]["ratio"] == pytest.approx(r["full"]["ms_per_slot"] / r["off"]["ms_per_slot"])
 
 
 @pytest.mark.parametrize("delay_model", ["sequential", "parallel"])

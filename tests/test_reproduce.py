@@ -34,6 +34,14 @@ def test_smoke_budget_end_to_end(smoke):
             "optimization"} <= set(summary["methods"])
     assert (out / "generalisation" / "generalisation.csv").exists()
     assert (out / "tradeoff" / "tradeoff.csv").exists()
+    import pandas as pd
+
+    churn = pd.read_csv(out / "churn" / "churn.csv")
+    assert set(churn.study) == {"arrival_rate", "mu_speed"}
+    assert {"rmappo_dynamic", "rmappo_static", "fairness_all", "optimization"} <= set(churn.method)
+    assert "main" not in summary["methods"] and "rmappo_dynamic" not in summary["methods"]
+    assert (out / "figures" / "fig_churn_arrivals.png").exists() and (out / "figures" / "fig_churn_speed.png").exists()
+    assert "Dynamic network" in text
     pngs = list((out / "figures").glob("*.png"))
     assert len(pngs) >= 8 and all(p.stat().st_size > 0 for p in pngs)
     import re

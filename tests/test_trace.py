@@ -68,10 +68,12 @@ def test_columns_exactly_as_specified(trace):
     assert list(mu.columns) == list(MU_COLUMNS) == [
         "episode", "scenario", "slot", "uav", "mu", "uav_x_m", "uav_y_m", "mu_x_m", "mu_y_m", "distance_m",
         "task_bits", "alpha", "w_ul", "w_dl", "p_dl_w", "c_local_hz", "c_mec_hz", "rate_ul_bps", "rate_dl_bps",
-        "t_local_s", "t_ul_s", "t_mec_s", "t_dl_s", "delay_s", "e_local_j", "e_ul_j", "e_mec_j", "e_dl_j"]
+        "t_local_s", "t_ul_s", "t_mec_s", "t_dl_s", "delay_s", "e_local_j", "e_ul_j", "e_mec_j", "e_dl_j",
+        "arrived", "handover_from"]
     assert list(uav.columns) == list(UAV_COLUMNS) == [
         "episode", "scenario", "slot", "uav", "x_m", "y_m", "speed_mps", "e_fly_j", "energy_j", "delay_sum_s",
-        "cost", "excess_w_ul", "excess_w_dl", "excess_power_w", "too_close"]
+        "cost", "excess_w_ul", "excess_w_dl", "excess_power_w", "too_close",
+        "served_mus", "arrivals", "departures", "handovers_in", "handovers_out", "blocked"]
 
 
 def test_row_counts_and_keys(trace):
@@ -124,7 +126,7 @@ def test_config_round_trips(trace):
     with open(out / "config.yaml", encoding="utf-8") as fh:
         data = yaml.safe_load(fh)
     assert list(data) == ["scenario", "channel", "compute", "uav", "objective", "reward", "actions",
-                          "observation", "checks"]  # sort_keys=False
+                          "observation", "network", "checks"]  # sort_keys=False
     assert from_dict(Params, data) == params
     assert read_params(out) == params
 

@@ -127,3 +127,24 @@ def test_ctrl_c_writes_a_checkpoint_and_resume_finishes(tmp_path):
     assert 0 < steps < 100000 and (run / "history.csv").exists()
     assert train.main(["--resume", str(run), "--total-steps", str(steps + 24), "--no-progress"]) == 0
     assert (run / "models" / "w_ul.zip").exists()
+
+
+def test_dynamic_preset_trains_and_logs_the_network_events(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    import pandas as pd
+
+    run = tmp_path / "dyn"
+    argv = ["--config", "dynamic", *TINY, "--set", "scenario.max_mus_per_uav=4", "--set", "network.arrival_rate_per_slot=2",
+            "--set", "network.mean_lifetime_slots=3", "--run-dir", str(run)]
+    assert train.main(argv) == 0
+    history = pd.read_csv(run / "history.csv")
+    assert {"served_mus", "arrivals", "departures", "handovers", "blocked"} <= set(history.columns)
+    assert history["arrivals"].sum() > 0 and history["departures"].sum() > 0
+    network = EventAccumulator(str(run / "tb" / "network"))
+    network.Reload()
+    assert {"network/served_mus", "network/arrivals", "network/handovers", "network/blocked"} <= set(network.Tags()["scalars"])
+    uav = pd.read_csv(run / "eval" / "trace_uav.csv")
+    assert {"served_mus", "arrivals", "departures", "handovers_in", "handovers_out", "blocked"} <= set(uav.columns)
+    summary = json.loads((run / "eval" / "summary.json").read_text())
+    assert "served_mus" in json.dumps(summary)

@@ -12,12 +12,17 @@ One step (one slot n):
 3. move the UAVs (speed limit C15, area bounds) and flag pairs closer than L_min (C14);
 4. rates at the new positions, transmission delays (with the rate floor), P1.1 for the CPU frequencies;
 5. per-MU delays and energies, per-UAV flight energy, energy, delay sum and cost;
-6. draw the next slot's tasks (and move MUs under random-walk mobility); truncate after N slots.
+6. draw the next slot's tasks (and move MUs under random-walk mobility); truncate after N slots;
+7. under a dynamic network (:func:`thz_uav.params.is_dynamic`, :mod:`thz_uav.network`): MUs move, leave, hand
+   over and arrive, and each UAV's MU slots are updated for the next slot (an MU keeps its slot while it stays
+   with its UAV; a newcomer takes the UAV's lowest free slot).
 
 Randomness: episode e of scenario k draws everything (layout, association, UAV starts, every slot's
 tasks, MU walks) at reset from ``SeedSequence(seed, spawn_key=(e, k))``, and the actions never consume
 randomness. Two methods evaluated with one seed therefore see identical MU layouts and tasks (common
-random numbers), and scenario k is the same whatever K is.
+random numbers), and scenario k is the same whatever K is. The dynamic network draws its arrivals,
+lifetimes, the arrivals' tasks and every walk from a second stream, ``SeedSequence(seed, spawn_key=(e, k, 1))``,
+so the static draws, and every static trace, are unchanged by it.
 """
 from __future__ import annotations
 
@@ -27,9 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from thz_uav import allocation, channel, computation, energy, mobility
+from thz_uav import allocation, channel, computation, energy, mobility, network
 from thz_uav.p11 import make_p11_solver
-from thz_uav.params import Params, validate
+from thz_uav.params import Params, is_dynamic, validate
 
 BOUND_SHARE = 1e6
 """Largest share accepted per MU before budget scaling (keeps sums finite for absurd inputs)."""
@@ -92,6 +97,20 @@ class SlotResult:
     excess_power_w: np.ndarray
     too_close: np.ndarray
     truncated: bool
+    arrivals: np.ndarray
+    """MUs that joined each UAV at the start of this slot by arrival ``[K, V]`` (int; 0 in a static network)."""
+    departures: np.ndarray
+    """MUs that left each UAV at the start of this slot (their lifetime ended) ``[K, V]``."""
+    handovers_in: np.ndarray
+    """MUs handed over to each UAV at the start of this slot ``[K, V]``."""
+    handovers_out: np.ndarray
+    """MUs handed over from each UAV to another at the start of this slot ``[K, V]``."""
+    blocked: np.ndarray
+    """Arrivals each UAV refused at the start of this slot because its M slots were full ``[K, V]``."""
+    arrived: np.ndarray
+    """True where the MU arrived at the start of this slot ``[K, V, M]``."""
+    handover_from: np.ndarray
+    """The UAV an MU was handed over from at the start of this slot, −1 if none ``[K, V, M]``."""
 
     @property
     def utility(self) -> np.ndarray:
@@ -158,6 +177,8 @@ class SimCore:
         self._episode = -1
         self.slot = 0
         self._reset_done = False
+        self._dynamic = is_dynamic(self.params)
+        self._events = self._no_events()
 
     # ------------------------------------------------------------------ shapes and constants
     @property
@@ -201,18 +222,22 @@ class SimCore:
         for k in range(K):
             rng = np.random.default_rng(np.random.SeedSequence(self._seed_entropy, spawn_key=(self._episode, k)))
             self._draw_scenario(k, rng)
-        self.slot_mu = np.full((K, V, M), -1, dtype=np.int64)
-        for k in range(K):
-            for v in range(V):
-                members = np.flatnonzero(self.mu_uav[k] == v)
-                self.slot_mu[k, v, : members.size] = members
-        self.mu_mask = self.slot_mu >= 0
-        # per-UAV padded views, gathered once per episode (positions again after each MU move)
-        self._tasks_padded = np.where(self.mu_mask[:, None], self._gather(self._tasks_bits.transpose(0, 2, 1))
-                                      .transpose(0, 3, 1, 2), 0.0)  # [K, N + 1, V, M]
-        self._mu_xy_padded = self._padded_positions()
         self._prev_move_m = np.zeros((K, V, 2))  # the UAVs start at rest
         self.slot = 0
+        self._events = self._no_events()
+        if self._dynamic:
+            self._reset_network()
+        else:
+            self.slot_mu = np.full((K, V, M), -1, dtype=np.int64)
+            for k in range(K):
+                for v in range(V):
+                    members = np.flatnonzero(self.mu_uav[k] == v)
+                    self.slot_mu[k, v, : members.size] = members
+            self.mu_mask = self.slot_mu >= 0
+            # per-UAV padded views, gathered once per episode (positions again after each MU move)
+            self._tasks_padded = np.where(self.mu_mask[:, None], self._gather(self._tasks_bits.transpose(0, 2, 1))
+                                          .transpose(0, 3, 1, 2), 0.0)  # [K, N + 1, V, M]
+            self._mu_xy_padded = self._padded_positions()
         self._reset_done = True
 
     def _draw_scenario(self, k: int, rng: np.random.Generator) -> None:
@@ -248,6 +273,151 @@ class SimCore:
         if s.mobility == "random_walk":
             self._mu_walk_m[k] = rng.normal(0.0, s.mu_speed_mps * s.slot_s, size=(N + 1, U, 2))
 
+    # ------------------------------------------------------------------ the dynamic network
+    def _no_events(self) -> dict[str, np.ndarray]:
+        K, V, M = self.shape
+        zeros = np.zeros((K, V), dtype=np.int64)
+        return {"arrivals": zeros, "departures": zeros, "handovers_in": zeros, "handovers_out": zeros, "blocked": zeros,
+                "arrived": np.zeros((K, V, M), dtype=bool), "handover_from": np.full((K, V, M), -1, dtype=np.int64)}
+
+    def _reset_network(self) -> None:
+        """Draw each scenario's arrivals, lifetimes, the newcomers' tasks and every MU path; admit the initial U.
+
+        Global MU arrays become ``[K, U_cap]``, U_cap = U + the most arrivals of any scenario; MU u of scenario
+        k is present in slot n when it has arrived, was admitted and has not left. A padding MU never arrives.
+        """
+        s, net = self.params.scenario, self.params.network
+        K, V, M = self.shape
+        U, N, area = s.num_mus, s.num_slots, s.area_side_m
+        drawn = []
+        for k in range(K):
+            rng = np.random.default_rng(np.random.SeedSequence(self._seed_entropy, spawn_key=(self._episode, k, 1)))
+            counts = network.arrival_counts(rng, net.arrival_rate_per_slot, N)
+            new = int(counts.sum())
+            arrive = np.concatenate([np.zeros(U, dtype=np.int64), np.repeat(np.arange(N), counts)])
+            if s.placement == "clusters":  # a newcomer joins a cluster chosen uniformly (its UAV under cluster association)
+                cluster = rng.integers(V, size=new)
+                new_xy = np.clip(self.cluster_centre_m[k, cluster] + rng.normal(0.0, s.cluster_std_m, size=(new, 2)), 0.0, area)
+            else:
+                cluster = np.full(new, -1)
+                new_xy = rng.uniform(0.0, area, size=(new, 2))
+            home = np.concatenate([self.mu_uav[k], cluster]) if s.association == "cluster" else np.full(U + new, -1)
+            tasks = np.concatenate([self._tasks_bits[k], rng.uniform(s.task_bits_min, s.task_bits_max, size=(N + 1, new))], axis=1)
+            leave = arrive + network.lifetimes_slots(rng, net.mean_lifetime_slots, U + new)
+            start = np.concatenate([self.mu_xy_m[k], new_xy])
+            if s.mobility == "random_walk":  # the initial U walk as in the static model, the newcomers likewise
+                walk = (np.concatenate([self._mu_walk_m[k], rng.normal(0.0, s.mu_speed_mps * s.slot_s, size=(N + 1, new, 2))], axis=1),)
+            elif s.mobility == "gauss_markov":
+                walk = network.gauss_markov_draws(rng, U + new, N)
+            else:
+                walk = ()
+            drawn.append((arrive, leave, home, tasks, start, walk))
+        cap = max(len(d[0]) for d in drawn)
+        self.mu_arrive_slot = np.full((K, cap), network.NEVER, dtype=np.int64)
+        self.mu_leave_slot = np.full((K, cap), network.NEVER, dtype=np.int64)
+        self.mu_home_uav = np.full((K, cap), -1, dtype=np.int64)
+        self._tasks_bits = np.zeros((K, N + 1, cap))
+        start_xy = np.zeros((K, cap, 2))
+        steps = np.zeros((N + 1, K, cap, 2))  # random walk
+        mean_heading, noise = np.zeros((K, cap)), np.zeros((N + 1, 2, K, cap))  # Gauss–Markov
+        for k, (arrive, leave, home, tasks, start, walk) in enumerate(drawn):
+            n = len(arrive)
+            self.mu_arrive_slot[k, :n], self.mu_leave_slot[k, :n], self.mu_home_uav[k, :n] = arrive, leave, home
+            self._tasks_bits[k, :, :n], start_xy[k, :n] = tasks, start
+            if s.mobility == "random_walk":
+                steps[:, k, :n] = walk[0]
+            elif s.mobility == "gauss_markov":
+                mean_heading[k, :n], noise[:, :, k, :n] = walk
+        # every scenario's paths at once ([N + 1, K, cap, 2] -> [K, N + 1, cap, 2]); padding MUs never move
+        if s.mobility == "random_walk":
+            path = network.random_walk_path_m(start_xy, steps, self.mu_arrive_slot, area)
+        elif s.mobility == "gauss_markov":
+            path = network.gauss_markov_path_m(start_xy, self.mu_arrive_slot, mean_heading, noise, s.slot_s, area,
+                                               s.gm_memory, s.gm_mean_speed_mps, s.gm_speed_std_mps, s.gm_heading_std_rad)
+        else:
+            path = np.broadcast_to(start_xy, (N + 1, K, cap, 2))
+        self._mu_path_m = np.ascontiguousarray(path.transpose(1, 0, 2, 3))
+        self._mu_walk_m = np.zeros((K, 0, cap, 2))  # the walks are in the paths
+        self.mu_xy_m = self._mu_path_m[:, 0].copy()
+        self.mu_uav = np.full((K, cap), -1, dtype=np.int64)
+        self.mu_slot = np.full((K, cap), -1, dtype=np.int64)
+        self.mu_blocked = np.zeros((K, cap), dtype=bool)
+        self.slot_mu = np.full((K, V, M), -1, dtype=np.int64)
+        # the initial U: their cluster's UAV, or under nearest association the nearest UAV with a free slot
+        # (V rounds of preferences; validation ensures V M ≥ U, so nobody is blocked at the start)
+        kk, uu = np.nonzero(self.mu_arrive_slot == 0)
+        if s.association == "cluster":
+            self._admit(kk, uu, self.mu_home_uav[kk, uu])
+        else:
+            prefs = np.argsort(self._distance_to_uavs_m(kk, uu), axis=-1, kind="stable")
+            for r in range(V):
+                waiting = self.mu_uav[kk, uu] < 0
+                self._admit(kk[waiting], uu[waiting], prefs[waiting, r])
+        self._refresh_mus()
+
+    def _distance_to_uavs_m(self, kk: np.ndarray, uu: np.ndarray) -> np.ndarray:
+        """Horizontal distances ``[C, V]`` in m from MUs (kk, uu) to every UAV of their scenario."""
+        delta = self.mu_xy_m[kk, uu][:, None, :] - self.uav_xy_m[kk]
+        return np.sqrt(delta[..., 0] * delta[..., 0] + delta[..., 1] * delta[..., 1])
+
+    def _admit(self, kk: np.ndarray, uu: np.ndarray, vv: np.ndarray) -> np.ndarray:
+        """Give MUs (kk, uu), absent now, the lowest free slots of UAVs vv in MU order; return the accepted mask."""
+        ok, slots = network.admit(self.slot_mu < 0, kk, vv)
+        kk, uu, vv, slots = kk[ok], uu[ok], vv[ok], slots[ok]
+        self.slot_mu[kk, vv, slots] = uu
+        self.mu_uav[kk, uu], self.mu_slot[kk, uu] = vv, slots
+        return ok
+
+    def _advance_network(self) -> None:
+        """Into slot ``self.slot``: MUs move, leave, hand over, arrive; then the padded views are refreshed."""
+        s, net = self.params.scenario, self.params.network
+        K, V, M = self.shape
+        n = self.slot
+        events = self._no_events()
+        events["arrived"] = np.zeros((K, V, M), dtype=bool)
+        events["handover_from"] = np.full((K, V, M), -1, dtype=np.int64)
+        self.slot_mu = self.slot_mu.copy()  # earlier SlotResults hold the old one
+        self.mu_xy_m = self._mu_path_m[:, n].copy()
+
+        kk, uu = np.nonzero((self.mu_uav >= 0) & (self.mu_leave_slot <= n))  # departures
+        vv = self.mu_uav[kk, uu]
+        self.slot_mu[kk, vv, self.mu_slot[kk, uu]] = -1
+        self.mu_uav[kk, uu] = self.mu_slot[kk, uu] = -1
+        events["departures"] = network.per_uav_counts(kk, vv, (K, V))
+
+        if net.handover:  # to the nearest UAV past the margin, into its free slots (freed ones count next slot)
+            target = network.handover_targets(network.horizontal_distance_m(self.mu_xy_m, self.uav_xy_m),
+                                              self.mu_uav, net.handover_margin_m)
+            kk, uu = np.nonzero(target != self.mu_uav)
+            tv, old_v, old_slot = target[kk, uu], self.mu_uav[kk, uu], self.mu_slot[kk, uu]
+            ok, slots = network.admit(self.slot_mu < 0, kk, tv)
+            kk, uu, tv, old_v, old_slot, slots = kk[ok], uu[ok], tv[ok], old_v[ok], old_slot[ok], slots[ok]
+            self.slot_mu[kk, old_v, old_slot] = -1
+            self.slot_mu[kk, tv, slots] = uu
+            self.mu_uav[kk, uu], self.mu_slot[kk, uu] = tv, slots
+            events["handover_from"][kk, tv, slots] = old_v
+            events["handovers_in"] = network.per_uav_counts(kk, tv, (K, V))
+            events["handovers_out"] = network.per_uav_counts(kk, old_v, (K, V))
+
+        kk, uu = np.nonzero(self.mu_arrive_slot == n)  # arrivals, after the handovers of present MUs
+        if s.association == "cluster":
+            vv = self.mu_home_uav[kk, uu]
+        else:
+            vv = np.argmin(self._distance_to_uavs_m(kk, uu), axis=-1) if kk.size else np.zeros(0, dtype=np.int64)
+        ok = self._admit(kk, uu, vv)
+        self.mu_blocked[kk[~ok], uu[~ok]] = True
+        events["arrivals"] = network.per_uav_counts(kk[ok], vv[ok], (K, V))
+        events["blocked"] = network.per_uav_counts(kk[~ok], vv[~ok], (K, V))
+        events["arrived"][kk[ok], vv[ok], self.mu_slot[kk[ok], uu[ok]]] = True
+        self._events = events
+        self._refresh_mus()
+
+    def _refresh_mus(self) -> None:
+        """The mask, padded positions and padded tasks of the current slot from ``slot_mu`` (dynamic network)."""
+        self.mu_mask = self.slot_mu >= 0
+        self._mu_xy_padded = self._padded_positions()
+        self._tasks_now = np.where(self.mu_mask, self._gather(self._tasks_bits[:, self.slot]), 0.0)
+
     # ------------------------------------------------------------------ padded views of the MUs
     def _gather(self, per_mu: np.ndarray) -> np.ndarray:
         """``[K, U, ...]`` -> ``[K, V, M, ...]`` along ``slot_mu`` (padded slots get MU 0's value; mask them)."""
@@ -264,6 +434,8 @@ class SimCore:
     @property
     def task_bits(self) -> np.ndarray:
         """Current slot's task sizes D_pre ``[K, V, M]`` in bits (0 in padded slots)."""
+        if self._dynamic:
+            return self._tasks_now
         return self._tasks_padded[:, self.slot]
 
     @property
@@ -358,12 +530,15 @@ class SimCore:
             e_local_j=e_local, e_ul_j=e_ul, e_mec_j=e_mec, e_dl_j=e_dl,
             uav_xy_m=self.uav_xy_m.copy(), speed_mps=speed_mps, accel_mps2=accel_mps2, e_fly_j=e_fly, energy_j=energy_j,
             delay_sum_s=delay_sum, cost=cost, excess_w_ul=excess_ul, excess_w_dl=excess_dl,
-            excess_power_w=excess_p, too_close=close, truncated=False,
+            excess_power_w=excess_p, too_close=close, truncated=False, **self._events,
         )
 
         # 6. next slot
         self.slot += 1
-        if s.mobility == "random_walk":
+        if self._dynamic:
+            if not self.truncated:
+                self._advance_network()
+        elif s.mobility == "random_walk":
             self.mu_xy_m = np.clip(self.mu_xy_m + self._mu_walk_m[:, self.slot], 0.0, s.area_side_m)
             self._mu_xy_padded = self._padded_positions()
         result.truncated = self.truncated
@@ -374,7 +549,12 @@ class SimCore:
         """Everything needed to continue bit-identically (arrays copied)."""
         keys = ("uav_xy_m", "mu_xy_m", "mu_uav", "_tasks_bits", "_mu_walk_m", "cluster_centre_m", "slot_mu", "mu_mask",
                 "_tasks_padded", "_mu_xy_padded", "_prev_move_m")
+        if self._dynamic:  # the whole-episode padded tasks are gathered slot by slot instead
+            keys = tuple(k for k in keys if k != "_tasks_padded") + (
+                "_tasks_now", "_mu_path_m", "mu_arrive_slot", "mu_leave_slot", "mu_home_uav", "mu_slot", "mu_blocked")
         state = {k: getattr(self, k).copy() for k in keys if hasattr(self, k)}
+        if self._reset_done:
+            state["events"] = {k: v.copy() for k, v in self._events.items()}
         state.update(seed_entropy=self._seed_entropy, episode=self._episode, slot=self.slot, reset_done=self._reset_done,
                      params=dataclasses.asdict(self.params), num_scenarios=self.num_scenarios)
         return state
@@ -385,6 +565,8 @@ class SimCore:
         for k, v in state.items():
             if isinstance(v, np.ndarray):
                 setattr(self, k, v.copy())
+        if "events" in state:
+            self._events = {k: v.copy() for k, v in state["events"].items()}
         self._seed_entropy, self._episode = state["seed_entropy"], state["episode"]
         self.slot, self._reset_done = state["slot"], state["reset_done"]
 

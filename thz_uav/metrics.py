@@ -6,12 +6,16 @@ import warnings
 import numpy as np
 
 from thz_uav.core import SlotResult
-from thz_uav.params import Params
+from thz_uav.params import Params, is_dynamic
 
 METRICS = ("utility", "cost", "energy_j", "delay_s", "mean_rate_ul_bps", "mean_rate_dl_bps", "qos_ul", "qos_dl",
            "violation_w_ul", "violation_w_dl", "violation_power", "violation_separation", "e_fly_j", "accel_mps2",
            "alpha_mean")
 """Names returned by :func:`slot_metrics`."""
+
+NETWORK_METRICS = ("served_mus", "arrivals", "departures", "handovers", "blocked")
+"""Added by :func:`slot_metrics` under a dynamic network (:func:`thz_uav.params.is_dynamic`): MUs served, and
+arrivals admitted, departures, handovers and blocked arrivals, network-wide per slot."""
 
 
 def slot_metrics(result: SlotResult, params: Params) -> dict[str, np.ndarray]:
@@ -20,7 +24,8 @@ def slot_metrics(result: SlotResult, params: Params) -> dict[str, np.ndarray]:
     utility = −Σ_v c_v; cost = Σ_v c_v; energy_j = Σ_v E_v; delay_s = Σ_v Σ_u T_u; mean rates over present
     MUs; qos_ul / qos_dl = share of present MUs with R ≥ R_min (C3 / C4); violation_* = share of UAVs whose
     requested uplink shares, downlink shares, powers exceeded the budget, or that were closer than L_min;
-    e_fly_j = Σ_v E_fly; accel_mps2 = mean over UAVs of |v(n) − v(n−1)|; alpha_mean = mean α over present MUs.
+    e_fly_j = Σ_v E_fly; accel_mps2 = mean over UAVs of |v(n) − v(n−1)|; alpha_mean = mean α over present MUs;
+    under a dynamic network also :data:`NETWORK_METRICS` (counts over the UAVs).
     """
     mask = result.mu_mask
     count = np.maximum(mask.sum(axis=(1, 2)), 1)
@@ -29,7 +34,7 @@ def slot_metrics(result: SlotResult, params: Params) -> dict[str, np.ndarray]:
     def mu_mean(x):
         return np.where(mask, x, 0.0).sum(axis=(1, 2)) / count
 
-    return {
+    out = {
         "utility": result.utility,
         "cost": result.cost.sum(axis=-1),
         "energy_j": result.energy_j.sum(axis=-1),
@@ -46,6 +51,11 @@ def slot_metrics(result: SlotResult, params: Params) -> dict[str, np.ndarray]:
         "accel_mps2": result.accel_mps2.mean(axis=-1),
         "alpha_mean": mu_mean(result.alpha),
     }
+    if is_dynamic(params):
+        out.update(served_mus=mask.sum(axis=(1, 2)).astype(np.float64), arrivals=result.arrivals.sum(axis=-1),
+                   departures=result.departures.sum(axis=-1), handovers=result.handovers_in.sum(axis=-1),
+                   blocked=result.blocked.sum(axis=-1))
+    return out
 
 
 def ci95(values, axis=0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -48,9 +48,18 @@ class ScenarioParams:
     association: str = "cluster"
     """``cluster``: each cluster served by one UAV chosen at random; ``nearest``: nearest UAV at reset."""
     mobility: str = "static"
-    """MU mobility within an episode: ``static`` or ``random_walk``."""
+    """MU mobility within an episode: ``static``, ``random_walk`` or ``gauss_markov`` (the Gauss–Markov model of
+    the mobility literature, Liang & Haas 1999; see :mod:`thz_uav.network`)."""
     mu_speed_mps: float = 1.0
-    """Per-axis standard deviation of the random-walk MU speed (``mobility=random_walk``)."""
+    """Per-axis standard deviation of the random-walk MU velocity (``mobility=random_walk``)."""
+    gm_memory: float = 0.8
+    """Gauss–Markov memory a ∈ [0, 1] (dimensionless): 0 is memoryless, 1 straight lines at constant speed."""
+    gm_mean_speed_mps: float = 1.5
+    """Gauss–Markov mean MU speed (pedestrian)."""
+    gm_speed_std_mps: float = 0.5
+    """Gauss–Markov standard deviation of the MU speed around its mean."""
+    gm_heading_std_rad: float = 0.6
+    """Gauss–Markov standard deviation of the heading around the MU's mean heading (drawn per MU)."""
     task_bits_min: float = 1e9
     """Lower end of the per-slot task size D_pre ~ U[min, max], in bits."""
     task_bits_max: float = 3e9
@@ -231,6 +240,32 @@ class ActionParams:
 
 
 @dataclass(frozen=True)
+class NetworkParams:
+    """The dynamic network (ours, beyond the paper; all off in the ``paper`` preset, on in ``dynamic``)."""
+
+    arrival_rate_per_slot: float = 0.0
+    """λ, mean of the Poisson number of MUs arriving per slot network-wide (0: no arrivals). Arrivals are
+    placed by ``scenario.placement`` and join their cluster's UAV (``association=cluster``) or the nearest
+    UAV (``nearest``); one beyond that UAV's M MUs is blocked, counted, and does not retry."""
+    mean_lifetime_slots: float = 0.0
+    """Mean of each MU's geometric lifetime in slots (0: MUs never leave). λ × this is the steady-state
+    population."""
+    handover: bool = False
+    """Re-associate every slot under ``scenario.association=nearest``: an MU hands over when another UAV
+    (with a free slot) is closer than its own by more than ``handover_margin_m``."""
+    handover_margin_m: float = 10.0
+    """Hysteresis margin of the handover, in metres of horizontal distance."""
+
+
+def is_dynamic(params: "Params") -> bool:
+    """True when the MU set or its association can change within an episode, or the MUs move by
+    Gauss–Markov: the simulator then updates its MU slots every slot (:mod:`thz_uav.network`)."""
+    n = params.network
+    return (n.arrival_rate_per_slot > 0 or n.mean_lifetime_slots > 0 or n.handover
+            or params.scenario.mobility == "gauss_markov")
+
+
+@dataclass(frozen=True)
 class ChecksParams:
     """Sanity bounds of the configuration (see :data:`PLAUSIBLE`)."""
 
@@ -251,6 +286,7 @@ class Params:
     reward: RewardParams = field(default_factory=RewardParams)
     actions: ActionParams = field(default_factory=ActionParams)
     observation: ObservationParams = field(default_factory=ObservationParams)
+    network: NetworkParams = field(default_factory=NetworkParams)
     checks: ChecksParams = field(default_factory=ChecksParams)
 
     def replace(self, **overrides: Any) -> "Params":
@@ -281,6 +317,8 @@ PLAUSIBLE: dict[str, tuple[float, float]] = {
     "scenario.num_uavs": (1, 64), "scenario.num_mus": (1, 10_000), "scenario.max_mus_per_uav": (1, 1024),
     "scenario.num_slots": (1, 100_000), "scenario.slot_s": (1e-3, 3600.0), "scenario.area_side_m": (1.0, 1e5),
     "scenario.altitude_m": (1.0, 1e4), "scenario.cluster_std_m": (0.0, 1e5), "scenario.mu_speed_mps": (0.0, 100.0),
+    "scenario.gm_memory": (0.0, 1.0), "scenario.gm_mean_speed_mps": (0.0, 100.0), "scenario.gm_speed_std_mps": (0.0, 100.0),
+    "scenario.gm_heading_std_rad": (0.0, 10.0),
     "scenario.task_bits_min": (1.0, 1e13), "scenario.task_bits_max": (1.0, 1e13),
     "channel.bandwidth_ul_hz": (1e3, 1e13), "channel.bandwidth_dl_hz": (1e3, 1e13),
     "channel.noise_dbm_per_hz": (-230.0, -100.0), "channel.gain_ref_db": (-200.0, 60.0),
@@ -296,6 +334,8 @@ PLAUSIBLE: dict[str, tuple[float, float]] = {
     "uav.speed_floor_mps": (1e-3, 100.0), "uav.accel_max_mps2": (0.0, 1e3),
     "reward.cost_scale": (1e-6, 1e9), "reward.zeta_ul": (0.0, 1e9), "reward.zeta_dl": (0.0, 1e9),
     "reward.nu_per_w": (0.0, 1e9), "reward.xi": (0.0, 1e9), "actions.softmax_scale": (1e-3, 100.0),
+    "network.arrival_rate_per_slot": (0.0, 1e3), "network.mean_lifetime_slots": (0.0, 1e6),
+    "network.handover_margin_m": (0.0, 1e5),
 }
 """Plausible range of every physical field (SI units, inclusive), wide enough for any study we know of and
 narrow enough that nothing overflows: outside it a value is refused unless its key is in
@@ -355,7 +395,7 @@ def validate(params: Params) -> Params:
     choices = {
         "scenario.placement": (s.placement, ("clusters", "uniform")),
         "scenario.association": (s.association, ("cluster", "nearest")),
-        "scenario.mobility": (s.mobility, ("static", "random_walk")),
+        "scenario.mobility": (s.mobility, ("static", "random_walk", "gauss_markov")),
         "compute.delay_model": (c.delay_model, ("sequential", "parallel")),
         "compute.p11_solver": (c.p11_solver, ("exact", "cvxpy")),
         "uav.flight_model": (u.flight_model, ("rotary", "paper")),
@@ -374,10 +414,20 @@ def validate(params: Params) -> Params:
              f"U = {s.num_mus} < V = {s.num_uavs}: every UAV needs at least one MU; raise scenario.num_mus or lower scenario.num_uavs")
     _require(s.association != "cluster" or s.placement == "clusters", "scenario.association",
              "'cluster' association needs scenario.placement=clusters; use scenario.association=nearest with uniform placement")
-    need = max_mus_any_uav(s)
-    _require(s.max_mus_per_uav >= need, "scenario.max_mus_per_uav",
-             f"M = {s.max_mus_per_uav} is smaller than the {need} MUs one UAV can get "
-             f"(scenario.num_mus U = {s.num_mus}, scenario.num_uavs V = {s.num_uavs}, association '{s.association}'); set scenario.max_mus_per_uav={need} or more")
+    if is_dynamic(params):  # a UAV holds at most M MUs; the initial U must fit (cluster: each cluster in its UAV)
+        n = params.network
+        _require(not n.handover or s.association == "nearest", "network.handover",
+                 "handover re-associates MUs to the nearest UAV; set scenario.association=nearest (or network.handover=false)")
+        fit = max_mus_any_uav(s) if s.association == "cluster" else math.ceil(s.num_mus / s.num_uavs)
+        _require(s.max_mus_per_uav >= fit, "scenario.max_mus_per_uav",
+                 f"M = {s.max_mus_per_uav} slots per UAV cannot hold the initial scenario.num_mus U = {s.num_mus} MUs on "
+                 f"scenario.num_uavs V = {s.num_uavs} UAVs (association '{s.association}'); set scenario.max_mus_per_uav={fit} or more")
+        need = s.max_mus_per_uav
+    else:
+        need = max_mus_any_uav(s)
+        _require(s.max_mus_per_uav >= need, "scenario.max_mus_per_uav",
+                 f"M = {s.max_mus_per_uav} is smaller than the {need} MUs one UAV can get "
+                 f"(scenario.num_mus U = {s.num_mus}, scenario.num_uavs V = {s.num_uavs}, association '{s.association}'); set scenario.max_mus_per_uav={need} or more")
     _require(s.task_bits_min <= s.task_bits_max, "scenario.task_bits_min",
              f"{s.task_bits_min} > scenario.task_bits_max = {s.task_bits_max}; swap them")
     _require(c.cpu_min_hz <= c.cpu_mu_max_hz, "compute.cpu_min_hz",
@@ -419,9 +469,34 @@ def preset_path(name_or_path: str | Path) -> Path:
     return candidate
 
 
+def read_preset(name_or_path: str | Path, _seen: tuple[Path, ...] = ()) -> dict:
+    """A preset's sections as a dict. A preset may start from another one with ``extends: <name or path>``:
+    the base's sections are read first and the preset's keys replace theirs, section by section
+    (``configs/dynamic.yaml`` extends ``paper``)."""
+    path = preset_path(name_or_path)
+    if path.resolve() in _seen:
+        raise ConfigError(f"{path}: 'extends' loops back to a preset already read ({', '.join(map(str, _seen))})")
+    data = read_yaml(path)
+    base_name = data.pop("extends", None)
+    if base_name is None:
+        return data
+    if not isinstance(base_name, str):
+        raise ConfigError(f"{path}: extends: expected a preset name or path, got {base_name!r}")
+    base_ref = Path(base_name)
+    if base_ref.suffix in (".yaml", ".yml") and not base_ref.is_absolute():
+        base_ref = path.parent / base_ref  # relative to the extending file
+    merged = read_preset(base_ref if base_ref.suffix in (".yaml", ".yml") else base_name, _seen + (path.resolve(),))
+    for section, body in data.items():
+        if isinstance(body, dict) and isinstance(merged.get(section), dict):
+            merged[section] = {**merged[section], **body}
+        else:
+            merged[section] = body
+    return merged
+
+
 def load_params(preset: str | Path = "paper", overrides: Mapping[str, Any] | Sequence[str] = ()) -> Params:
     """Load a preset (name or path), apply overrides (dict or ``key=value`` strings), validate."""
-    data = read_yaml(preset_path(preset))
+    data = read_preset(preset)
     params = from_dict(Params, {k: v for k, v in data.items() if k in _field_types(Params)})
     unknown = [k for k in data if k not in _field_types(Params) and k not in RUN_SECTIONS]
     if unknown:

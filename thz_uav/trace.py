@@ -39,6 +39,8 @@ e_local_j       J       local computation energy E_loc
 e_ul_j          J       uplink energy E_ul
 e_mec_j         J       UAV computation energy E_mec
 e_dl_j          J       downlink energy E_dl
+arrived         —       1 if the MU arrived at the start of this slot (dynamic network), else 0
+handover_from   —       the UAV it was handed over from at the start of this slot, −1 if none
 ==============  ======  ===========================================================
 
 ``trace_uav.csv`` — one row per slot and UAV:
@@ -60,6 +62,12 @@ excess_w_ul     —       amount by which the requested Σ ω_ul exceeded 1 (0 i
 excess_w_dl     —       amount by which the requested Σ ω_dl exceeded 1
 excess_power_w  W       amount by which the requested Σ p exceeded P_max
 too_close       —       1 if this UAV was closer than L_min to another UAV (C14), else 0
+served_mus      —       MUs this UAV served in this slot
+arrivals        —       MUs that joined it by arrival at the start of this slot (dynamic network; else 0)
+departures      —       MUs that left it (lifetime over) at the start of this slot
+handovers_in    —       MUs handed over to it at the start of this slot
+handovers_out   —       MUs handed over from it to another UAV
+blocked         —       arrivals it refused because its M slots were full
 ==============  ======  ===========================================================
 
 Floats are written by Python's ``repr`` (the shortest string that round-trips exactly), so a trace
@@ -83,19 +91,22 @@ MU_COLUMNS = (
     "episode", "scenario", "slot", "uav", "mu", "uav_x_m", "uav_y_m", "mu_x_m", "mu_y_m", "distance_m",
     "task_bits", "alpha", "w_ul", "w_dl", "p_dl_w", "c_local_hz", "c_mec_hz", "rate_ul_bps", "rate_dl_bps",
     "t_local_s", "t_ul_s", "t_mec_s", "t_dl_s", "delay_s", "e_local_j", "e_ul_j", "e_mec_j", "e_dl_j",
+    "arrived", "handover_from",
 )
 """Columns of ``trace_mu.csv``, in file order."""
 
 UAV_COLUMNS = (
     "episode", "scenario", "slot", "uav", "x_m", "y_m", "speed_mps", "e_fly_j", "energy_j", "delay_sum_s",
     "cost", "excess_w_ul", "excess_w_dl", "excess_power_w", "too_close",
+    "served_mus", "arrivals", "departures", "handovers_in", "handovers_out", "blocked",
 )
 """Columns of ``trace_uav.csv``, in file order."""
 
 MU_FILE, UAV_FILE, CONFIG_FILE = "trace_mu.csv", "trace_uav.csv", "config.yaml"
 
-_MU_FIELDS = MU_COLUMNS[9:]  # per-MU [K, V, M] fields of SlotResult copied as they are (distance_m ...)
+_MU_FIELDS = MU_COLUMNS[9:-2]  # per-MU [K, V, M] float fields of SlotResult copied as they are (distance_m ... e_dl_j)
 _UAV_FIELDS = UAV_COLUMNS[6:14]  # per-UAV [K, V] float fields of SlotResult (speed_mps ... excess_power_w)
+_UAV_EVENTS = UAV_COLUMNS[-5:]  # per-UAV [K, V] int counts of the dynamic network (arrivals ... blocked)
 
 
 def _plain(obj: Any) -> Any:
@@ -172,7 +183,9 @@ class TraceWriter:
                 np.asarray(result.mu_index)[k, v, m].astype(np.int64)]
         floats = [uav_xy[:, 0], uav_xy[:, 1], mu_xy[:, 0], mu_xy[:, 1]]
         floats += [np.asarray(getattr(result, name), dtype=np.float64)[k, v, m] for name in _MU_FIELDS]
-        self._mu_buf.append(ints + floats)
+        events = [np.asarray(result.arrived)[k, v, m].astype(np.int64),
+                  np.asarray(result.handover_from)[k, v, m].astype(np.int64)]
+        self._mu_buf.append(ints + floats + events)
 
         # per UAV
         kk, vv = np.meshgrid(ks, np.arange(V), indexing="ij")
@@ -182,6 +195,8 @@ class TraceWriter:
         cols = [np.full(nu, episode, np.int64), kk, np.full(nu, slot, np.int64), vv, pos[:, 0], pos[:, 1]]
         cols += [np.asarray(getattr(result, name), dtype=np.float64)[kk, vv] for name in _UAV_FIELDS]
         cols.append(np.asarray(result.too_close)[kk, vv].astype(np.int64))
+        cols.append(np.asarray(result.mu_mask).sum(axis=-1)[kk, vv].astype(np.int64))
+        cols += [np.asarray(getattr(result, name))[kk, vv].astype(np.int64) for name in _UAV_EVENTS]
         self._uav_buf.append(cols)
 
         self._pending_rows += n

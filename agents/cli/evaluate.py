@@ -22,14 +22,15 @@ import argparse
 import json
 import sys
 import time
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from agents.config import load_run_config
-from agents.evaluation import BASELINES, baseline_agents, load_run, mean_ci95, method_label, run_episodes, physics
-from thz_uav.metrics import METRICS
+from agents.evaluation import (BASELINES, baseline_agents, load_run, mean_ci95, method_label, metric_names, physics,
+                               run_episodes)
 from thz_uav.params import ConfigError, apply_overrides, parse_overrides, validate
 
 
@@ -82,16 +83,17 @@ def evaluate(args: argparse.Namespace) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     rows, summary = [], {}
     for label, runs in methods.items():
-        per_run_means: dict[str, list[float]] = {k: [] for k in METRICS}
-        pooled: dict[str, list[np.ndarray]] = {k: [] for k in METRICS}
+        per_run_means: dict[str, list[float]] = defaultdict(list)
+        pooled: dict[str, list[np.ndarray]] = defaultdict(list)
         rates = []
         for i, (run_name, run_params, agents) in enumerate(runs):
-            run_values: dict[str, list[np.ndarray]] = {k: [] for k in METRICS}
+            run_values: dict[str, list[np.ndarray]] = defaultdict(list)
             for j, seed in enumerate(seeds):
                 trace_dir = out / "traces" / label if (i == 0 and j == 0 and args.trace_episodes) else None
                 per_slot = run_episodes(run_params, agents, args.episodes, seed, trace_dir=trace_dir,
                                         trace_episodes=args.trace_episodes)
-                for key in METRICS:
+                names = metric_names(per_slot)
+                for key in names:
                     episode_means = per_slot[key].mean(axis=1)
                     run_values[key].append(episode_means)
                     pooled[key].append(episode_means)
@@ -100,11 +102,11 @@ def evaluate(args: argparse.Namespace) -> dict:
                 for e in range(n_episodes):
                     for n in range(n_slots):
                         rows.append({"method": label, "run": run_name, "eval_seed": seed, "episode": e, "slot": n,
-                                     **{k: float(per_slot[k][e, n]) for k in METRICS}})
-            for key in METRICS:
+                                     **{k: float(per_slot[k][e, n]) for k in names}})
+            for key in run_values:
                 per_run_means[key].append(float(np.concatenate(run_values[key]).mean()))
         summary[label] = {"runs": [r[0] for r in runs], "episodes": args.episodes * len(seeds)}
-        for key in METRICS:
+        for key in pooled:
             mean, half = mean_ci95(np.concatenate(pooled[key]))
             _, half_seeds = mean_ci95(np.asarray(per_run_means[key]))
             summary[label][key] = {"mean": mean, "ci95": half, "ci95_seeds": half_seeds}

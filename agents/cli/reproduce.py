@@ -6,8 +6,9 @@
     python reproduce.py --budget quick --backend ray   # the same jobs on a Ray cluster (RAY_ADDRESS)
 
 The grid is every algorithm of the paper (RMAPPO, GMAPPO, Fairness_W, Fairness_P), RMAPPO with α fixed
-to 0.3, 0.5, 0.7, and RMAPPO with the pooled (masked-mean) attention encoder for the generalisation
-study, each for N training seeds. A job is one ``train.py`` process writing ``runs/reproduce_<budget>/<job>``;
+to 0.3, 0.5, 0.7, RMAPPO with the set version of the attention encoder (masked-mean context, per-MU head)
+for the generalisation study, and RMAPPO trained under the dynamic network (preset ``dynamic``), each for N
+training seeds. A job is one ``train.py`` process writing ``runs/reproduce_<budget>/<job>``;
 a job whose ``eval/summary.json`` exists is finished and is not run again when the command is repeated,
 and a failed job is reported (its log kept) without stopping the others. Then:
 
@@ -17,7 +18,9 @@ and a failed job is reported (its log kept) without stopping the others. Then:
 2. generalisation: the pooled-encoder RMAPPO models, trained with U = 50, evaluated without retraining
    on U ∈ {20, 35, 50, 65, 80} (and the concat models where their M allows), against the baselines;
 3. the energy–delay trade-off of the optimisation reference and Fairness_All over η;
-4. every figure (``plots/``) and ``RESULTS.md`` (our numbers beside each of the paper's claims, with
+4. the dynamic network (preset ``dynamic``): RMAPPO trained under churn and the static-trained set-encoder
+   RMAPPO against the baselines and the reference, over the MU arrival rate and over the MU speed;
+5. every figure (``plots/``) and ``RESULTS.md`` (our numbers beside each of the paper's claims, with
    95 % confidence intervals) into ``results/<budget>/``.
 
 The Ray backend (``pip install -e ".[ray]"``) submits the same job commands as Ray tasks; every node must
@@ -35,7 +38,8 @@ from pathlib import Path
 from agents.reproduce.grid import BASELINES, BUDGETS, GRID  # noqa: F401 - part of this module's interface
 from agents.reproduce.jobs import Job, make_jobs, run_jobs  # noqa: F401
 from agents.reproduce.report import PAPER_CLAIMS, write_results  # noqa: F401
-from agents.reproduce.studies import evaluate, generalisation, tradeoff
+from agents.reproduce.grid import POOLED, PRESETS
+from agents.reproduce.studies import churn, evaluate, generalisation, tradeoff
 
 
 def main(argv=None) -> int:
@@ -60,15 +64,17 @@ def main(argv=None) -> int:
     if failed:
         print(f"{len(failed)} job(s) failed: " + ", ".join(f"{j.name} (log {j.log})" for j in failed), file=sys.stderr)
     sim_overrides = [o for o in budget["overrides"] if not o.startswith(("train.", "eval."))]
-    main_runs = [j.run_dir for j in done if not j.name.startswith("rmappo_mean")]
+    paper_methods = [label for label, preset in PRESETS.items() if preset == "paper" and label not in POOLED]
+    main_runs = [j.run_dir for j in done if j.name.rsplit("__", 1)[0] in paper_methods]
     eval_summary = evaluate(main_runs, out / "eval", budget["eval_episodes"], [])
     generalisation(jobs, out / "generalisation", budget["eval_episodes"], budget["num_mus"], sim_overrides)
     tradeoff(out / "tradeoff", budget["eval_episodes"], budget["etas"], sim_overrides)
+    churn(jobs, out / "churn", budget["eval_episodes"], budget["arrival_rates"], budget["mu_speeds_mps"], sim_overrides)
     from plots import all as all_plots
 
     figures = all_plots.make_all([j.run_dir for j in done], out / "eval", out / "figures",
                                  generalisation_csv=out / "generalisation" / "generalisation.csv",
-                                 tradeoff_csv=out / "tradeoff" / "tradeoff.csv")
+                                 tradeoff_csv=out / "tradeoff" / "tradeoff.csv", churn_csv=out / "churn" / "churn.csv")
     command = "python reproduce.py " + " ".join(argv if argv is not None else sys.argv[1:])
     path = write_results(out, args.budget, seeds, json.loads((out / "eval" / "summary.json").read_text()), jobs,
                          [Path(f) for f in figures], command.strip(), (time.perf_counter() - start) / 60)

@@ -39,3 +39,6 @@ takes any number of MUs, but the per-MU action heads fix M at training time."""
 
 POOLED: list[str] = [label for label, spec in _DATA["methods"].items() if "serve_up_to_mus" in (spec or {})]
 """The methods of the generalisation study whose encoder serves any number of MUs up to their M."""
+
+PRESETS: dict[str, str] = {label: (spec or {}).get("preset", "paper") for label, spec in _DATA["methods"].items()}
+"""The preset each method trains on (``paper`` unless its ``preset`` says otherwise)."""

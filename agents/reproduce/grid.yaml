@@ -8,22 +8,29 @@ budgets:
     eval_episodes: 2
     num_mus: [20, 50, 80]
     etas: [0.05, 0.5]
+    arrival_rates: [0.25, 1.0]
+    mu_speeds_mps: [0.0, 5.0]
   quick:        # 100,000 steps per run
     overrides: [train.total_steps=100000]
     seeds: 3
     eval_episodes: 10
     num_mus: [20, 35, 50, 65, 80]
     etas: [0.01, 0.05, 0.2, 0.5, 0.9]
+    arrival_rates: [0.1, 0.25, 0.5, 1.0]      # the churn study (preset dynamic; MU lifetime 100 slots)
+    mu_speeds_mps: [0.0, 1.5, 5.0, 15.0]      # the mobility study (Gauss–Markov mean speed)
   paper:        # the paper's 200,000 steps
     overrides: []
     seeds: 3
     eval_episodes: 20
     num_mus: [20, 35, 50, 65, 80]
     etas: [0.01, 0.05, 0.2, 0.5, 0.9]
+    arrival_rates: [0.1, 0.25, 0.5, 1.0]      # the churn study (preset dynamic; MU lifetime 100 slots)
+    mu_speeds_mps: [0.0, 1.5, 5.0, 15.0]      # the mobility study (Gauss–Markov mean speed)
 
 # Every trained method: its extra overrides; the label doubles as train.algo unless an override sets it.
 # serve_up_to_mus: the method is the pooled-encoder one of the generalisation study, trained with enough MU
 # slots M for that many MUs (derived from the scenario: ceil(U / V) under cluster association).
+# preset: the method trains on another preset than paper (it then joins the studies of that preset only).
 methods:
   rmappo: {}
   rmappo_opt: {}
@@ -33,6 +40,7 @@ methods:
   fixed_alpha_0.3: {overrides: [train.algo=fixed_alpha, train.fixed_alpha=0.3]}
   fixed_alpha_0.5: {overrides: [train.algo=fixed_alpha, train.fixed_alpha=0.5]}
   fixed_alpha_0.7: {overrides: [train.algo=fixed_alpha, train.fixed_alpha=0.7]}
-  rmappo_mean: {overrides: [train.algo=rmappo, train.pooling=mean, train.head=mlp], serve_up_to_mus: 80}
+  rmappo_mean: {overrides: [train.algo=rmappo, train.pooling=mean], serve_up_to_mus: 80}   # the set version
+  rmappo_dynamic: {overrides: [train.algo=rmappo], preset: dynamic}   # trained under churn
 
 baselines: [fairness_all, fairness_all_orbit, random, optimization, optimization_hover]

@@ -11,7 +11,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from agents.reproduce.grid import BUDGETS, GRID
+from agents.reproduce.grid import BUDGETS, GRID, PRESETS
 
 
 @dataclass
@@ -48,6 +48,8 @@ def make_jobs(budget: str, seeds: int, runs_root: Path, logs: Path) -> list[Job]
             name = f"{label}__s{seed}"
             overrides = BUDGETS[budget]["overrides"] + algo + extra + [f"seed={seed}"]
             args = ["--run-dir", str(runs_root / name), "--no-progress"]
+            if PRESETS[label] != "paper":
+                args += ["--config", PRESETS[label]]
             for o in overrides:
                 args += ["--set", o]
             jobs.append(Job(name, args, runs_root / name, logs / f"{name}.log"))

@@ -121,6 +121,21 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
         for label, body in g.groupby("method"):
             cells = {r.num_mus: f"{r.utility_mean:.2f} ± {r.utility_ci95:.2f}" for r in body.itertuples()}
             lines.append(f"| {label} | " + " | ".join(cells.get(u, "—") for u in sorted(g.num_mus.unique())) + " |")
+    churn = out / "churn" / "churn.csv"
+    if churn.exists():
+        c = pd.read_csv(churn)
+        titles = {"arrival_rate": ("the MU arrival rate λ [MUs per slot]", "λ"),
+                  "mu_speed": ("the MUs' mean speed [m/s] (Gauss–Markov)", "speed")}
+        for study, body in c.groupby("study", sort=False):
+            title, symbol = titles.get(study, (study, study))
+            values = sorted(body.value.unique())
+            lines += ["", f"**Dynamic network** (preset `dynamic`: arrivals, departures, Gauss–Markov MUs, handover) "
+                      f"against {title}; utility per slot ± 95 % CI over episodes, MUs served per slot in brackets:", "",
+                      "| method | " + " | ".join(f"{symbol} = {v:g}" for v in values) + " |", "|---|" + "---|" * len(values)]
+            for label, rows in body.groupby("method", sort=False):
+                cells = {r.value: f"{r.utility_mean:.2f} ± {r.utility_ci95:.2f} ({r.served_mus_mean:.0f})"
+                         for r in rows.itertuples()}
+                lines.append(f"| {label} | " + " | ".join(cells.get(v, "—") for v in values) + " |")
     lines += ["", "## Figures", ""]
     for fig in figures:
         if fig.suffix == ".png":

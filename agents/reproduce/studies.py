@@ -1,12 +1,12 @@
-"""The evaluation studies of the grid: every run against the baselines, generalisation over U, and the
-energy–delay trade-off over η."""
+"""The evaluation studies of the grid: every run against the baselines, generalisation over U, the
+energy–delay trade-off over η, and the dynamic network against the arrival rate and the MU speed."""
 from __future__ import annotations
 
 import dataclasses
 import json
 from pathlib import Path
 
-from agents.reproduce.grid import _DATA, BASELINES, POOLED, mus_slots_for
+from agents.reproduce.grid import _DATA, BASELINES, POOLED, PRESETS, mus_slots_for
 from agents.reproduce.jobs import Job
 
 
@@ -14,7 +14,8 @@ def _serve_up_to(label: str) -> int:
     return int(_DATA["methods"][label]["serve_up_to_mus"])
 
 
-def evaluate(run_dirs: list[Path], out: Path, episodes: int, overrides: list[str], baselines=BASELINES) -> dict:
+def evaluate(run_dirs: list[Path | str], out: Path, episodes: int, overrides: list[str], baselines=BASELINES) -> dict:
+    """``evaluate.py`` over run folders (or ``NAME=DIR,DIR`` groups) and baselines; its ``summary.json``."""
     from agents.cli import evaluate as evaluate_cli
 
     args = [str(r) for r in run_dirs] + ["--episodes", str(episodes), "--out", str(out), "--baselines", *baselines]
@@ -72,5 +73,50 @@ def tradeoff(out: Path, episodes: int, etas: list[float], base_overrides: list[s
     import pandas as pd
 
     path = out / "tradeoff.csv"
+    pd.DataFrame(rows).to_csv(path, index=False)
+    return path
+
+
+CHURN_TRAINED = [label for label, preset in PRESETS.items() if preset == "dynamic"]
+"""Methods trained under the dynamic network (the churn study's learners)."""
+
+CHURN_BASELINES = ["fairness_all", "fairness_all_orbit", "optimization"]
+
+
+def dynamic_overrides() -> list[str]:
+    """The dynamic preset's simulator keys (its ``scenario`` and ``network`` sections) as ``key=value``
+    overrides, so that a model trained on the paper preset is evaluated in the very same dynamic network."""
+    from thz_uav.params import read_preset
+
+    data = read_preset("dynamic")
+    return [f"{section}.{key}={value}".replace("True", "true").replace("False", "false")
+            for section in ("scenario", "network") for key, value in data[section].items()]
+
+
+def churn(jobs: list[Job], out: Path, episodes: int, rates: list[float], speeds: list[float],
+          base_overrides: list[str] = ()) -> Path:
+    """The dynamic network (preset ``dynamic``): the churn-trained set model, the static-trained one (U = 50, no
+    churn; the ``rmappo_mean`` runs, whose weights do not depend on M), the baselines and the optimisation
+    reference, against the arrival rate λ (MU lifetime 100 slots: λ × 100 MUs in the steady state) and against
+    the MUs' Gauss–Markov mean speed, on the same episodes."""
+    groups = []
+    for label, name in [(label, label) for label in CHURN_TRAINED] + [(label, "rmappo_static") for label in POOLED]:
+        dirs = [str(j.run_dir) for j in jobs if j.name.startswith(f"{label}__") and j.finished]
+        if dirs:
+            groups.append(f"{name}={','.join(dirs)}")
+    rows = []
+    base = list(base_overrides) + dynamic_overrides()
+    for study, key, values in (("arrival_rate", "network.arrival_rate_per_slot", rates),
+                               ("mu_speed", "scenario.gm_mean_speed_mps", speeds)):
+        for value in values:
+            summary = evaluate(groups, out / f"{study}_{value:g}", episodes, base + [f"{key}={value}"],
+                               baselines=CHURN_BASELINES)
+            for label, body in summary["methods"].items():
+                rows.append({"study": study, "value": value, "method": label, "runs": len(body["runs"]),
+                             **{f"{m}_{part}": body[m][part] for m in ("utility", "cost", "served_mus", "blocked", "handovers")
+                                for part in ("mean", "ci95")}})
+    import pandas as pd
+
+    path = out / "churn.csv"
     pd.DataFrame(rows).to_csv(path, index=False)
     return path

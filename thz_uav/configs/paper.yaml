@@ -13,8 +13,12 @@ scenario:
   placement: clusters         # V Gaussian clusters         SPEC (paper's figures speak of clusters)
   cluster_std_m: 60.0         # σ_c per axis [m]            chosen
   association: cluster        # one UAV per cluster, random SPEC
-  mobility: static            # MUs static in an episode    SPEC
+  mobility: static            # MUs static in an episode    SPEC (random_walk | gauss_markov: ours)
   mu_speed_mps: 1.0           # random-walk speed [m/s]     chosen (only with mobility: random_walk)
+  gm_memory: 0.8              # Gauss–Markov memory a [-]   SPEC (only with mobility: gauss_markov)
+  gm_mean_speed_mps: 1.5      # its mean speed [m/s]        SPEC (pedestrian)
+  gm_speed_std_mps: 0.5       # its speed std [m/s]         chosen
+  gm_heading_std_rad: 0.6     # its heading std [rad]       chosen
   task_bits_min: 1.0e+9       # D_pre ~ U[1, 3] Gbit [bit]  chosen
   task_bits_max: 3.0e+9       #                             chosen
 
@@ -81,6 +85,12 @@ actions:
 
 observation:
   motion: true                # + MUs' centroid relative to the UAV and its last velocity   ours
+
+network:                      # the dynamic network, off here (preset dynamic turns it on)   ours, SPEC
+  arrival_rate_per_slot: 0.0  # λ, Poisson MU arrivals per slot network-wide; 0: none
+  mean_lifetime_slots: 0.0    # mean geometric MU lifetime [slots]; 0: MUs never leave
+  handover: false             # re-associate each slot to the nearest UAV (needs association: nearest)
+  handover_margin_m: 10.0     # hysteresis [m]: hand over only to a UAV closer by more than this
 
 checks:
   unbounded: []               # keys allowed outside their plausible range (thz_uav.params.PLAUSIBLE)   ours

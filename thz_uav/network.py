@@ -1,0 +1,179 @@
+r"""The dynamic network (ours, beyond the paper): MU arrivals, departures, mobility and handover.
+
+Pure, vectorised functions; :class:`thz_uav.core.SimCore` uses them when :func:`thz_uav.params.is_dynamic`
+holds (``configs/dynamic.yaml``). The model, as ``../shared/SPEC.md`` settles it:
+
+- **Arrivals**: a Poisson number of MUs per slot network-wide (rate λ), placed by the scenario's placement;
+  the episode starts with U MUs. **Departures**: each MU leaves after a geometric lifetime (mean L slots),
+  so the steady state holds about λ L MUs.
+- **Capacity**: a UAV holds at most M MUs. An arrival beyond that is blocked and counted; it does not retry.
+- **Mobility**: static, random walk, or Gauss–Markov (:func:`gauss_markov_path_m`).
+- **Handover** (``association=nearest``): an MU moves to another UAV when that UAV is closer than its own by
+  more than a hysteresis margin, and has a free slot. Slots are independent (a task is drawn, offloaded
+  and finished within its slot), so nothing is in flight across a handover: the MU's next task is served by
+  its new UAV.
+
+Every random draw (arrival times, places, lifetimes, tasks, walks) depends on the seed and the episode
+only, never on actions: two policies see the same arrival process. Which arrivals are blocked and who
+hands over can depend on where the UAVs fly (nearest association), as it must.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+NEVER = np.iinfo(np.int64).max // 2
+"""Slot index standing for "never" (an MU that never leaves, a padding MU that never arrives)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# The action-independent processes, drawn at reset
+# ---------------------------------------------------------------------------------------------
+
+def arrival_counts(rng: np.random.Generator, rate_per_slot: float, num_slots: int) -> np.ndarray:
+    """MUs arriving at the start of each slot ``[N]`` (int): 0 at slot 0 (the initial U are the episode's
+    start), Poisson(λ) at slots 1 … N − 1."""
+    counts = np.zeros(num_slots, dtype=np.int64)
+    if rate_per_slot > 0 and num_slots > 1:
+        counts[1:] = rng.poisson(rate_per_slot, size=num_slots - 1)
+    return counts
+
+
+def lifetimes_slots(rng: np.random.Generator, mean_lifetime_slots: float, size: int) -> np.ndarray:
+    """Each MU's lifetime in slots ``[size]`` (int ≥ 1): geometric with mean ``mean_lifetime_slots``, i.e.
+    it leaves after each slot with probability 1/mean; :data:`NEVER` when the mean is 0 (MUs never leave)."""
+    if mean_lifetime_slots <= 0:
+        return np.full(size, NEVER, dtype=np.int64)
+    return rng.geometric(min(1.0, 1.0 / mean_lifetime_slots), size=size).astype(np.int64)
+
+
+def random_walk_path_m(start_xy_m, steps_m, arrive_slot, area_side_m) -> np.ndarray:
+    """Positions ``[N + 1, ..., 2]`` of random-walking MUs: ``x(n) = clip(x(n − 1) + steps(n))`` from the slot
+    after each MU's arrival on (before it, the MU waits at its start), clipped to the area.
+
+    start_xy_m ``[..., 2]``, steps_m ``[N + 1, ..., 2]`` in m, arrive_slot ``[...]`` (any batch shape).
+    """
+    path = np.empty_like(np.asarray(steps_m, dtype=np.float64))
+    xy = np.asarray(start_xy_m, dtype=np.float64).copy()
+    path[0] = xy
+    for n in range(1, path.shape[0]):
+        moving = (n > arrive_slot)[..., None]
+        xy = np.where(moving, np.clip(xy + steps_m[n], 0.0, area_side_m), xy)
+        path[n] = xy
+    return path
+
+
+def reflect_m(x_m, side_m) -> tuple[np.ndarray, np.ndarray]:
+    """Fold coordinates back into [0, side] by reflection at the walls; return (folded, flipped), flipped
+    True where an odd number of reflections reversed the direction of travel along that axis."""
+    period = 2.0 * side_m
+    y = np.mod(np.asarray(x_m, dtype=np.float64), period)
+    flipped = y > side_m
+    return np.where(flipped, period - y, y), flipped
+
+
+def gauss_markov_draws(rng: np.random.Generator, num_mus: int, num_slots: int) -> tuple[np.ndarray, np.ndarray]:
+    """The random inputs of :func:`gauss_markov_path_m` for ``num_mus`` MUs: (mean heading ``[U]`` uniform in
+    [0, 2π), standard normals ``[N + 1, 2, U]`` for speed and heading)."""
+    return rng.uniform(0.0, 2.0 * np.pi, size=num_mus), rng.standard_normal(size=(num_slots + 1, 2, num_mus))
+
+
+def gauss_markov_path_m(start_xy_m, arrive_slot, mean_heading_rad, noise, slot_s: float, area_side_m: float,
+                        memory: float, mean_speed_mps: float, speed_std_mps: float, heading_std_rad: float) -> np.ndarray:
+    r"""Positions ``[N + 1, ..., 2]`` of MUs under the Gauss–Markov model (Liang & Haas 1999; Camp et al. 2002).
+
+    Speed and heading follow
+    :math:`s_n = a s_{n-1} + (1 - a)\bar s + \sqrt{1 - a^2}\,\sigma_s w_n` and
+    :math:`\theta_n = a \theta_{n-1} + (1 - a)\bar\theta + \sqrt{1 - a^2}\,\sigma_\theta w'_n`, with memory a,
+    mean speed :math:`\bar s`, a mean heading :math:`\bar\theta` per MU, and standard normals w, w'
+    (``noise[n, 0]``, ``noise[n, 1]``; :func:`gauss_markov_draws`). Each slot an MU moves
+    :math:`s_{n-1}\tau(\cos\theta_{n-1}, \sin\theta_{n-1})`; speeds are clipped at 0. At a wall it is reflected,
+    and its heading and mean heading are mirrored with it. It starts moving in the slot after its arrival, at
+    speed :math:`\bar s` along :math:`\bar\theta`.
+
+    start_xy_m ``[..., 2]``, arrive_slot and mean_heading_rad ``[...]``, noise ``[N + 1, 2, ...]`` (any batch
+    shape, e.g. scenarios × MUs).
+    """
+    start = np.asarray(start_xy_m, dtype=np.float64)
+    noise = np.asarray(noise, dtype=np.float64)
+    scale = np.sqrt(max(0.0, 1.0 - memory * memory))
+    speed_noise = scale * speed_std_mps * noise[:, 0]
+    heading_noise = scale * heading_std_rad * noise[:, 1]
+    mean_heading = np.array(mean_heading_rad, dtype=np.float64)
+    speed = np.full(start.shape[:-1], float(mean_speed_mps))
+    heading = mean_heading.copy()
+    x, y = start[..., 0].copy(), start[..., 1].copy()
+    path = np.empty((noise.shape[0], *start.shape))
+    path[0] = start
+    for n in range(1, noise.shape[0]):
+        moving = n > arrive_slot
+        step = np.where(moving, speed * slot_s, 0.0)
+        x, flip_x = reflect_m(x + step * np.cos(heading), area_side_m)
+        y, flip_y = reflect_m(y + step * np.sin(heading), area_side_m)
+        if flip_x.any() or flip_y.any():  # mirror the headings of reflected MUs: θ → π − θ (x wall), −θ (y wall)
+            heading = np.where(flip_x, np.pi - heading, heading)
+            heading = np.where(flip_y, -heading, heading)
+            mean_heading = np.where(flip_x, np.pi - mean_heading, mean_heading)
+            mean_heading = np.where(flip_y, -mean_heading, mean_heading)
+        path[n, ..., 0], path[n, ..., 1] = x, y
+        new_speed = np.maximum(memory * speed + (1 - memory) * mean_speed_mps + speed_noise[n], 0.0)
+        new_heading = memory * heading + (1 - memory) * mean_heading + heading_noise[n]
+        speed = np.where(moving, new_speed, speed)
+        heading = np.where(moving, new_heading, mean_heading)
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+# Association and admission, every slot
+# ---------------------------------------------------------------------------------------------
+
+def horizontal_distance_m(mu_xy_m, uav_xy_m) -> np.ndarray:
+    """Horizontal MU–UAV distances: mu ``[K, U, 2]``, uav ``[K, V, 2]`` -> ``[K, U, V]`` in m."""
+    delta = np.asarray(mu_xy_m, dtype=np.float64)[:, :, None, :] - np.asarray(uav_xy_m, dtype=np.float64)[:, None, :, :]
+    return np.sqrt(delta[..., 0] * delta[..., 0] + delta[..., 1] * delta[..., 1])
+
+
+def handover_targets(dist_m, current_uav, margin_m) -> np.ndarray:
+    """The UAV each MU should be served by ``[K, U]``: the nearest one if it is closer than the MU's current
+    UAV by more than ``margin_m``, else the current one (hysteresis). dist_m ``[K, U, V]`` in m; current_uav
+    ``[K, U]`` (−1 for an absent MU, which keeps −1)."""
+    nearest = np.argmin(dist_m, axis=-1)
+    present = current_uav >= 0
+    own = np.take_along_axis(dist_m, np.where(present, current_uav, 0)[..., None], axis=-1)[..., 0]
+    best = np.take_along_axis(dist_m, nearest[..., None], axis=-1)[..., 0]
+    switch = present & (best < own - margin_m)
+    return np.where(switch, nearest, current_uav)
+
+
+def admit(free, cand_k, cand_v) -> tuple[np.ndarray, np.ndarray]:
+    """Give candidates free MU slots, first come first served.
+
+    free: ``[K, V, M]`` bool, the slots available; cand_k, cand_v ``[C]``: each candidate's scenario and the
+    UAV it asks for, in priority order (earlier candidates of one UAV are served first). Returns
+    (accepted ``[C]`` bool, slot ``[C]`` int, the lowest free slot index given to each accepted candidate, −1
+    for a refused one). A UAV with f free slots accepts its first f candidates.
+    """
+    cand_k = np.asarray(cand_k, dtype=np.int64)
+    cand_v = np.asarray(cand_v, dtype=np.int64)
+    count = cand_k.size
+    if count == 0:
+        return np.zeros(0, dtype=bool), np.zeros(0, dtype=np.int64)
+    K, V, M = free.shape
+    group = cand_k * V + cand_v
+    order = np.argsort(group, kind="stable")  # by UAV, priority kept within a UAV
+    sorted_group = group[order]
+    rank = np.arange(count) - np.searchsorted(sorted_group, sorted_group, side="left")
+    rows = free.reshape(K * V, M)[sorted_group]  # each candidate's UAV's slots
+    ok_sorted = rank < rows.sum(axis=-1)
+    free_order = np.argsort(~rows, axis=-1, kind="stable")  # free slot indices first, ascending
+    slot_sorted = np.where(ok_sorted, free_order[np.arange(count), np.minimum(rank, M - 1)], -1)
+    accepted = np.empty(count, dtype=bool)
+    slot = np.empty(count, dtype=np.int64)
+    accepted[order] = ok_sorted
+    slot[order] = slot_sorted
+    return accepted, slot
+
+
+def per_uav_counts(cand_k, cand_v, shape) -> np.ndarray:
+    """Number of events per (scenario, UAV) ``[K, V]`` (int) from the events' scenario and UAV indices."""
+    K, V = shape
+    return np.bincount(np.asarray(cand_k) * V + np.asarray(cand_v), minlength=K * V).reshape(K, V)

@@ -333,3 +333,20 @@ def test_pettingzoo_api_and_seed_tests_pass_under_churn():
 
     parallel_api_test(MecUavParallelEnv(params=dynamic_params()), num_cycles=10)
     parallel_seed_test(lambda: MecUavParallelEnv(params=dynamic_params()))
+
+
+def test_a_checkpoint_from_before_the_dynamic_network_still_loads():
+    params = load_params("paper", ["scenario.num_slots=4", "scenario.num_mus=7", "scenario.max_mus_per_uav=4"])
+    core = SimCore(params, num_scenarios=2)
+    core.reset(seed=1)
+    core.step(zero_actions(core))
+    state = core.state_dict()
+    old = dict(state, params={k: v for k, v in state["params"].items() if k != "network"})
+    old["params"]["scenario"] = {k: v for k, v in old["params"]["scenario"].items() if not k.startswith("gm_")}
+    old.pop("events")
+    other = SimCore(params, num_scenarios=2)
+    other.load_state_dict(old)  # the keys it predates are at their defaults: the same parameters
+    np.testing.assert_array_equal(other.step(zero_actions(other)).cost, core.step(zero_actions(core)).cost)
+    changed = dict(old, params={**old["params"], "objective": {"eta": 0.5}})
+    with pytest.raises(ValueError, match="other parameters"):
+        other.load_state_dict(changed)

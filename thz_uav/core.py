@@ -545,6 +545,11 @@ class SimCore:
         return result
 
     # ------------------------------------------------------------------ checkpointing
+    def _same_params(self, saved: dict[str, Any]) -> bool:
+        """Whether a checkpoint's parameters are ours; a checkpoint older than a key (e.g. the ``network``
+        section) matches when that key is at its default, which is what the older code ran with."""
+        return saved == dataclasses.asdict(self.params) or _params_from_checkpoint(saved) == self.params
+
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue bit-identically (arrays copied)."""
         keys = ("uav_xy_m", "mu_xy_m", "mu_uav", "_tasks_bits", "_mu_walk_m", "cluster_centre_m", "slot_mu", "mu_mask",
@@ -560,7 +565,7 @@ class SimCore:
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        if state["num_scenarios"] != self.num_scenarios or state["params"] != dataclasses.asdict(self.params):
+        if state["num_scenarios"] != self.num_scenarios or not self._same_params(state["params"]):
             raise ValueError("checkpoint was written for other parameters or another number of scenarios")
         for k, v in state.items():
             if isinstance(v, np.ndarray):
@@ -569,6 +574,16 @@ class SimCore:
             self._events = {k: v.copy() for k, v in state["events"].items()}
         self._seed_entropy, self._episode = state["seed_entropy"], state["episode"]
         self.slot, self._reset_done = state["slot"], state["reset_done"]
+
+
+def _params_from_checkpoint(saved: dict[str, Any]) -> Params | None:
+    """The parameters a checkpoint was written with, keys it predates at their defaults (None if unreadable)."""
+    from thz_uav.params import ConfigError, from_dict
+
+    try:
+        return from_dict(Params, saved)
+    except (ConfigError, TypeError, ValueError):
+        return None
 
 
 def zero_actions(core: SimCore) -> PhysicalActions:

@@ -35,6 +35,7 @@ def make_all(run_dirs=(), eval_dir=None, out_dir=DEFAULT_OUT, generalisation_csv
     from plots.fig11_alpha import plot_alpha
     from plots.fig12_alpha_utility import plot_alpha_utility
     from plots.fig13_trajectories import plot_trajectories
+    from plots.fig_alpha_reference import alpha_pairs, plot_alpha_reference
     from plots.fig_churn import plot_churn
     from plots.fig_gap import plot_gap
     from plots.fig_generalisation import plot_generalisation
@@ -64,6 +65,17 @@ def make_all(run_dirs=(), eval_dir=None, out_dir=DEFAULT_OUT, generalisation_csv
             raise FileNotFoundError("no RMAPPO or GMAPPO run folder with history.csv given")
         return runs
 
+    def need_rmappo_run():
+        """The learned α per MU against the reference's: the first RMAPPO run (the paper preset's encoder)."""
+        from thz_uav.params import read_yaml
+
+        for r in trained:
+            cfg = read_yaml(r / "config.yaml")
+            if run_method(r) == "rmappo" and cfg.get("train", {}).get("pooling", "concat") == "concat" \
+                    and (r / "models").is_dir():
+                return r
+        raise FileNotFoundError("no finished RMAPPO run folder (concat encoder) given")
+
     jobs = {
         "fig06_rewards": lambda: plot_rewards(need_runs(), out_dir),
         "fig06_rewards_cumulative": lambda: plot_rewards(need_runs(), out_dir, cumulative=True),
@@ -79,6 +91,7 @@ def make_all(run_dirs=(), eval_dir=None, out_dir=DEFAULT_OUT, generalisation_csv
         "fig_generalisation": lambda: plot_generalisation(need_csv(generalisation_csv, "generalisation"), out_dir),
         "fig_tradeoff": lambda: plot_tradeoff(need_csv(tradeoff_csv, "trade-off"), out_dir),
         "fig_churn": lambda: plot_churn(need_csv(churn_csv, "churn"), out_dir),
+        "fig_alpha_reference": lambda: plot_alpha_reference(alpha_pairs(need_rmappo_run(), episodes=3), out_dir),
     }
     written: list[Path] = []
     for name, job in jobs.items():

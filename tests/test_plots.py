@@ -191,14 +191,14 @@ def test_make_all(folders, tmp_path, capsys):
     written = make_all([runs["rmappo"], runs["gmappo"]], folders["eval"], tmp_path / "all", verbose=False)
     names = {p.stem for p in written}
     assert {"fig06_rewards", "fig07_violins", "fig08_utility", "fig09_allocation", "fig10_rates", "fig11_alpha",
-            "fig12_alpha_utility", "fig13_trajectories", "fig_gap"} <= names
+            "fig12_alpha_utility", "fig13_trajectories", "fig_gap", "fig_alpha_reference"} <= names
     assert all(p.exists() and p.stat().st_size > 0 for p in written)
     out = capsys.readouterr().out
-    assert "skipped fig_generalisation" in out and "skipped fig_tradeoff" in out
+    assert "skipped fig_generalisation" in out and "skipped fig_tradeoff" in out and "skipped fig_churn" in out
     # without an evaluation folder: the run-folder figures only
     written = make_all([runs["rmappo"]], None, tmp_path / "runs_only", verbose=False)
     assert {p.stem for p in written} == {"fig06_rewards", "fig06_rewards_cumulative", "fig07_violins",
-                                         "fig09_allocation", "fig11_alpha", "fig13_trajectories"}
+                                         "fig09_allocation", "fig11_alpha", "fig13_trajectories", "fig_alpha_reference"}
 
 
 def test_main_entry_points(folders, tmp_path):

@@ -77,49 +77,49 @@ def gauss_markov_draws(rng: np.random.Generator, num_mus: int, num_slots: int) -
     return rng.uniform(0.0, 2.0 * np.pi, size=num_mus), rng.standard_normal(size=(num_slots + 1, 2, num_mus))
 
 
+def ar1(first, drift, noise, memory: float) -> np.ndarray:
+    """The AR(1) recursion ``y(0) = first``, ``y(n) = memory · y(n − 1) + drift + noise(n)`` along axis 0,
+    without a Python loop. first ``[...]``, drift scalar or ``[...]``, noise ``[N + 1, ...]`` (noise(0) unused);
+    returns ``[N + 1, ...]``."""
+    from scipy.signal import lfilter
+
+    first = np.asarray(first, dtype=np.float64)
+    inputs = np.asarray(drift, dtype=np.float64) + np.asarray(noise, dtype=np.float64)[1:]
+    if inputs.shape[0] == 0:
+        return first[None].copy()
+    rest, _ = lfilter([1.0], [1.0, -memory], inputs, axis=0, zi=(memory * first)[None])
+    return np.concatenate([first[None], rest], axis=0)
+
+
 def gauss_markov_path_m(start_xy_m, arrive_slot, mean_heading_rad, noise, slot_s: float, area_side_m: float,
                         memory: float, mean_speed_mps: float, speed_std_mps: float, heading_std_rad: float) -> np.ndarray:
     r"""Positions ``[N + 1, ..., 2]`` of MUs under the Gauss–Markov model (Liang & Haas 1999; Camp et al. 2002).
 
     Speed and heading follow
     :math:`s_n = a s_{n-1} + (1 - a)\bar s + \sqrt{1 - a^2}\,\sigma_s w_n` and
-    :math:`\theta_n = a \theta_{n-1} + (1 - a)\bar\theta + \sqrt{1 - a^2}\,\sigma_\theta w'_n`, with memory a,
-    mean speed :math:`\bar s`, a mean heading :math:`\bar\theta` per MU, and standard normals w, w'
-    (``noise[n, 0]``, ``noise[n, 1]``; :func:`gauss_markov_draws`). Each slot an MU moves
-    :math:`s_{n-1}\tau(\cos\theta_{n-1}, \sin\theta_{n-1})`; speeds are clipped at 0. At a wall it is reflected,
-    and its heading and mean heading are mirrored with it. It starts moving in the slot after its arrival, at
-    speed :math:`\bar s` along :math:`\bar\theta`.
+    :math:`\theta_n = a \theta_{n-1} + (1 - a)\bar\theta + \sqrt{1 - a^2}\,\sigma_\theta w'_n` from
+    :math:`s_0 = \bar s`, :math:`\theta_0 = \bar\theta`, with memory a, mean speed :math:`\bar s`, a mean heading
+    :math:`\bar\theta` per MU, and standard normals w, w' (``noise[n, 0]``, ``noise[n, 1]``;
+    :func:`gauss_markov_draws`). In slot n an MU moves :math:`\max(s_{n-1}, 0)\,\tau(\cos\theta_{n-1},
+    \sin\theta_{n-1})`, from the slot after its arrival on. The walls reflect it: the free path is folded back
+    into the area, which mirrors the direction of travel at each wall (and with it the heading process, whose
+    noise is symmetric).
 
     start_xy_m ``[..., 2]``, arrive_slot and mean_heading_rad ``[...]``, noise ``[N + 1, 2, ...]`` (any batch
-    shape, e.g. scenarios × MUs).
+    shape, e.g. scenarios × MUs). Vectorised over slots (no Python loop).
     """
     start = np.asarray(start_xy_m, dtype=np.float64)
     noise = np.asarray(noise, dtype=np.float64)
     scale = np.sqrt(max(0.0, 1.0 - memory * memory))
-    speed_noise = scale * speed_std_mps * noise[:, 0]
-    heading_noise = scale * heading_std_rad * noise[:, 1]
-    mean_heading = np.array(mean_heading_rad, dtype=np.float64)
-    speed = np.full(start.shape[:-1], float(mean_speed_mps))
-    heading = mean_heading.copy()
-    x, y = start[..., 0].copy(), start[..., 1].copy()
-    path = np.empty((noise.shape[0], *start.shape))
-    path[0] = start
-    for n in range(1, noise.shape[0]):
-        moving = n > arrive_slot
-        step = np.where(moving, speed * slot_s, 0.0)
-        x, flip_x = reflect_m(x + step * np.cos(heading), area_side_m)
-        y, flip_y = reflect_m(y + step * np.sin(heading), area_side_m)
-        if flip_x.any() or flip_y.any():  # mirror the headings of reflected MUs: θ → π − θ (x wall), −θ (y wall)
-            heading = np.where(flip_x, np.pi - heading, heading)
-            heading = np.where(flip_y, -heading, heading)
-            mean_heading = np.where(flip_x, np.pi - mean_heading, mean_heading)
-            mean_heading = np.where(flip_y, -mean_heading, mean_heading)
-        path[n, ..., 0], path[n, ..., 1] = x, y
-        new_speed = np.maximum(memory * speed + (1 - memory) * mean_speed_mps + speed_noise[n], 0.0)
-        new_heading = memory * heading + (1 - memory) * mean_heading + heading_noise[n]
-        speed = np.where(moving, new_speed, speed)
-        heading = np.where(moving, new_heading, mean_heading)
-    return path
+    mean_heading = np.asarray(mean_heading_rad, dtype=np.float64)
+    speed = ar1(np.full(start.shape[:-1], float(mean_speed_mps)), (1 - memory) * mean_speed_mps,
+                scale * speed_std_mps * noise[:, 0], memory)
+    heading = ar1(mean_heading, (1 - memory) * mean_heading, scale * heading_std_rad * noise[:, 1], memory)
+    slots = np.arange(1, noise.shape[0]).reshape((-1,) + (1,) * start[..., 0].ndim)
+    step = np.where(slots > np.asarray(arrive_slot), np.maximum(speed[:-1], 0.0) * slot_s, 0.0)  # [N, ...]
+    moves = np.stack([step * np.cos(heading[:-1]), step * np.sin(heading[:-1])], axis=-1)
+    free = np.concatenate([start[None], start + np.cumsum(moves, axis=0)], axis=0)
+    return reflect_m(free, area_side_m)[0]
 
 
 # ---------------------------------------------------------------------------------------------

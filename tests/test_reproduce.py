@@ -58,6 +58,15 @@ def test_repeated_grid_skips_finished_jobs(smoke):
     assert {j.status for j in jobs} == {"done (cached)"}
 
 
+def test_methods_select_part_of_the_grid(tmp_path):
+    jobs = reproduce.make_jobs("smoke", 2, tmp_path, tmp_path / "logs", ["rmappo", "rmappo_dynamic"])
+    assert [j.name for j in jobs] == ["rmappo__s0", "rmappo__s1", "rmappo_dynamic__s0", "rmappo_dynamic__s1"]
+    assert jobs[2].args[3:5] == ["--config", "dynamic"]
+    with pytest.raises(ValueError, match="unknown grid method"):
+        reproduce.make_jobs("smoke", 1, tmp_path, tmp_path / "logs", ["rmapo"])
+    assert reproduce.main(["--budget", "smoke", "--methods", "rmapo", "--runs-root", str(tmp_path)]) == 2
+
+
 def _tiny_jobs(root: Path, names_and_extra):
     jobs = []
     for name, extra in names_and_extra:

@@ -4,6 +4,7 @@
     python reproduce.py --budget quick --jobs 2        # the whole grid, 3 seeds, 100,000 steps, under an hour on 2 cores
     python reproduce.py --budget paper --seeds 5       # the paper's 200,000-step budget
     python reproduce.py --budget quick --backend ray   # the same jobs on a Ray cluster (RAY_ADDRESS)
+    python reproduce.py --budget paper --methods rmappo gmappo   # a subset of the grid (its studies follow)
 
 The grid is every algorithm of the paper (RMAPPO, GMAPPO, Fairness_W, Fairness_P), RMAPPO with α fixed
 to 0.3, 0.5, 0.7, RMAPPO with the set version of the attention encoder (masked-mean context, per-MU head)
@@ -39,7 +40,7 @@ from agents.reproduce.grid import BASELINES, BUDGETS, GRID  # noqa: F401 - part 
 from agents.reproduce.jobs import Job, make_jobs, run_jobs  # noqa: F401
 from agents.reproduce.report import PAPER_CLAIMS, write_results  # noqa: F401
 from agents.reproduce.grid import POOLED, PRESETS
-from agents.reproduce.studies import churn, evaluate, generalisation, tradeoff
+from agents.reproduce.studies import CHURN_TRAINED, churn, evaluate, generalisation, tradeoff
 
 
 def main(argv=None) -> int:
@@ -50,6 +51,8 @@ def main(argv=None) -> int:
     parser.add_argument("--backend", choices=("local", "ray"), default="local")
     parser.add_argument("--out", type=Path, help="results folder (default results/<budget>)")
     parser.add_argument("--runs-root", type=Path, help="training runs (default runs/reproduce_<budget>)")
+    parser.add_argument("--methods", nargs="+", metavar="METHOD",
+                        help="train and study only these methods of the grid (default: all): " + ", ".join(l for l, _ in GRID))
     args = parser.parse_args(argv)
     start = time.perf_counter()
     budget = BUDGETS[args.budget]
@@ -57,7 +60,11 @@ def main(argv=None) -> int:
     out = args.out or Path("results") / args.budget
     runs_root = args.runs_root or Path("runs") / f"reproduce_{args.budget}"
     out.mkdir(parents=True, exist_ok=True)
-    jobs = make_jobs(args.budget, seeds, runs_root, runs_root / "logs")
+    try:
+        jobs = make_jobs(args.budget, seeds, runs_root, runs_root / "logs", args.methods)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     run_jobs(jobs, args.jobs, args.backend)
     done = [j for j in jobs if j.finished]
     failed = [j for j in jobs if not j.finished]
@@ -69,7 +76,8 @@ def main(argv=None) -> int:
     eval_summary = evaluate(main_runs, out / "eval", budget["eval_episodes"], [])
     generalisation(jobs, out / "generalisation", budget["eval_episodes"], budget["num_mus"], sim_overrides)
     tradeoff(out / "tradeoff", budget["eval_episodes"], budget["etas"], sim_overrides)
-    churn(jobs, out / "churn", budget["eval_episodes"], budget["arrival_rates"], budget["mu_speeds_mps"], sim_overrides)
+    if any(j.name.rsplit("__", 1)[0] in POOLED + CHURN_TRAINED for j in done):  # the dynamic network's learners
+        churn(jobs, out / "churn", budget["eval_episodes"], budget["arrival_rates"], budget["mu_speeds_mps"], sim_overrides)
     from plots import all as all_plots
 
     figures = all_plots.make_all([j.run_dir for j in done], out / "eval", out / "figures",

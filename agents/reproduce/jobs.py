@@ -40,9 +40,16 @@ class Job:
                 and json.loads(spec.read_text()) == self.args)
 
 
-def make_jobs(budget: str, seeds: int, runs_root: Path, logs: Path) -> list[Job]:
+def make_jobs(budget: str, seeds: int, runs_root: Path, logs: Path, methods: list[str] | None = None) -> list[Job]:
+    """The grid's jobs, ``seeds`` per method (only ``methods`` when given: labels of ``grid.yaml``)."""
+    labels = [label for label, _ in GRID]
+    unknown = sorted(set(methods or ()) - set(labels))
+    if unknown:
+        raise ValueError(f"unknown grid method(s) {', '.join(unknown)}; the grid has {', '.join(labels)}")
     jobs = []
     for label, extra in GRID:
+        if methods is not None and label not in methods:
+            continue
         algo = [] if any(o.startswith("train.algo=") for o in extra) else [f"train.algo={label}"]
         for seed in range(seeds):
             name = f"{label}__s{seed}"

@@ -65,10 +65,15 @@ def random_walk_path_m(start_xy_m, steps_m, arrive_slot, area_side_m) -> np.ndar
 def reflect_m(x_m, side_m) -> tuple[np.ndarray, np.ndarray]:
     """Fold coordinates back into [0, side] by reflection at the walls; return (folded, flipped), flipped
     True where an odd number of reflections reversed the direction of travel along that axis."""
+    x = np.asarray(x_m, dtype=np.float64)
     period = 2.0 * side_m
-    y = np.mod(np.asarray(x_m, dtype=np.float64), period)
-    flipped = y > side_m
-    return np.where(flipped, period - y, y), flipped
+    folded, flipped = x.copy(), np.zeros(x.shape, dtype=bool)
+    out = (x < 0.0) | (x > side_m)
+    if out.any():  # most coordinates lie inside: fold only the others
+        y = np.mod(x[out], period)
+        flipped[out] = y > side_m
+        folded[out] = np.where(y > side_m, period - y, y)
+    return folded, flipped
 
 
 def gauss_markov_draws(rng: np.random.Generator, num_mus: int, num_slots: int) -> tuple[np.ndarray, np.ndarray]:

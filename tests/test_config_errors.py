@@ -227,3 +227,14 @@ def test_killed_at_a_random_point_ends_like_an_uninterrupted_run(tmp_path, unint
     proc.wait(timeout=60)
     _finish(run)
     _assert_same(_final_parameters(run), uninterrupted)
+
+
+def test_only_the_set_encoder_acts_on_another_number_of_mu_slots(tiny_run, capsys, tmp_path):
+    # the tiny run: concat encoder, per-MU head; its critic reads all M slots, so another M is refused
+    assert evaluate.main([str(tiny_run), "--set", "scenario.max_mus_per_uav=5", "--episodes", "1",
+                          "--out", str(tmp_path / "concat")]) == 2
+    assert "ties its weights to the M = 2 MU slots" in capsys.readouterr().err
+    pooled = tmp_path / "set"
+    assert train.main(TINY + ["--set", "train.pooling=mean", "--run-dir", str(pooled)]) == 0
+    assert evaluate.main([str(pooled), "--set", "scenario.max_mus_per_uav=5", "--set", "scenario.num_mus=9",
+                          "--episodes", "1", "--baselines", "--out", str(tmp_path / "set_ev")]) == 0

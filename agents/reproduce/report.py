@@ -88,6 +88,16 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
     row("mean UL rate vs random allocation", "+19.74 %", _paired(per_slot, "rmappo", "random", "mean_rate_ul_bps", True))
     for alpha, claim in (("0.3", "+30.45 %"), ("0.5", "+13.97 %"), ("0.7", "+5.22 %")):
         row(f"utility vs fixed α = {alpha}", claim, _paired(per_slot, "rmappo", f"fixed_alpha_{alpha}", "cost", False))
+    lines += ["", "Beyond the paper's benchmarks (RMAPPO's cost reduction, paired over the same episodes):", "",
+              "| against | RMAPPO's cost reduction | RMAPPO ahead? |", "|---|---|---|"]
+    for other, what in (("fairness_all_orbit", "Fairness_All flown on the economical orbit"),
+                        ("random", "random allocation"), ("rmappo_opt", "the hybrid rmappo_opt (shares and powers solved)"),
+                        ("optimization", "the flying optimisation reference"),
+                        ("optimization_hover", "the hovering optimisation reference")):
+        result = _paired(per_slot, "rmappo", other, "cost", False)
+        if result is not None:
+            ahead = ("yes" if result[0] - result[1] > 0 else "no" if result[0] + result[1] < 0 else "level (CI spans 0)")
+            lines.append(f"| {what} | {_fmt(result)} | {ahead} |")
     gap = _paired(per_slot, "optimization", "rmappo", "cost", False)
     if gap is None:
         gap_text = "not evaluated"

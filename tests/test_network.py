@@ -335,6 +335,23 @@ def test_pettingzoo_api_and_seed_tests_pass_under_churn():
     parallel_seed_test(lambda: MecUavParallelEnv(params=dynamic_params()))
 
 
+def test_pettingzoo_aec_and_the_resource_env_pass_under_churn():
+    from gymnasium.utils.env_checker import check_env as gym_check_env
+    from pettingzoo.test import api_test, seed_test
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    from thz_uav.envs import MecUavResourceEnv, env as aec_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # api_test's notes on mixed Box/MultiBinary action spaces, by design
+        api_test(aec_env(params=dynamic_params()), num_cycles=10)
+    seed_test(lambda: aec_env(params=dynamic_params()))
+    for resource in ("alpha", "w_ul"):
+        gym_check_env(MecUavResourceEnv(resource, params=dynamic_params()), skip_render_check=True)
+        with pytest.warns(UserWarning, match="unconventional shape"):  # the (M, F) MU features, by design
+            sb3_check_env(MecUavResourceEnv(resource, params=dynamic_params()))
+
+
 def test_a_checkpoint_from_before_the_dynamic_network_still_loads():
     params = load_params("paper", ["scenario.num_slots=4", "scenario.num_mus=7", "scenario.max_mus_per_uav=4"])
     core = SimCore(params, num_scenarios=2)

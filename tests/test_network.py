@@ -367,3 +367,32 @@ def test_a_checkpoint_from_before_the_dynamic_network_still_loads():
     changed = dict(old, params={**old["params"], "objective": {"eta": 0.5}})
     with pytest.raises(ValueError, match="other parameters"):
         other.load_state_dict(changed)
+
+
+def test_the_learned_action_maps_follow_the_mask_of_every_slot():
+    """Under churn the MU mask changes each slot; the default maps give padded slots nothing and spend every
+    budget exactly on the MUs present in that slot (random actions in every block)."""
+    from thz_uav import views
+
+    params = dynamic_params()
+    core = SimCore(params, num_scenarios=3)
+    core.reset(seed=2)
+    K, V, M = core.shape
+    rng = np.random.default_rng(0)
+    encoding_of = views.encodings(views.RESOURCES, params)
+    changed = 0
+    while not core.truncated:
+        mask = core.mu_mask.copy()
+        blocks = {r: rng.uniform(-1, 1, (K, V, views.resource_size(r, params))) for r in views.RESOURCES}
+        blocks["alpha"] = (rng.random((K, V, M)) < 0.5).astype(np.float64)  # the Bernoulli agent's {0, 1}
+        phys = views.physical_actions(core, blocks, encoding_of)
+        served = mask.any(axis=-1)
+        for name, budget in (("w_ul", 1.0), ("w_dl", 1.0), ("p_dl_w", params.channel.power_dl_max_w)):
+            value = getattr(phys, name)
+            assert (value[~mask] == 0).all(), name
+            np.testing.assert_allclose(value.sum(axis=-1)[served], budget, rtol=1e-12, err_msg=name)
+        r = core.step(phys)
+        assert (r.alpha[~mask] == 0).all() and (r.mu_mask == mask).all()  # the core zeroes padded α itself
+        assert (r.excess_w_ul == 0).all() and (r.excess_w_dl == 0).all() and (r.excess_power_w == 0).all()
+        changed += int((core.mu_mask != mask).any())
+    assert changed > 0

@@ -8,6 +8,7 @@ from hypothesis import given, settings, strategies as st
 
 from thz_uav import network
 from thz_uav.core import PhysicalActions, SimCore, zero_actions
+from thz_uav.metrics import slot_metrics
 from thz_uav.params import ConfigError, is_dynamic, load_params
 
 SMALL_DYNAMIC = ["scenario.num_slots=8", "scenario.num_mus=9", "scenario.max_mus_per_uav=5",
@@ -393,6 +394,8 @@ def test_the_learned_action_maps_follow_the_mask_of_every_slot():
             np.testing.assert_allclose(value.sum(axis=-1)[served], budget, rtol=1e-12, err_msg=name)
         r = core.step(phys)
         assert (r.alpha[~mask] == 0).all() and (r.mu_mask == mask).all()  # the core zeroes padded α itself
-        assert (r.excess_w_ul == 0).all() and (r.excess_w_dl == 0).all() and (r.excess_power_w == 0).all()
+        assert max(r.excess_w_ul.max(), r.excess_w_dl.max(), r.excess_power_w.max() / 5.0) < 1e-12  # rounding only
+        m = slot_metrics(r, params)
+        assert (m["violation_w_ul"] == 0).all() and (m["violation_w_dl"] == 0).all() and (m["violation_power"] == 0).all()
         changed += int((core.mu_mask != mask).any())
     assert changed > 0

@@ -13,6 +13,10 @@ METRICS = ("utility", "cost", "energy_j", "delay_s", "mean_rate_ul_bps", "mean_r
            "alpha_mean")
 """Names returned by :func:`slot_metrics`."""
 
+VIOLATION_RTOL = 1e-9
+"""A request counts as over its budget when it exceeds it by more than this fraction of the budget: a sum of
+shares that equals the budget up to float rounding (the softmax map's, e.g. 1 + 2.2e-16) is no violation."""
+
 NETWORK_METRICS = ("served_mus", "arrivals", "departures", "handovers", "blocked")
 """Added by :func:`slot_metrics` under a dynamic network (:func:`thz_uav.params.is_dynamic`): MUs served, and
 arrivals admitted, departures, handovers and blocked arrivals, network-wide per slot."""
@@ -23,7 +27,8 @@ def slot_metrics(result: SlotResult, params: Params) -> dict[str, np.ndarray]:
 
     utility = −Σ_v c_v; cost = Σ_v c_v; energy_j = Σ_v E_v; delay_s = Σ_v Σ_u T_u; mean rates over present
     MUs; qos_ul / qos_dl = share of present MUs with R ≥ R_min (C3 / C4); violation_* = share of UAVs whose
-    requested uplink shares, downlink shares, powers exceeded the budget, or that were closer than L_min;
+    requested uplink shares, downlink shares, powers exceeded the budget (by more than :data:`VIOLATION_RTOL` of
+    it), or that were closer than L_min;
     e_fly_j = Σ_v E_fly; accel_mps2 = mean over UAVs of |v(n) − v(n−1)|; alpha_mean = mean α over present MUs;
     under a dynamic network also :data:`NETWORK_METRICS` (counts over the UAVs).
     """
@@ -43,9 +48,9 @@ def slot_metrics(result: SlotResult, params: Params) -> dict[str, np.ndarray]:
         "mean_rate_dl_bps": mu_mean(result.rate_dl_bps),
         "qos_ul": mu_mean(result.rate_ul_bps >= rate_min),
         "qos_dl": mu_mean(result.rate_dl_bps >= rate_min),
-        "violation_w_ul": (result.excess_w_ul > 0).mean(axis=-1),
-        "violation_w_dl": (result.excess_w_dl > 0).mean(axis=-1),
-        "violation_power": (result.excess_power_w > 0).mean(axis=-1),
+        "violation_w_ul": (result.excess_w_ul > VIOLATION_RTOL).mean(axis=-1),
+        "violation_w_dl": (result.excess_w_dl > VIOLATION_RTOL).mean(axis=-1),
+        "violation_power": (result.excess_power_w > VIOLATION_RTOL * params.channel.power_dl_max_w).mean(axis=-1),
         "violation_separation": result.too_close.mean(axis=-1),
         "e_fly_j": result.e_fly_j.sum(axis=-1),
         "accel_mps2": result.accel_mps2.mean(axis=-1),

@@ -42,6 +42,8 @@ def test_smoke_budget_end_to_end(smoke):
     assert "main" not in summary["methods"] and "rmappo_dynamic" not in summary["methods"]
     assert (out / "figures" / "fig_churn_arrivals.png").exists() and (out / "figures" / "fig_churn_speed.png").exists()
     assert "Dynamic network" in text
+    assert "## Ablation" in text and "| HM | + the centroid move frame (the default)" in text
+    assert "Fairness_All flown on the economical orbit" in text
     pngs = list((out / "figures").glob("*.png"))
     assert len(pngs) >= 8 and all(p.stat().st_size > 0 for p in pngs)
     import re

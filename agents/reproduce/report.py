@@ -146,6 +146,20 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
                 cells = {r.value: f"{r.utility_mean:.2f} ± {r.utility_ci95:.2f} ({r.served_mus_mean:.0f})"
                          for r in rows.itertuples()}
                 lines.append(f"| {label} | " + " | ".join(cells.get(v, "—") for v in values) + " |")
+    ablation = Path(__file__).resolve().parents[2] / "experiments" / "ablation.csv"
+    if ablation.exists():  # measured by the learning experiments, not by this grid: quoted with their source
+        a = pd.read_csv(ablation)
+        lines += ["", "## Ablation: from the paper's setting to the default, lever by lever", "",
+                  "From [experiments/EXPERIMENTS.md](../../experiments/EXPERIMENTS.md) (`experiments/ablation.csv`): "
+                  "3 training seeds of 200,000 steps a row, the same 10 episodes (evaluation seed 10000), cost above the "
+                  "flying optimisation reference with its 95 % CI over the episodes. Each row adds its lever to the row "
+                  "above, except the last three.", "",
+                  "| row | lever | utility | energy [J] | delay [s] | UL rate [Gbit/s] | cost above the reference |",
+                  "|---|---|---|---|---|---|---|"]
+        for r in a.itertuples():
+            rate = "—" if pd.isna(r.ul_rate_gbps) else f"{r.ul_rate_gbps:.1f}"
+            lines.append(f"| {r.row} | {r.lever} | {r.utility:.2f} | {r.energy_j:.1f} | {r.delay_s:.2f} | {rate} | "
+                         f"+{r.gap_pct:.2f} % ± {r.gap_ci95_pct:.2f} |")
     lines += ["", "## Figures", ""]
     for fig in figures:
         if fig.suffix == ".png":

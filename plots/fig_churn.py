@@ -43,7 +43,7 @@ def plot_churn(csv_path, out_dir=DEFAULT_OUT) -> list[Path]:
                             capsize=2, elinewidth=0.7, label=style.method_label(method))
             ax.set_xlabel(xlabel)
             ax.set_ylabel("utility per served MU and slot" if per_mu else "utility $-\\Sigma_v c_v$ per slot")
-            ax.legend(ncols=2, loc="lower center", bbox_to_anchor=(0.5, 1.0), columnspacing=1.0, handlelength=1.8)
+            ax.legend(loc="best", fontsize=6.5, handlelength=1.8)
             written += style.save(fig, out_dir, name)
     if not written:
         raise ValueError(f"{csv_path} has no rows of the studies {', '.join(p[0] for p in PANELS)}")

@@ -42,6 +42,9 @@ def test_smoke_budget_end_to_end(smoke):
     assert "main" not in summary["methods"] and "rmappo_dynamic" not in summary["methods"]
     assert (out / "figures" / "fig_churn_arrivals.png").exists() and (out / "figures" / "fig_churn_speed.png").exists()
     assert "Dynamic network" in text
+    loss = pd.read_csv(out / "generalisation" / "generalisation_loss.csv")
+    assert sorted(loss.num_mus) == [20, 80] and loss.loss_ci95_pct.notna().all()  # the smoke budget's U ≠ 50
+    assert "Generalisation loss" in text
     assert "## Ablation" in text and "| HM | + the centroid move frame (the default)" in text
     assert "Fairness_All flown on the economical orbit" in text
     pngs = list((out / "figures").glob("*.png"))
@@ -64,6 +67,8 @@ def test_methods_select_part_of_the_grid(tmp_path):
     jobs = reproduce.make_jobs("smoke", 2, tmp_path, tmp_path / "logs", ["rmappo", "rmappo_dynamic"])
     assert [j.name for j in jobs] == ["rmappo__s0", "rmappo__s1", "rmappo_dynamic__s0", "rmappo_dynamic__s1"]
     assert jobs[2].args[3:5] == ["--config", "dynamic"]
+    retrained = reproduce.make_jobs("smoke", 3, tmp_path, tmp_path / "logs", ["rmappo_mean_at20", "rmappo_mean_at35"])
+    assert [j.name for j in retrained] == ["rmappo_mean_at20__s0"]  # one seed; U = 35 is no U of the smoke budget
     with pytest.raises(ValueError, match="unknown grid method"):
         reproduce.make_jobs("smoke", 1, tmp_path, tmp_path / "logs", ["rmapo"])
     assert reproduce.main(["--budget", "smoke", "--methods", "rmapo", "--runs-root", str(tmp_path)]) == 2

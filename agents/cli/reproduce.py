@@ -16,8 +16,9 @@ and a failed job is reported (its log kept) without stopping the others. Then:
 1. ``evaluate.py`` over every run and the baselines Fairness_All (hovering, and flown on the economical
    orbit), random allocation and our optimisation reference (flying the orbit, and hovering), on the same
    seeded episodes;
-2. generalisation: the pooled-encoder RMAPPO models, trained with U = 50, evaluated without retraining
-   on U ∈ {20, 35, 50, 65, 80} (and the concat models where their M allows), against the baselines;
+2. generalisation: the set-encoder RMAPPO models, trained with U = 50, evaluated without retraining
+   on U ∈ {20, 35, 50, 65, 80} (and the concat models where their M allows), against the baselines, and
+   against the same model trained at each U (the generalisation loss, paired on the same episodes);
 3. the energy–delay trade-off of the optimisation reference and Fairness_All over η;
 4. the dynamic network (preset ``dynamic``): RMAPPO trained under churn and the static-trained set-encoder
    RMAPPO against the baselines and the reference, over the MU arrival rate and over the MU speed;
@@ -39,7 +40,7 @@ from pathlib import Path
 from agents.reproduce.grid import BASELINES, BUDGETS, GRID  # noqa: F401 - part of this module's interface
 from agents.reproduce.jobs import Job, make_jobs, run_jobs  # noqa: F401
 from agents.reproduce.report import PAPER_CLAIMS, write_results  # noqa: F401
-from agents.reproduce.grid import POOLED, PRESETS
+from agents.reproduce.grid import POOLED, PRESETS, RETRAINED
 from agents.reproduce.studies import CHURN_TRAINED, churn, evaluate, generalisation, tradeoff
 
 
@@ -71,7 +72,8 @@ def main(argv=None) -> int:
     if failed:
         print(f"{len(failed)} job(s) failed: " + ", ".join(f"{j.name} (log {j.log})" for j in failed), file=sys.stderr)
     sim_overrides = [o for o in budget["overrides"] if not o.startswith(("train.", "eval."))]
-    paper_methods = [label for label, preset in PRESETS.items() if preset == "paper" and label not in POOLED]
+    paper_methods = [label for label, preset in PRESETS.items()
+                     if preset == "paper" and label not in POOLED and label not in RETRAINED]
     main_runs = [j.run_dir for j in done if j.name.rsplit("__", 1)[0] in paper_methods]
     eval_summary = evaluate(main_runs, out / "eval", budget["eval_episodes"], [])
     generalisation(jobs, out / "generalisation", budget["eval_episodes"], budget["num_mus"], sim_overrides)

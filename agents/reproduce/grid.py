@@ -31,14 +31,38 @@ def _method_overrides(label: str, spec: dict) -> list[str]:
     return extra
 
 
-GRID: list[tuple[str, list[str]]] = [(label, _method_overrides(label, spec or {}))
-                                     for label, spec in _DATA["methods"].items()]
-"""(label, extra overrides) of every trained method; the label doubles as ``train.algo`` when no override
-sets it. The pooled-encoder runs get the M of ``serve_up_to_mus`` MUs (27 for U = 80, V = 3): the encoder
-takes any number of MUs, but the per-MU action heads fix M at training time."""
+def _expand(methods: dict) -> dict[str, dict]:
+    """grid.yaml's methods, each ``retrain_at_mus: [U, ...]`` expanded into one more method per U,
+    ``<label>_at<U>``: the same settings (and the same M) trained with U MUs, ``retrain_seeds`` seeds of it,
+    the yardstick of the generalisation loss."""
+    out = {}
+    for label, spec in methods.items():
+        spec = dict(spec or {})
+        retrain, retrain_seeds = spec.pop("retrain_at_mus", None) or [], spec.pop("retrain_seeds", None)
+        out[label] = spec
+        for u in retrain:
+            overrides = _method_overrides(label, spec) + [f"scenario.num_mus={int(u)}"]
+            out[f"{label}_at{int(u)}"] = {"overrides": overrides, "preset": spec.get("preset", "paper"),
+                                          "seeds": retrain_seeds, "retrained": (label, int(u))}
+    return out
 
-POOLED: list[str] = [label for label, spec in _DATA["methods"].items() if "serve_up_to_mus" in (spec or {})]
+
+METHODS: dict[str, dict] = _expand(_DATA["methods"])
+"""Every trained method of the grid by label, the retrained ones included (see :func:`_expand`)."""
+
+GRID: list[tuple[str, list[str]]] = [(label, _method_overrides(label, spec)) for label, spec in METHODS.items()]
+"""(label, extra overrides) of every trained method; the label doubles as ``train.algo`` when no override
+sets it. The pooled-encoder runs get the M of ``serve_up_to_mus`` MUs (27 for U = 80, V = 3), so that one
+model serves every U of the generalisation study."""
+
+POOLED: list[str] = [label for label, spec in METHODS.items() if "serve_up_to_mus" in spec]
 """The methods of the generalisation study whose encoder serves any number of MUs up to their M."""
 
-PRESETS: dict[str, str] = {label: (spec or {}).get("preset", "paper") for label, spec in _DATA["methods"].items()}
+PRESETS: dict[str, str] = {label: spec.get("preset", "paper") for label, spec in METHODS.items()}
 """The preset each method trains on (``paper`` unless its ``preset`` says otherwise)."""
+
+SEEDS: dict[str, int | None] = {label: spec.get("seeds") for label, spec in METHODS.items()}
+"""A method's cap on the training seeds (None: the budget's)."""
+
+RETRAINED: dict[str, tuple[str, int]] = {label: spec["retrained"] for label, spec in METHODS.items() if "retrained" in spec}
+"""``<label>_at<U>`` -> (the method it retrains, U)."""

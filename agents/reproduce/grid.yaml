@@ -31,6 +31,8 @@ budgets:
 # serve_up_to_mus: the method is the pooled-encoder one of the generalisation study, trained with enough MU
 # slots M for that many MUs (derived from the scenario: ceil(U / V) under cluster association).
 # preset: the method trains on another preset than paper (it then joins the studies of that preset only).
+# retrain_at_mus: the method is also trained at each of these U (label <method>_at<U>, retrain_seeds seeds),
+# the yardstick of its generalisation loss; seeds: a method's cap on the training seeds.
 methods:
   rmappo: {}
   rmappo_opt: {}
@@ -40,7 +42,8 @@ methods:
   fixed_alpha_0.3: {overrides: [train.algo=fixed_alpha, train.fixed_alpha=0.3]}
   fixed_alpha_0.5: {overrides: [train.algo=fixed_alpha, train.fixed_alpha=0.5]}
   fixed_alpha_0.7: {overrides: [train.algo=fixed_alpha, train.fixed_alpha=0.7]}
-  rmappo_mean: {overrides: [train.algo=rmappo, train.pooling=mean], serve_up_to_mus: 80}   # the set version
+  rmappo_mean: {overrides: [train.algo=rmappo, train.pooling=mean], serve_up_to_mus: 80,   # the set version
+                retrain_at_mus: [20, 35, 65, 80], retrain_seeds: 1}   # + rmappo_mean_at20 ...: trained at each U
   rmappo_dynamic: {overrides: [train.algo=rmappo], preset: dynamic}   # trained under churn
 
 baselines: [fairness_all, fairness_all_orbit, random, optimization, optimization_hover]

@@ -11,7 +11,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from agents.reproduce.grid import BUDGETS, GRID, PRESETS
+from agents.reproduce.grid import BUDGETS, GRID, PRESETS, RETRAINED, SEEDS
 
 
 @dataclass
@@ -50,8 +50,10 @@ def make_jobs(budget: str, seeds: int, runs_root: Path, logs: Path, methods: lis
     for label, extra in GRID:
         if methods is not None and label not in methods:
             continue
+        if label in RETRAINED and RETRAINED[label][1] not in BUDGETS[budget]["num_mus"]:
+            continue  # a yardstick of the generalisation study at a U this budget does not study
         algo = [] if any(o.startswith("train.algo=") for o in extra) else [f"train.algo={label}"]
-        for seed in range(seeds):
+        for seed in range(min(seeds, SEEDS[label] or seeds)):
             name = f"{label}__s{seed}"
             overrides = BUDGETS[budget]["overrides"] + algo + extra + [f"seed={seed}"]
             args = ["--run-dir", str(runs_root / name), "--no-progress"]

@@ -131,6 +131,15 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
         for label, body in g.groupby("method"):
             cells = {r.num_mus: f"{r.utility_mean:.2f} ± {r.utility_ci95:.2f}" for r in body.itertuples()}
             lines.append(f"| {label} | " + " | ".join(cells.get(u, "—") for u in sorted(g.num_mus.unique())) + " |")
+    loss = out / "generalisation" / "generalisation_loss.csv"
+    if loss.exists():
+        g = pd.read_csv(loss)
+        lines += ["", "**Generalisation loss** (the U = 50 set-encoder model against the same model trained at U, on the "
+                  "same episodes: its cost above the retrained one's, paired 95 % CI; our goal ≤ 10 % at every U):", "",
+                  "| U | trained at 50 | trained at U | loss | runs (50 / U) |", "|---|---|---|---|---|"]
+        for r in g.sort_values("num_mus").itertuples():
+            lines.append(f"| {r.num_mus} | {r.utility_trained_50:.2f} | {r.utility_trained_at_u:.2f} | "
+                         f"{r.loss_pct:+.2f} % ± {r.loss_ci95_pct:.2f} | {r.runs_trained_50} / {r.runs_trained_at_u} |")
     churn = out / "churn" / "churn.csv"
     if churn.exists():
         c = pd.read_csv(churn)

@@ -6,19 +6,23 @@ import dataclasses
 import json
 from pathlib import Path
 
-from agents.reproduce.grid import _DATA, BASELINES, POOLED, PRESETS, mus_slots_for
+from agents.reproduce.grid import BASELINES, METHODS, POOLED, PRESETS, RETRAINED, mus_slots_for
 from agents.reproduce.jobs import Job
 
 
 def _serve_up_to(label: str) -> int:
-    return int(_DATA["methods"][label]["serve_up_to_mus"])
+    return int(METHODS[label]["serve_up_to_mus"])
 
 
-def evaluate(run_dirs: list[Path | str], out: Path, episodes: int, overrides: list[str], baselines=BASELINES) -> dict:
-    """``evaluate.py`` over run folders (or ``NAME=DIR,DIR`` groups) and baselines; its ``summary.json``."""
+def evaluate(run_dirs: list[Path | str], out: Path, episodes: int, overrides: list[str], baselines=BASELINES,
+             paired_with: str | None = None) -> dict:
+    """``evaluate.py`` over run folders (or ``NAME=DIR,DIR`` groups) and baselines; its ``summary.json``
+    (``paired_with``: also ``paired.csv``, every method's cost difference to that one on the same episodes)."""
     from agents.cli import evaluate as evaluate_cli
 
     args = [str(r) for r in run_dirs] + ["--episodes", str(episodes), "--out", str(out), "--baselines", *baselines]
+    if paired_with:
+        args += ["--paired-with", paired_with]
     for o in overrides:
         args += ["--set", o]
     if evaluate_cli.main(args) != 0:
@@ -56,6 +60,25 @@ def generalisation(jobs: list[Job], out: Path, episodes: int, num_mus: list[int]
                          "utility_ci95": body["utility"]["ci95"], "cost_per_mu": body["cost"]["mean"] / u})
     import pandas as pd
 
+    losses = []
+    for retrained, (label, u) in RETRAINED.items():  # the U = 50 model against the same model trained at U
+        trained_50 = [str(j.run_dir) for j in jobs if j.name.startswith(f"{label}__") and j.finished]
+        trained_u = [str(j.run_dir) for j in jobs if j.name.startswith(f"{retrained}__") and j.finished]
+        if u not in num_mus or not trained_50 or not trained_u:
+            continue
+        summary = evaluate([f"{label}={','.join(trained_50)}", f"{retrained}={','.join(trained_u)}"],
+                           out / f"U{u}_{retrained}", episodes, [f"scenario.num_mus={u}"], baselines=[],
+                           paired_with=retrained)
+        body = summary["methods"][retrained]
+        rows.append({"method": f"{label}_retrained", "num_mus": u, "utility_mean": body["utility"]["mean"],
+                     "utility_ci95": body["utility"]["ci95"], "cost_per_mu": body["cost"]["mean"] / u})
+        paired = pd.read_csv(out / f"U{u}_{retrained}" / "paired.csv").set_index("method").loc[label]
+        losses.append({"method": label, "num_mus": u, "runs_trained_50": len(trained_50), "runs_trained_at_u": len(trained_u),
+                       "utility_trained_50": summary["methods"][label]["utility"]["mean"],
+                       "utility_trained_at_u": body["utility"]["mean"],
+                       "loss_pct": 100 * paired["rel"], "loss_ci95_pct": 100 * paired["rel_ci95"]})
+    if losses:
+        pd.DataFrame(losses).to_csv(out / "generalisation_loss.csv", index=False)
     path = out / "generalisation.csv"
     pd.DataFrame(rows).to_csv(path, index=False)
     return path

@@ -357,8 +357,7 @@ class SimCore:
 
     def _distance_to_uavs_m(self, kk: np.ndarray, uu: np.ndarray) -> np.ndarray:
         """Horizontal distances ``[C, V]`` in m from MUs (kk, uu) to every UAV of their scenario."""
-        delta = self.mu_xy_m[kk, uu][:, None, :] - self.uav_xy_m[kk]
-        return np.sqrt(delta[..., 0] * delta[..., 0] + delta[..., 1] * delta[..., 1])
+        return network.horizontal_distance_m(self.mu_xy_m[kk, uu][:, None], self.uav_xy_m[kk])[:, 0]
 
     def _admit(self, kk: np.ndarray, uu: np.ndarray, vv: np.ndarray) -> np.ndarray:
         """Give MUs (kk, uu), absent now, the lowest free slots of UAVs vv in MU order; return the accepted mask."""
@@ -371,11 +370,9 @@ class SimCore:
     def _advance_network(self) -> None:
         """Into slot ``self.slot``: MUs move, leave, hand over, arrive; then the padded views are refreshed."""
         s, net = self.params.scenario, self.params.network
-        K, V, M = self.shape
+        K, V, _ = self.shape
         n = self.slot
-        events = self._no_events()
-        events["arrived"] = np.zeros((K, V, M), dtype=bool)
-        events["handover_from"] = np.full((K, V, M), -1, dtype=np.int64)
+        events = self._no_events()  # fresh per-MU arrays; the per-UAV counts are replaced below, not written into
         self.slot_mu = self.slot_mu.copy()  # earlier SlotResults hold the old one
         self.mu_xy_m = self._mu_path_m[:, n].copy()
 

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from thz_uav.mobility import norm_xy
+
 NEVER = np.iinfo(np.int64).max // 2
 """Slot index standing for "never" (an MU that never leaves, a padding MU that never arrives)."""
 
@@ -133,8 +135,7 @@ def gauss_markov_path_m(start_xy_m, arrive_slot, mean_heading_rad, noise, slot_s
 
 def horizontal_distance_m(mu_xy_m, uav_xy_m) -> np.ndarray:
     """Horizontal MU–UAV distances: mu ``[K, U, 2]``, uav ``[K, V, 2]`` -> ``[K, U, V]`` in m."""
-    delta = np.asarray(mu_xy_m, dtype=np.float64)[:, :, None, :] - np.asarray(uav_xy_m, dtype=np.float64)[:, None, :, :]
-    return np.sqrt(delta[..., 0] * delta[..., 0] + delta[..., 1] * delta[..., 1])
+    return norm_xy(np.asarray(mu_xy_m, dtype=np.float64)[:, :, None, :] - np.asarray(uav_xy_m, dtype=np.float64)[:, None, :, :])
 
 
 def handover_targets(dist_m, current_uav, margin_m) -> np.ndarray:

@@ -112,7 +112,7 @@ def dynamic_overrides() -> list[str]:
     from thz_uav.params import read_preset
 
     data = read_preset("dynamic")
-    return [f"{section}.{key}={value}".replace("True", "true").replace("False", "false")
+    return [f"{section}.{key}={str(value).lower() if isinstance(value, bool) else value}"
             for section in ("scenario", "network") for key, value in data[section].items()]
 
 

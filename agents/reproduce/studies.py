@@ -128,7 +128,7 @@ def churn(jobs: list[Job], out: Path, episodes: int, rates: list[float], speeds:
         if dirs:
             groups.append(f"{name}={','.join(dirs)}")
     rows = []
-    base = list(base_overrides) + dynamic_overrides()
+    base = dynamic_overrides() + list(base_overrides)  # the budget's settings (e.g. fewer slots) win
     for study, key, values in (("arrival_rate", "network.arrival_rate_per_slot", rates),
                                ("mu_speed", "scenario.gm_mean_speed_mps", speeds)):
         for value in values:

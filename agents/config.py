@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from thz_uav.params import (ActionParams, ChannelParams, ChecksParams, ComputeParams, ConfigError, NetworkParams,
-                            ObjectiveParams, ObservationParams, Params, RewardParams, ScenarioParams, UavParams,
-                            apply_overrides, from_dict, parse_overrides, read_preset, validate)
+from thz_uav.params import (ActionParams, ChannelParams, ChecksParams, ComputeParams, ConfigError, LEGACY_PARAMS,
+                            NetworkParams, ObjectiveParams, ObservationParams, Params, RewardParams, ScenarioParams, UavParams,
+                            apply_overrides, effective, from_dict, parse_overrides, read_preset, validate)
 
 ALGOS = ("rmappo", "rmappo_opt", "gmappo", "fairness_w", "fairness_p", "fixed_alpha", "fairness_all", "random")
 """Algorithms as agent lists (see :mod:`agents.algorithms`); the last two learn nothing."""
@@ -231,9 +231,16 @@ LEGACY_DEFAULTS = {
     "reward": {"credit": "shared", "move_credit": "basis"},
     "observation": {"motion": False},
     "train": {"head": "mlp", "kernels": "reference"},
+    **LEGACY_PARAMS,
 }
 """What a run folder written before a key existed ran with (the paper's maps, rewards and heads), so that
 its models are evaluated and resumed as they were trained, not under today's defaults."""
+
+
+def effective_config(cfg: RunConfig) -> RunConfig:
+    """``cfg`` with the simulator keys that cannot act at their defaults (:func:`thz_uav.params.effective`: the
+    network section of a static network), so that two configs that train the same run compare equal."""
+    return dataclasses.replace(cfg, network=effective(cfg.params).network)
 
 
 def run_config_from_dict(data: Mapping[str, Any]) -> RunConfig:

@@ -3,9 +3,9 @@
     python -m plots.fig_churn churn.csv [--out plots/out]
 
 churn.csv (``reproduce.py``'s churn study) has the columns ``study`` (``arrival_rate`` or ``mu_speed``),
-``value``, ``method``, ``utility_mean``, ``utility_ci95`` and ``served_mus_mean`` (one row per study point and
-method). The network serves a different number of MUs at each arrival rate, so the left panel shows the
-utility per served MU as well as per slot.
+``value``, ``method``, ``utility_mean``, ``utility_ci95``, ``cost_per_mu_mean`` and ``cost_per_mu_ci95`` (one row
+per study point and method). The network holds a different number of MUs at each arrival rate, so the arrival-rate
+figure shows the utility per MU in the network (served, or blocked and computing locally) and slot.
 """
 from __future__ import annotations
 
@@ -16,14 +16,14 @@ from plots import style
 from plots.data import DEFAULT_OUT
 from plots.fig_generalisation import read_csv_columns
 
-COLUMNS = ("study", "value", "method", "utility_mean", "utility_ci95", "served_mus_mean")
+COLUMNS = ("study", "value", "method", "utility_mean", "utility_ci95", "cost_per_mu_mean", "cost_per_mu_ci95")
 PANELS = (("arrival_rate", "arrival rate $\\lambda$ [MUs per slot]", "fig_churn_arrivals"),
           ("mu_speed", "MU mean speed (Gauss–Markov) [m/s]", "fig_churn_speed"))
 
 
 def plot_churn(csv_path, out_dir=DEFAULT_OUT) -> list[Path]:
-    """Two figures: utility per served MU against λ, and utility per slot against the MU speed (mean ± 95 % CI
-    over episodes; the per-MU CI is the per-slot one scaled by the mean served count)."""
+    """Two figures: utility per MU in the network against λ, and utility per slot against the MU speed (mean ±
+    95 % CI over episodes)."""
     import matplotlib.pyplot as plt
 
     table = read_csv_columns(csv_path, COLUMNS)
@@ -37,12 +37,13 @@ def plot_churn(csv_path, out_dir=DEFAULT_OUT) -> list[Path]:
             fig, ax = plt.subplots()
             for method in style.sort_methods(rows_study["method"]):
                 rows = rows_study[rows_study["method"] == method].sort_values("value")
-                scale = rows["served_mus_mean"] if per_mu else 1.0
-                ax.errorbar(rows["value"], rows["utility_mean"] / scale, yerr=rows["utility_ci95"] / scale,
+                mean, ci = ((-rows["cost_per_mu_mean"], rows["cost_per_mu_ci95"]) if per_mu
+                            else (rows["utility_mean"], rows["utility_ci95"]))
+                ax.errorbar(rows["value"], mean, yerr=ci,
                             color=style.method_color(method), ls=style.method_style(method), marker="o", ms=3,
                             capsize=2, elinewidth=0.7, label=style.method_label(method))
             ax.set_xlabel(xlabel)
-            ax.set_ylabel("utility per served MU and slot" if per_mu else "utility $-\\Sigma_v c_v$ per slot")
+            ax.set_ylabel("utility per MU in the network and slot" if per_mu else "utility $-\\Sigma_v c_v$ per slot")
             ax.legend(loc="best", fontsize=6.5, handlelength=1.8)
             written += style.save(fig, out_dir, name)
     if not written:

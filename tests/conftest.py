@@ -7,6 +7,11 @@ SMALL_SCENARIO = ["scenario.num_slots=5", "scenario.num_uavs=3", "scenario.num_m
 SMALL_MAPS = ["scenario.num_mus=7", "scenario.max_mus_per_uav=4"]
 """7 MUs in 4 padded slots, the paper preset otherwise: the action-map and reward tests."""
 
+SMALL_DYNAMIC = ["scenario.num_slots=8", "scenario.num_mus=9", "scenario.max_mus_per_uav=5",
+                 "network.arrival_rate_per_slot=2", "network.mean_lifetime_slots=4"]
+"""The dynamic preset, small and busy: 9 MUs at the start, 2 arrivals and a quarter of the MUs leaving per slot,
+5 slots per UAV (so arrivals get blocked)."""
+
 
 def small_params(*extra):
     """The paper preset on :data:`SMALL_SCENARIO` with extra ``key=value`` overrides (cached)."""

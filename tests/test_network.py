@@ -11,10 +11,7 @@ from thz_uav.core import PhysicalActions, SimCore, zero_actions
 from thz_uav.metrics import slot_metrics
 from thz_uav.params import ConfigError, is_dynamic, load_params
 
-SMALL_DYNAMIC = ["scenario.num_slots=8", "scenario.num_mus=9", "scenario.max_mus_per_uav=5",
-                 "network.arrival_rate_per_slot=2", "network.mean_lifetime_slots=4"]
-"""The dynamic preset, small and busy: 9 MUs at the start, 2 arrivals and a quarter of the MUs leaving per slot,
-5 slots per UAV (so arrivals get blocked)."""
+from conftest import SMALL_DYNAMIC  # noqa: E402
 
 
 def dynamic_params(*extra):
@@ -155,7 +152,10 @@ def test_every_present_mu_has_exactly_one_uav_and_no_uav_more_than_m(association
         arrived = sum(r.arrivals.sum() + r.blocked.sum() for r in results[1:])
         due = ((core.mu_arrive_slot >= 1) & (core.mu_arrive_slot < params.scenario.num_slots)).sum()
         assert arrived == due
-        assert core.mu_blocked.sum() == sum(r.blocked.sum() for r in results)
+        assert (core.mu_blocked_by >= 0).sum() == sum(r.blocked.sum() for r in results)
+        for r in results:  # every MU in the network is served by one UAV or was refused (unserved), never both
+            present = ((core.mu_arrive_slot <= r.slot) & (core.mu_leave_slot > r.slot)).sum(axis=1)
+            np.testing.assert_array_equal(r.mu_mask.sum(axis=(1, 2)) + r.unserved.sum(axis=-1), present)
     assert sum(r.blocked.sum() for r in results) > 0  # the small preset does fill its UAVs
     if association == "nearest":
         assert sum(r.handovers_in.sum() for r in results) > 0
@@ -399,3 +399,63 @@ def test_the_learned_action_maps_follow_the_mask_of_every_slot():
         assert (m["violation_w_ul"] == 0).all() and (m["violation_w_dl"] == 0).all() and (m["violation_power"] == 0).all()
         changed += int((core.mu_mask != mask).any())
     assert changed > 0
+
+
+# --------------------------------------------------------------------------- the price of an unserved MU
+
+def test_local_only_cost_by_hand():
+    # 2 Gbit at 0.2 cycle/bit on 1 GHz: 0.4 s and 1e-28 (1e9)² 4e8 = 0.04 J; η = 0.05: 0.05·0.04 + 0.95·0.4
+    from thz_uav.computation import local_only_cost
+
+    assert local_only_cost(0.05, 2e9, 0.2, 1e9, 1e-28) == pytest.approx(0.382, rel=1e-12)
+    assert local_only_cost(0.05, 0.0, 0.2, 1e9, 1e-28) == 0.0
+
+
+def test_unserved_mus_pay_what_they_would_computing_locally_when_served():
+    """A blocked MU's cost in a slot is the cost P1.1 gives the same task served with α = 0, and it counts to
+    the UAV that refused the MU until the MU leaves."""
+    from thz_uav.core import mu_slot_quantities
+    from thz_uav.computation import uav_cost
+    from thz_uav.p11 import make_p11_solver
+
+    params = dynamic_params()
+    core = SimCore(params, num_scenarios=2)
+    p11 = make_p11_solver(params)
+    results = episode(core, seed=4)
+    assert sum(r.unserved.sum() for r in results) > 0
+    for r in results:
+        kk, uu = np.nonzero((core.mu_blocked_by >= 0) & (core.mu_leave_slot > r.slot) & (core.mu_arrive_slot <= r.slot))
+        vv = core.mu_blocked_by[kk, uu]
+        np.testing.assert_array_equal(r.unserved, network.per_uav_counts(kk, vv, r.unserved.shape))
+        expect = np.zeros(r.cost.shape)
+        for k, u, v in zip(kk, uu, vv):
+            bits = np.array([[core._tasks_bits[k, r.slot, u]]])
+            q = mu_slot_quantities(params, np.full((1, 1), 60.0), bits, np.ones((1, 1), bool), np.zeros((1, 1)),
+                                   np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), p11)
+            energy_j = q["e_local_j"] + q["e_ul_j"] + q["e_mec_j"] + q["e_dl_j"]
+            expect[k, v] += uav_cost(params.objective.eta, energy_j, q["delay_s"])[0, 0]
+        np.testing.assert_allclose(r.unserved_cost, expect, rtol=1e-12, atol=0)
+        served = uav_cost(params.objective.eta, r.energy_j, r.delay_sum_s)
+        np.testing.assert_allclose(r.cost, served + r.unserved_cost, rtol=1e-13)
+
+
+def test_unserved_cost_none_keeps_the_count_and_prices_nothing():
+    priced, free = SimCore(dynamic_params(), 2), SimCore(dynamic_params("network.unserved_cost=none"), 2)
+    for a, b in zip(episode(priced, seed=4), episode(free, seed=4)):
+        np.testing.assert_array_equal(a.unserved, b.unserved)  # the same network: only the objective differs
+        assert (b.unserved_cost == 0).all()
+        np.testing.assert_allclose(a.cost - a.unserved_cost, b.cost, rtol=1e-13)
+    assert sum(a.unserved.sum() for a in episode(priced, seed=4)) > 0
+
+
+def test_static_network_has_nothing_unserved():
+    core = SimCore(load_params("paper", ["scenario.num_slots=3"]), 2)
+    for r in episode(core, seed=0):
+        assert (r.unserved == 0).all() and (r.unserved_cost == 0).all()
+
+
+def test_cost_per_mu_counts_the_unserved():
+    params = dynamic_params()
+    for r in episode(SimCore(params, 2), seed=4):
+        m = slot_metrics(r, params)
+        np.testing.assert_allclose(m["cost_per_mu"] * np.maximum(m["served_mus"] + m["unserved_mus"], 1), m["cost"])

@@ -63,6 +63,27 @@ def test_repeated_grid_skips_finished_jobs(smoke):
     assert {j.status for j in jobs} == {"done (cached)"}
 
 
+def test_a_changed_default_reruns_only_the_jobs_it_acts_on(smoke, tmp_path):
+    """A run folder whose config differs from what its arguments give today is not finished, unless the key cannot
+    act on it (the network section of a static-network run)."""
+    import shutil
+
+    import yaml
+
+    _, _, runs = smoke
+    by_name = {j.name: j for j in reproduce.make_jobs("smoke", 1, runs, runs / "logs")}
+    for name, acts in (("rmappo_dynamic__s0", True), ("rmappo__s0", False)):
+        job = by_name[name]
+        copy = tmp_path / name
+        shutil.copytree(job.run_dir, copy)
+        moved = reproduce.Job(name, job.args, copy, tmp_path / f"{name}.log")
+        assert moved.finished
+        config = yaml.safe_load((copy / "config.yaml").read_text())
+        config["network"]["unserved_cost"] = "none"  # as a run written before the key existed ran
+        (copy / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+        assert moved.finished is not acts, name
+
+
 def test_methods_select_part_of_the_grid(tmp_path):
     jobs = reproduce.make_jobs("smoke", 2, tmp_path, tmp_path / "logs", ["rmappo", "rmappo_dynamic"])
     assert [j.name for j in jobs] == ["rmappo__s0", "rmappo__s1", "rmappo_dynamic__s0", "rmappo_dynamic__s1"]

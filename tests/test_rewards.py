@@ -9,7 +9,7 @@ from thz_uav.core import SimCore
 from thz_uav.params import load_params
 from thz_uav.rewards import RewardModel
 
-from conftest import SMALL_MAPS as SMALL  # noqa: E402
+from conftest import SMALL_DYNAMIC, SMALL_MAPS as SMALL  # noqa: E402
 K = 3
 
 
@@ -40,13 +40,15 @@ def resimulated_cost(core_before, p, blocks, idle):
 
 
 @pytest.mark.parametrize("extra", [(), ("actions.share_weight=offload",), ("actions.budget=penalty", "actions.alpha=box"),
-                                   ("compute.delay_model=parallel",)])
+                                   ("compute.delay_model=parallel",), ("dynamic",)])
 def test_counterfactual_gain_equals_a_direct_resimulation(extra):
-    p = params(*extra)
+    """Also under churn, with blocked MUs priced (their cost is the same in both slots)."""
+    p = load_params("dynamic", SMALL_DYNAMIC) if extra == ("dynamic",) else params(*extra)
     rng = np.random.default_rng(3)
     core = SimCore(p, K)
     core.reset(seed=11)
-    for _ in range(3):  # a few slots in, so that the UAVs have moved
+    unserved = 0.0
+    for _ in range(6 if extra == ("dynamic",) else 3):  # a few slots in, so that the UAVs have moved
         blocks = random_blocks(p, rng)
         if views.alpha_map(p) == "box":
             blocks["alpha"] = rng.uniform(-1, 1, size=blocks["alpha"].shape)
@@ -57,6 +59,8 @@ def test_counterfactual_gain_equals_a_direct_resimulation(extra):
         for name, res in model.agents.items():
             want = (resimulated_cost(before, p, blocks, res) - result.cost) / p.reward.cost_scale
             np.testing.assert_allclose(rewards[name] + penalties[name], want, rtol=1e-9, atol=1e-12, err_msg=name)
+        unserved += result.unserved_cost.sum()
+    assert unserved > 0 or extra != ("dynamic",)
 
 
 def test_idle_actions_earn_nothing_and_the_move_keeps_the_basis():

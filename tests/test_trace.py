@@ -73,7 +73,7 @@ def test_columns_exactly_as_specified(trace):
     assert list(uav.columns) == list(UAV_COLUMNS) == [
         "episode", "scenario", "slot", "uav", "x_m", "y_m", "speed_mps", "e_fly_j", "energy_j", "delay_sum_s",
         "cost", "excess_w_ul", "excess_w_dl", "excess_power_w", "too_close",
-        "served_mus", "arrivals", "departures", "handovers_in", "handovers_out", "blocked"]
+        "served_mus", "arrivals", "departures", "handovers_in", "handovers_out", "blocked", "unserved", "unserved_cost"]
 
 
 def test_row_counts_and_keys(trace):

@@ -69,3 +69,10 @@ def task_delay_s(t_local_s, t_ul_s, t_mec_s, t_dl_s, model="sequential"):
 def uav_cost(eta, energy_j, delay_sum_s):
     r"""Cost of a UAV in a slot, :math:`c_v = \eta E_v + (1 - \eta) \sum_{u \in U_v} T_{u,v}` (objective of P1)."""
     return eta * np.asarray(energy_j, dtype=np.float64) + (1.0 - eta) * np.asarray(delay_sum_s, dtype=np.float64)
+
+
+def local_only_cost(eta, task_bits, cycles_per_bit, cpu_hz, capacitance):
+    r"""Cost of an MU computing its whole task itself (α = 0) at ``cpu_hz``:
+    :math:`\eta q_u c^2 \beta_u D + (1 - \eta) \beta_u D / c`, the cost of an unserved MU (dynamic network)."""
+    return uav_cost(eta, compute_energy_j(task_bits, cycles_per_bit, cpu_hz, capacitance),
+                    compute_delay_s(task_bits, cycles_per_bit, cpu_hz))

@@ -34,7 +34,8 @@ import numpy as np
 
 from thz_uav import allocation, channel, computation, energy, mobility, network
 from thz_uav.p11 import make_p11_solver
-from thz_uav.params import Params, is_dynamic, validate
+from thz_uav.p11.common import local_cpu_hz
+from thz_uav.params import Params, effective, is_dynamic, validate
 
 BOUND_SHARE = 1e6
 """Largest share accepted per MU before budget scaling (keeps sums finite for absurd inputs)."""
@@ -92,6 +93,7 @@ class SlotResult:
     energy_j: np.ndarray
     delay_sum_s: np.ndarray
     cost: np.ndarray
+    """c_v per UAV: η E_v + (1 − η) Σ_u T_u over its served MUs, plus ``unserved_cost``."""
     excess_w_ul: np.ndarray
     excess_w_dl: np.ndarray
     excess_power_w: np.ndarray
@@ -111,6 +113,10 @@ class SlotResult:
     """True where the MU arrived at the start of this slot ``[K, V, M]``."""
     handover_from: np.ndarray
     """The UAV an MU was handed over from at the start of this slot, −1 if none ``[K, V, M]``."""
+    unserved: np.ndarray
+    """MUs in the network this slot that the UAV refused on arrival (blocked, until they leave) ``[K, V]``."""
+    unserved_cost: np.ndarray
+    """Their cost, each task computed locally (``network.unserved_cost=local``; else 0), part of ``cost`` ``[K, V]``."""
 
     @property
     def utility(self) -> np.ndarray:
@@ -341,7 +347,7 @@ class SimCore:
         self.mu_xy_m = self._mu_path_m[:, 0].copy()
         self.mu_uav = np.full((K, cap), -1, dtype=np.int64)
         self.mu_slot = np.full((K, cap), -1, dtype=np.int64)
-        self.mu_blocked = np.zeros((K, cap), dtype=bool)
+        self.mu_blocked_by = np.full((K, cap), -1, dtype=np.int64)  # the UAV that refused the MU, −1 if none
         self.slot_mu = np.full((K, V, M), -1, dtype=np.int64)
         # the initial U: their cluster's UAV, or under nearest association the nearest UAV with a free slot
         # (V rounds of preferences; validation ensures V M ≥ U, so nobody is blocked at the start)
@@ -402,12 +408,29 @@ class SimCore:
         else:
             vv = np.argmin(self._distance_to_uavs_m(kk, uu), axis=-1) if kk.size else np.zeros(0, dtype=np.int64)
         ok = self._admit(kk, uu, vv)
-        self.mu_blocked[kk[~ok], uu[~ok]] = True
+        self.mu_blocked_by[kk[~ok], uu[~ok]] = vv[~ok]
         events["arrivals"] = network.per_uav_counts(kk[ok], vv[ok], (K, V))
         events["blocked"] = network.per_uav_counts(kk[~ok], vv[~ok], (K, V))
         events["arrived"][kk[ok], vv[ok], self.mu_slot[kk[ok], uu[ok]]] = True
         self._events = events
         self._refresh_mus()
+
+    def _unserved(self) -> tuple[np.ndarray, np.ndarray]:
+        """Blocked MUs still in the network in this slot, per UAV that refused them, and the cost of their
+        tasks computed locally at the optimal local frequency ``[K, V]`` (zeros in a static network)."""
+        K, V, _ = self.shape
+        if not self._dynamic:
+            return np.zeros((K, V), dtype=np.int64), np.zeros((K, V))
+        kk, uu = np.nonzero((self.mu_blocked_by >= 0) & (self.mu_leave_slot > self.slot))
+        vv = self.mu_blocked_by[kk, uu]
+        cost = np.zeros((K, V))
+        if self.params.network.unserved_cost == "local" and kk.size:
+            p = self.params
+            each = computation.local_only_cost(p.objective.eta, self._tasks_bits[kk, self.slot, uu],
+                                               p.compute.cycles_per_bit_mu, local_cpu_hz(p.objective.eta, p.compute),
+                                               p.compute.capacitance_mu)
+            np.add.at(cost, (kk, vv), each)
+        return network.per_uav_counts(kk, vv, (K, V)), cost
 
     def _refresh_mus(self) -> None:
         """The mask, padded positions and padded tasks of the current slot from ``slot_mu`` (dynamic network)."""
@@ -517,7 +540,8 @@ class SimCore:
         e_fly = energy.flight_energy_j(speed_mps, u, s.slot_s)
         energy_j = e_fly + np.sum(e_local + e_ul + e_mec + e_dl, axis=-1)
         delay_sum = delay.sum(axis=-1)
-        cost = computation.uav_cost(p.objective.eta, energy_j, delay_sum)
+        unserved, unserved_cost = self._unserved()
+        cost = computation.uav_cost(p.objective.eta, energy_j, delay_sum) + unserved_cost
 
         result = SlotResult(
             slot=self.slot, mu_mask=mask, mu_index=self.slot_mu, mu_xy_m=mu_xy_m, distance_m=dist_m,
@@ -527,7 +551,8 @@ class SimCore:
             e_local_j=e_local, e_ul_j=e_ul, e_mec_j=e_mec, e_dl_j=e_dl,
             uav_xy_m=self.uav_xy_m.copy(), speed_mps=speed_mps, accel_mps2=accel_mps2, e_fly_j=e_fly, energy_j=energy_j,
             delay_sum_s=delay_sum, cost=cost, excess_w_ul=excess_ul, excess_w_dl=excess_dl,
-            excess_power_w=excess_p, too_close=close, truncated=False, **self._events,
+            excess_power_w=excess_p, too_close=close, truncated=False, unserved=unserved, unserved_cost=unserved_cost,
+            **self._events,
         )
 
         # 6. next slot
@@ -545,7 +570,10 @@ class SimCore:
     def _same_params(self, saved: dict[str, Any]) -> bool:
         """Whether a checkpoint's parameters are ours; a checkpoint older than a key (e.g. the ``network``
         section) matches when that key is at its default, which is what the older code ran with."""
-        return saved == dataclasses.asdict(self.params) or _params_from_checkpoint(saved) == self.params
+        if saved == dataclasses.asdict(self.params):
+            return True
+        older = _params_from_checkpoint(saved)
+        return older is not None and effective(older) == effective(self.params)
 
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue bit-identically (arrays copied)."""
@@ -553,7 +581,7 @@ class SimCore:
                 "_tasks_padded", "_mu_xy_padded", "_prev_move_m")
         if self._dynamic:  # the whole-episode padded tasks are gathered slot by slot instead
             keys = tuple(k for k in keys if k != "_tasks_padded") + (
-                "_tasks_now", "_mu_path_m", "mu_arrive_slot", "mu_leave_slot", "mu_home_uav", "mu_slot", "mu_blocked")
+                "_tasks_now", "_mu_path_m", "mu_arrive_slot", "mu_leave_slot", "mu_home_uav", "mu_slot", "mu_blocked_by")
         state = {k: getattr(self, k).copy() for k in keys if hasattr(self, k)}
         if self._reset_done:
             state["events"] = {k: v.copy() for k, v in self._events.items()}
@@ -575,8 +603,11 @@ class SimCore:
 
 def _params_from_checkpoint(saved: dict[str, Any]) -> Params | None:
     """The parameters a checkpoint was written with, keys it predates at their defaults (None if unreadable)."""
-    from thz_uav.params import ConfigError, from_dict
+    from thz_uav.params import LEGACY_PARAMS, ConfigError, from_dict
 
+    saved = dict(saved)
+    for section, keys in LEGACY_PARAMS.items():
+        saved[section] = {**keys, **dict(saved.get(section) or {})}
     try:
         return from_dict(Params, saved)
     except (ConfigError, TypeError, ValueError):

@@ -17,9 +17,10 @@ VIOLATION_RTOL = 1e-9
 """A request counts as over its budget when it exceeds it by more than this fraction of the budget: a sum of
 shares that equals the budget up to float rounding (the softmax map's, e.g. 1 + 2.2e-16) is no violation."""
 
-NETWORK_METRICS = ("served_mus", "arrivals", "departures", "handovers", "blocked")
-"""Added by :func:`slot_metrics` under a dynamic network (:func:`thz_uav.params.is_dynamic`): MUs served, and
-arrivals admitted, departures, handovers and blocked arrivals, network-wide per slot."""
+NETWORK_METRICS = ("served_mus", "arrivals", "departures", "handovers", "blocked", "unserved_mus", "cost_per_mu")
+"""Added by :func:`slot_metrics` under a dynamic network (:func:`thz_uav.params.is_dynamic`), network-wide per
+slot: MUs served; arrivals admitted, departures, handovers and blocked arrivals; blocked MUs still in the
+network (unserved); and the cost per MU in the network, Σ_v c_v / (served + unserved)."""
 
 
 def slot_metrics(result: SlotResult, params: Params) -> dict[str, np.ndarray]:
@@ -59,7 +60,8 @@ def slot_metrics(result: SlotResult, params: Params) -> dict[str, np.ndarray]:
     if is_dynamic(params):
         out.update(served_mus=mask.sum(axis=(1, 2)).astype(np.float64), arrivals=result.arrivals.sum(axis=-1),
                    departures=result.departures.sum(axis=-1), handovers=result.handovers_in.sum(axis=-1),
-                   blocked=result.blocked.sum(axis=-1))
+                   blocked=result.blocked.sum(axis=-1), unserved_mus=result.unserved.sum(axis=-1).astype(np.float64))
+        out["cost_per_mu"] = out["cost"] / np.maximum(out["served_mus"] + out["unserved_mus"], 1.0)
     return out
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import importlib.resources
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -255,6 +255,24 @@ class NetworkParams:
     (with a free slot) is closer than its own by more than ``handover_margin_m``."""
     handover_margin_m: float = 10.0
     """Hysteresis margin of the handover, in metres of horizontal distance."""
+    unserved_cost: str = "local"
+    """What an MU the network could not serve (a blocked arrival, present until its lifetime ends) costs:
+    ``local`` (default): it computes each task itself at its optimal local frequency (α = 0), and that cost
+    counts to the UAV that refused it, so that blocking never lowers the objective; ``none``: nothing
+    (unserved MUs are free, which a learner exploits by blocking arrivals)."""
+
+
+LEGACY_PARAMS = {"network": {"unserved_cost": "none"}}
+"""What parameters written before a key existed ran with, where that differs from today's default (the
+objective priced unserved MUs at nothing): checkpoints and run folders are resumed and evaluated as they ran."""
+
+
+def effective(params: "Params") -> "Params":
+    """``params`` with the keys that cannot act at their defaults (the ``network`` section of a static network):
+    two parameter sets that simulate the same thing compare equal (checkpoints, cached grid jobs)."""
+    if is_dynamic(params):
+        return params
+    return replace(params, network=NetworkParams())
 
 
 def is_dynamic(params: "Params") -> bool:
@@ -407,6 +425,7 @@ def validate(params: Params) -> Params:
         "actions.alpha": (params.actions.alpha, ("auto", "binary", "box")),
         "actions.allocation": (params.actions.allocation, ("agents", "optimal")),
         "actions.move_frame": (params.actions.move_frame, ("world", "centroid")),
+        "network.unserved_cost": (params.network.unserved_cost, ("local", "none")),
     }
     for key, (value, allowed) in choices.items():
         _require(value in allowed, key, f"'{value}' is not one of {', '.join(allowed)}")

@@ -13,9 +13,10 @@ An agent controlling a tuple of resources receives, per UAV v and slot n,
   moves a UAV keeps the basis: a move shapes every later slot;
 
 an agent of the move alone gets the basis or, with ``reward.move_credit=proxy``,
-:math:`-(η E_{fly} + c^{idle}_{MU}(l_v) - c^{idle}_{MU}(\bar l_v))/s` (the MU cost under the idle
+:math:`-(η E_{fly} + c_{unserved} + c^{idle}_{MU}(l_v) - c^{idle}_{MU}(\bar l_v))/s` (the MU cost under the idle
 allocations where the UAV is, minus the same with the UAV at its MUs' centroid :math:`\bar l_v`: a term of
-the tasks only, which takes their noise out); every agent then gets minus its penalty :math:`ζ_{ul}(Σω_{ul} − 1)^+`, :math:`ζ_{dl}(Σω_{dl} − 1)^+`, :math:`ν(Σp − P_{max})^+`,
+the tasks only, which takes their noise out; :math:`c_{unserved}` is the cost of the arrivals the UAV blocked,
+0 in a static network); every agent then gets minus its penalty :math:`ζ_{ul}(Σω_{ul} − 1)^+`, :math:`ζ_{dl}(Σω_{dl} − 1)^+`, :math:`ν(Σp − P_{max})^+`,
 :math:`ξ h_v` for the resources it controls (0 under the feasible softmax map, except the separation).
 """
 from __future__ import annotations
@@ -98,7 +99,7 @@ class RewardModel:
                                idle["alpha"], self._p11)
         energy_j = np.sum(q["e_local_j"] + q["e_ul_j"] + q["e_mec_j"] + q["e_dl_j"], axis=-1)
         there = computation.uav_cost(p.objective.eta, energy_j, q["delay_s"].sum(axis=-1))
-        return -(p.objective.eta * result.e_fly_j + here - there) / p.reward.cost_scale
+        return -(p.objective.eta * result.e_fly_j + result.unserved_cost + here - there) / p.reward.cost_scale
 
     def uses_proxy(self, name: str) -> bool:
         """Whether agent ``name`` (the move alone) gets the ``proxy`` move reward."""
@@ -126,7 +127,7 @@ class RewardModel:
             alloc["w_ul"], alloc["w_dl"], alloc["p_dl_w"] = allocation.allocate_given_alpha(
                 self.params, result.distance_m, result.task_bits, result.mu_mask, alloc["alpha"])
         idle_cost = mu_cost(self.params, result, alloc, self._p11)
-        actual = result.cost - self.params.objective.eta * result.e_fly_j
+        actual = result.cost - self.params.objective.eta * result.e_fly_j - result.unserved_cost  # the MU part
         return (idle_cost - actual) / self.params.reward.cost_scale
 
     def __call__(self, result: SlotResult, blocks: Mapping[str, np.ndarray] | None = None,

@@ -57,7 +57,7 @@ speed_mps       m/s     speed flown in this slot (after the C15 limit and area b
 e_fly_j         J       flight energy E_fly of the slot
 energy_j        J       E_v = E_fly + Σ_u (E_loc + E_ul + E_mec + E_dl)
 delay_sum_s     s       Σ_u T_u over the UAV's MUs
-cost            —       c_v = η E_v + (1 − η) Σ_u T_u (J and s mixed by η, as in the objective)
+cost            —       c_v = η E_v + (1 − η) Σ_u T_u + unserved_cost (J and s mixed by η, as in the objective)
 excess_w_ul     —       amount by which the requested Σ ω_ul exceeded 1 (0 if within budget)
 excess_w_dl     —       amount by which the requested Σ ω_dl exceeded 1
 excess_power_w  W       amount by which the requested Σ p exceeded P_max
@@ -68,6 +68,8 @@ departures      —       MUs that left it (lifetime over) at the start of this 
 handovers_in    —       MUs handed over to it at the start of this slot
 handovers_out   —       MUs handed over from it to another UAV
 blocked         —       arrivals it refused because its M slots were full
+unserved        —       MUs it refused that are still in the network (they compute locally until they leave)
+unserved_cost   —       their cost, each task computed locally (``network.unserved_cost=local``; else 0)
 ==============  ======  ===========================================================
 
 Floats are written by Python's ``repr`` (the shortest string that round-trips exactly), so a trace
@@ -98,7 +100,7 @@ MU_COLUMNS = (
 UAV_COLUMNS = (
     "episode", "scenario", "slot", "uav", "x_m", "y_m", "speed_mps", "e_fly_j", "energy_j", "delay_sum_s",
     "cost", "excess_w_ul", "excess_w_dl", "excess_power_w", "too_close",
-    "served_mus", "arrivals", "departures", "handovers_in", "handovers_out", "blocked",
+    "served_mus", "arrivals", "departures", "handovers_in", "handovers_out", "blocked", "unserved", "unserved_cost",
 )
 """Columns of ``trace_uav.csv``, in file order."""
 
@@ -106,7 +108,7 @@ MU_FILE, UAV_FILE, CONFIG_FILE = "trace_mu.csv", "trace_uav.csv", "config.yaml"
 
 _MU_FIELDS = MU_COLUMNS[9:-2]  # per-MU [K, V, M] float fields of SlotResult copied as they are (distance_m ... e_dl_j)
 _UAV_FIELDS = UAV_COLUMNS[6:14]  # per-UAV [K, V] float fields of SlotResult (speed_mps ... excess_power_w)
-_UAV_EVENTS = UAV_COLUMNS[-5:]  # per-UAV [K, V] int counts of the dynamic network (arrivals ... blocked)
+_UAV_EVENTS = UAV_COLUMNS[16:-1]  # per-UAV [K, V] int counts of the dynamic network (arrivals ... unserved)
 
 
 def _plain(obj: Any) -> Any:
@@ -197,6 +199,7 @@ class TraceWriter:
         cols.append(np.asarray(result.too_close)[kk, vv].astype(np.int64))
         cols.append(np.asarray(result.mu_mask).sum(axis=-1)[kk, vv].astype(np.int64))
         cols += [np.asarray(getattr(result, name))[kk, vv].astype(np.int64) for name in _UAV_EVENTS]
+        cols.append(np.asarray(result.unserved_cost, dtype=np.float64)[kk, vv])
         self._uav_buf.append(cols)
 
         self._pending_rows += n

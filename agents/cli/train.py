@@ -59,6 +59,24 @@ def default_workers() -> int:
     return max(1, min(2, available_cpus()))
 
 
+def config_from_args(args: argparse.Namespace) -> RunConfig:
+    """The validated run config a fresh run with these arguments trains (``--config``, ``--set`` and the
+    shorthands)."""
+    overrides = list(args.set)
+    if args.algo:
+        overrides.append(f"train.algo={args.algo}")
+    if args.alpha is not None:
+        overrides.append(f"train.fixed_alpha={args.alpha}")
+    if args.seed is not None:
+        overrides.append(f"seed={args.seed}")
+    if args.total_steps is not None:
+        overrides.append(f"train.total_steps={args.total_steps}")
+    cfg = load_run_config(args.config, overrides)
+    if args.alpha is not None and cfg.train.algo != "fixed_alpha":
+        raise ConfigError("--alpha only applies to --algo fixed_alpha")
+    return cfg
+
+
 def build(args: argparse.Namespace) -> tuple[Coordinator, Path, RunLock]:
     """A fresh coordinator and its run folder, or the resumed one; the folder stays locked by this process."""
     if args.resume is not None:
@@ -82,18 +100,7 @@ def build(args: argparse.Namespace) -> tuple[Coordinator, Path, RunLock]:
             raise
         print(f"resuming {run_dir} from {path.name} at {coordinator.num_timesteps} steps")
         return coordinator, run_dir, lock
-    overrides = list(args.set)
-    if args.algo:
-        overrides.append(f"train.algo={args.algo}")
-    if args.alpha is not None:
-        overrides.append(f"train.fixed_alpha={args.alpha}")
-    if args.seed is not None:
-        overrides.append(f"seed={args.seed}")
-    if args.total_steps is not None:
-        overrides.append(f"train.total_steps={args.total_steps}")
-    cfg = load_run_config(args.config, overrides)
-    if args.alpha is not None and cfg.train.algo != "fixed_alpha":
-        raise ConfigError("--alpha only applies to --algo fixed_alpha")
+    cfg = config_from_args(args)
     run_dir = args.run_dir or Path("runs") / f"{cfg.train.algo}__s{cfg.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
     try:
         run_dir.mkdir(parents=True, exist_ok=True)

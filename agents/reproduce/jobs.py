@@ -34,10 +34,25 @@ class Job:
 
     @property
     def finished(self) -> bool:
-        """Trained and evaluated with exactly these arguments (a budget change re-runs the job)."""
+        """Trained and evaluated with exactly these arguments and the configuration they give today (a budget
+        change re-runs the job, and so does a changed default that acts on it, e.g. of the dynamic preset)."""
         spec = self.run_dir / "job.json"
         return ((self.run_dir / "eval" / "summary.json").exists() and spec.exists()
-                and json.loads(spec.read_text()) == self.args)
+                and json.loads(spec.read_text()) == self.args and self.same_config)
+
+    @property
+    def same_config(self) -> bool:
+        """Whether the run folder's ``config.yaml`` (keys it predates as they ran) is what the arguments give
+        now, keys that cannot act aside (:func:`agents.config.effective_config`)."""
+        from agents.cli.train import config_from_args, parse_args
+        from agents.config import effective_config, run_config_from_dict
+        from thz_uav.params import ConfigError, read_yaml
+
+        try:
+            ran = run_config_from_dict(read_yaml(self.run_dir / "config.yaml"))
+        except (ConfigError, OSError, ValueError):
+            return False
+        return effective_config(ran) == effective_config(config_from_args(parse_args(self.args)))
 
 
 def make_jobs(budget: str, seeds: int, runs_root: Path, logs: Path, methods: list[str] | None = None) -> list[Job]:
@@ -90,8 +105,9 @@ def run_jobs(jobs: list[Job], workers: int, backend: str) -> None:
     for j in pending:
         j.log.parent.mkdir(parents=True, exist_ok=True)
         spec = j.run_dir / "job.json"
-        if j.run_dir.exists() and not (spec.exists() and json.loads(spec.read_text()) == j.args):
-            # an attempt with other settings: kept beside, never deleted
+        if j.run_dir.exists() and not (spec.exists() and json.loads(spec.read_text()) == j.args
+                                       and (not (j.run_dir / "config.yaml").exists() or j.same_config)):
+            # an attempt with other settings (or other defaults): kept beside, never deleted
             aside = j.run_dir.with_name(f"{j.run_dir.name}.outdated-{time.strftime('%Y%m%d-%H%M%S')}")
             j.run_dir.rename(aside)
             print(f"  {j.name}: its folder held other settings; moved to {aside.name}")

@@ -149,10 +149,12 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
             title, symbol = titles.get(study, (study, study))
             values = sorted(body.value.unique())
             lines += ["", f"**Dynamic network** (preset `dynamic`: arrivals, departures, Gauss–Markov MUs, handover) "
-                      f"against {title}; utility per slot ± 95 % CI over episodes, MUs served per slot in brackets:", "",
+                      f"against {title}; utility per slot ± 95 % CI over episodes, in brackets the MUs served + the blocked ones "
+                      f"still in the network (each computing locally, at its cost), and the utility per MU in the network:", "",
                       "| method | " + " | ".join(f"{symbol} = {v:g}" for v in values) + " |", "|---|" + "---|" * len(values)]
             for label, rows in body.groupby("method", sort=False):
-                cells = {r.value: f"{r.utility_mean:.2f} ± {r.utility_ci95:.2f} ({r.served_mus_mean:.0f})"
+                cells = {r.value: f"{r.utility_mean:.2f} ± {r.utility_ci95:.2f} ({r.served_mus_mean:.0f} + "
+                                  f"{r.unserved_mus_mean:.1f}; {-r.cost_per_mu_mean:.3f} per MU)"
                          for r in rows.itertuples()}
                 lines.append(f"| {label} | " + " | ".join(cells.get(v, "—") for v in values) + " |")
     ablation = Path(__file__).resolve().parents[2] / "experiments" / "ablation.csv"

@@ -136,7 +136,8 @@ def churn(jobs: list[Job], out: Path, episodes: int, rates: list[float], speeds:
                                baselines=CHURN_BASELINES)
             for label, body in summary["methods"].items():
                 rows.append({"study": study, "value": value, "method": label, "runs": len(body["runs"]),
-                             **{f"{m}_{part}": body[m][part] for m in ("utility", "cost", "served_mus", "blocked", "handovers")
+                             **{f"{m}_{part}": body[m][part] for m in ("utility", "cost", "served_mus", "blocked", "handovers",
+                                                                       "unserved_mus", "cost_per_mu")
                                 for part in ("mean", "ci95")}})
     import pandas as pd
 

@@ -14,6 +14,7 @@ network:
   mean_lifetime_slots: 100.0  # geometric lifetimes: λ × 100 = 50 MUs in the steady state   SPEC
   handover: true              # to the nearest UAV with a free slot ...
   handover_margin_m: 10.0     # ... when it is closer by more than 10 m  SPEC
+  unserved_cost: local        # a blocked MU computes its tasks itself; the refusing UAV pays   ours (none: free)
 
 train:
   pooling: mean               # the set version: masked-mean context, per-MU head, critic on the pooled features

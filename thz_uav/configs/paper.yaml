@@ -91,6 +91,7 @@ network:                      # the dynamic network, off here (preset dynamic tu
   mean_lifetime_slots: 0.0    # mean geometric MU lifetime [slots]; 0: MUs never leave
   handover: false             # re-associate each slot to the nearest UAV (needs association: nearest)
   handover_margin_m: 10.0     # hysteresis [m]: hand over only to a UAV closer by more than this
+  unserved_cost: local        # a blocked arrival computes each task locally (α = 0), cost to the UAV that refused it; none: free   ours
 
 checks:
   unbounded: []               # keys allowed outside their plausible range (thz_uav.params.PLAUSIBLE)   ours

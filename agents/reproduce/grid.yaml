@@ -43,7 +43,8 @@ methods:
   fixed_alpha_0.5: {overrides: [train.algo=fixed_alpha, train.fixed_alpha=0.5]}
   fixed_alpha_0.7: {overrides: [train.algo=fixed_alpha, train.fixed_alpha=0.7]}
   rmappo_mean: {overrides: [train.algo=rmappo, train.pooling=mean], serve_up_to_mus: 80,   # the set version
-                retrain_at_mus: [20, 35, 65, 80], retrain_seeds: 1}   # + rmappo_mean_at20 ...: trained at each U
-  rmappo_dynamic: {overrides: [train.algo=rmappo], preset: dynamic}   # trained under churn
+                retrain_at_mus: [20, 35, 65, 80], retrain_seeds: 1, seeds: 3}   # + rmappo_mean_at20 ...: trained at each U
+  rmappo_dynamic: {overrides: [train.algo=rmappo], preset: dynamic, seeds: 3}   # trained under churn
+# (the studies' methods stop at 3 seeds: --seeds 5 adds seeds to the methods of the paper's comparison only)
 
 baselines: [fairness_all, fairness_all_orbit, random, optimization, optimization_hover]

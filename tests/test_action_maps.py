@@ -172,3 +172,35 @@ def test_centroid_move_frame():
     np.testing.assert_allclose(np.linalg.norm(move, axis=-1), 10.0, rtol=1e-12)
     with pytest.raises(ValueError, match="centroid"):
         views.to_physical(blocks, p, core.mu_mask)
+
+
+def test_orbit_move_map_zero_action_is_the_economical_orbit():
+    """Under ``move_frame=orbit`` the zero action flies Fairness_All-on-the-orbit's step, a residual adds to it in
+    the centroid frame, and no move exceeds V_max τ (also from far away, with an acceleration limit, without MUs)."""
+    from thz_uav.baselines import fairness_all_orbit
+    from thz_uav.core import SimCore
+
+    for extra in ((), ("uav.accel_max_mps2=5",)):
+        p = params("actions.move_frame=orbit", *extra)
+        assert views.encoding("move", p) == "move_orbit" and views.encoding("move", p, learned=False) == "move"
+        core = SimCore(p, 2)
+        core.reset(seed=4)
+        V = p.scenario.num_uavs
+        zero = {r: np.zeros((2, V, views.resource_size(r, p))) for r in views.RESOURCES}
+        orbit = fairness_all_orbit(p, ("move",))
+        rng = np.random.default_rng(0)
+        for _ in range(12):  # the approach, then the circle
+            rows = {k: v.reshape(2 * V, *v.shape[2:]) for k, v in views.observe(core).items()}
+            want = views.block_to_physical("move", orbit.predict(rows)[0].reshape(2, V, 2), "move", p)
+            got = views.physical_actions(core, zero).move_m
+            np.testing.assert_allclose(got, want, atol=1e-4)  # the baseline reads float32 observations
+            moves = dict(zero, move=rng.uniform(-1, 1, size=(2, V, 2)))
+            moved = views.physical_actions(core, moves).move_m
+            assert np.isfinite(moved).all() and (np.linalg.norm(moved, axis=-1) <= 20.0 + 1e-9).all()
+            core.step(views.physical_actions(core, zero))
+    mask = np.zeros((1, 1, 4), dtype=bool)  # a UAV without MUs: no orbit, the residual only
+    move = views.block_to_physical("move", np.array([[[0.5, 0.0]]]), "move_orbit", p, mask,
+                                   frame=np.array([[[1.0, 0.0]]]), centroid_m=np.zeros((1, 1, 2)))
+    np.testing.assert_allclose(move, [[[10.0, 0.0]]])
+    with pytest.raises(ValueError, match="centroid"):
+        views.block_to_physical("move", np.zeros((1, 1, 2)), "move_orbit", p, mask, frame=np.array([[[1.0, 0.0]]]))

@@ -23,21 +23,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from thz_uav.energy import economical_speed_mps
+from thz_uav.mobility import ORBIT_ACCEL_MPS2, braking_step_m, orbit_geometry, orbit_step_m  # noqa: F401
 from thz_uav.params import Params
 from thz_uav.views import MU_REL_XY, RESOURCES, check_resources
-
-ORBIT_ACCEL_MPS2 = 5.0
-"""Centripetal acceleration of the ``orbit`` trajectory when ``uav.accel_max_mps2`` sets no limit."""
-
-
-def orbit_geometry(params: Params) -> tuple[float, float]:
-    """(speed v* in m/s, radius R in m) of the ``orbit`` trajectory (see the module docstring)."""
-    u = params.uav
-    speed = economical_speed_mps(u, params.scenario.slot_s)
-    accel = u.accel_max_mps2 if u.accel_max_mps2 > 0 else ORBIT_ACCEL_MPS2
-    return speed, max(speed**2 / accel, speed * params.scenario.slot_s / 2.0)
-
 
 class BaselinePolicy:
     """A fixed policy over ``resources``.
@@ -90,29 +78,12 @@ class BaselinePolicy:
         centroid_m = np.where(mask[..., None], rel_m, 0.0).sum(axis=1) / np.maximum(count, 1)[:, None]
         step_m = u.speed_max_mps * s.slot_s
         dist_m = np.linalg.norm(centroid_m, axis=-1, keepdims=True)
-        unit = centroid_m / np.where(dist_m > 0, dist_m, 1.0)
         if self.trajectory == "orbit":
-            speed, radius = orbit_geometry(self.params)
-            turn = 2.0 * np.arcsin(min(1.0, speed * s.slot_s / (2.0 * radius)))
-            angle = np.arctan2(-centroid_m[:, 1], -centroid_m[:, 0]) + turn  # the UAV's bearing from the centroid, advanced
-            on_circle = centroid_m + radius * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
-            gap_m = dist_m - radius  # straight towards the circle, arriving at the orbit speed
-            approach = unit * np.minimum(np.minimum(step_m, gap_m), self._braking_step_m(gap_m, speed))
-            move = np.where(gap_m > step_m, approach, on_circle)
-            norm = np.linalg.norm(move, axis=-1, keepdims=True)
-            move = move * np.minimum(1.0, step_m / np.where(norm > 0, norm, 1.0))
+            move = orbit_step_m(centroid_m, *orbit_geometry(self.params), step_m, s.slot_s, u.accel_max_mps2)
         else:  # straight to the centroid, stopping there
-            limit_m = np.minimum(step_m, self._braking_step_m(dist_m, 0.0))
+            limit_m = np.minimum(step_m, braking_step_m(dist_m, 0.0, u.accel_max_mps2, s.slot_s))
             move = centroid_m * np.minimum(1.0, limit_m / np.where(dist_m > 0, dist_m, 1.0))
         return np.where(count[:, None] > 0, move / step_m, 0.0)
-
-    def _braking_step_m(self, distance_m: np.ndarray, end_speed_mps: float) -> np.ndarray:
-        """Longest step from which the UAV can still slow to ``end_speed_mps`` within ``distance_m`` under
-        ``uav.accel_max_mps2`` (v ≤ sqrt(v_end² + 2 a d)); unlimited without an acceleration limit."""
-        a, tau = self.params.uav.accel_max_mps2, self.params.scenario.slot_s
-        if a <= 0:
-            return np.full(np.shape(distance_m), np.inf)
-        return tau * np.sqrt(end_speed_mps**2 + 2.0 * a * np.maximum(distance_m, 0.0))
 
     def predict(self, obs: Mapping[str, np.ndarray], state=None, episode_start=None, deterministic: bool = True):
         """Actions ``[B, D]`` in Box(−1, 1) for observation rows ``{key: [B, ...]}``; SB3-compatible signature."""

@@ -228,7 +228,9 @@ class ActionParams:
     move_frame: str = "centroid"
     """The learned move's axes: ``world`` (Δx, Δy) = a · V_max τ (the paper's), or ``centroid`` (ours): a = (radial,
     tangential) components along and across the direction from the UAV to its MUs' centroid, so flying to the
-    MUs and circling them are constant actions (a UAV at the centroid uses the x axis)."""
+    MUs and circling them are constant actions (a UAV at the centroid uses the x axis); or ``orbit`` (ours): the
+    centroid frame's displacement added to the economical orbit's step (:func:`thz_uav.mobility.orbit_step_m`),
+    so the zero action flies the orbit Fairness_All-on-the-orbit and the optimisation reference fly."""
     allocation: str = "agents"
     """``agents``: the shares and powers are the agents' actions; ``optimal`` (the hybrid ``rmappo_opt``):
     the core solves them each slot for the slot's α and geometry (:func:`thz_uav.allocation.allocate_given_alpha`),
@@ -424,7 +426,7 @@ def validate(params: Params) -> Params:
         "actions.share_weight": (params.actions.share_weight, ("equal", "offload")),
         "actions.alpha": (params.actions.alpha, ("auto", "binary", "box")),
         "actions.allocation": (params.actions.allocation, ("agents", "optimal")),
-        "actions.move_frame": (params.actions.move_frame, ("world", "centroid")),
+        "actions.move_frame": (params.actions.move_frame, ("world", "centroid", "orbit")),
         "network.unserved_cost": (params.network.unserved_cost, ("local", "none")),
     }
     for key, (value, allowed) in choices.items():

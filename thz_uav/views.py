@@ -42,7 +42,7 @@ from typing import Mapping, Sequence
 import numpy as np
 from gymnasium import spaces
 
-from thz_uav import channel
+from thz_uav import channel, mobility
 from thz_uav.core import PhysicalActions, SimCore, SlotResult
 from thz_uav.params import Params
 
@@ -79,7 +79,7 @@ REGISTRY: dict[str, Resource] = {r.name: r for r in (
 RESOURCES: tuple[str, ...] = tuple(REGISTRY)
 """Every resource an agent can control, in the order of a combined action vector."""
 
-ENCODINGS = ("linear", "softmax", "binary", "move", "move_centroid")
+ENCODINGS = ("linear", "softmax", "binary", "move", "move_centroid", "move_orbit")
 """How a block of Box(−1, 1) (or MultiBinary) actions is read:
 
 - ``linear``: x = (a + 1)/2 ∈ [0, 1] of the budget per MU (shares, powers) or α = x: the paper's map,
@@ -88,7 +88,9 @@ ENCODINGS = ("linear", "softmax", "binary", "move", "move_centroid")
   α under ``actions.share_weight=offload``; feasible by construction, zero action = equal split;
 - ``binary``: α = 1 if a > 0 else 0 (a MultiBinary action in {0, 1} reads the same);
 - ``move``: (Δx, Δy) = a · V_max τ;
-- ``move_centroid``: a · V_max τ along (radial, tangential) axes, radial = towards the MUs' centroid.
+- ``move_centroid``: a · V_max τ along (radial, tangential) axes, radial = towards the MUs' centroid;
+- ``move_orbit``: the economical orbit's step (:func:`thz_uav.mobility.orbit_step_m`, Fairness_All-on-the-orbit's
+  trajectory) plus ``move_centroid``'s displacement, at most V_max τ: zero action = the economical orbit.
 """
 
 MU_FEATURES = 5
@@ -136,7 +138,9 @@ def encoding(resource: str, params: Params, learned: bool = True) -> str:
     ``linear`` (or ``move``) for a fixed policy."""
     r = get_resource(resource)
     if not r.per_mu:
-        return "move_centroid" if learned and params.actions.move_frame == "centroid" else "move"
+        if not learned or params.actions.move_frame == "world":
+            return "move"
+        return "move_centroid" if params.actions.move_frame == "centroid" else "move_orbit"
     if not learned:
         return "linear"
     if r.budget is not None:
@@ -241,22 +245,31 @@ def share_weight(alpha: np.ndarray, mask: np.ndarray, params: Params) -> np.ndar
 
 
 def block_to_physical(resource: str, block: np.ndarray, enc: str, params: Params, mask: np.ndarray | None = None,
-                      alpha: np.ndarray | None = None, frame: np.ndarray | None = None) -> np.ndarray:
+                      alpha: np.ndarray | None = None, frame: np.ndarray | None = None,
+                      centroid_m: np.ndarray | None = None) -> np.ndarray:
     """One block ``[..., size]`` in encoding ``enc`` -> its physical value (shares, W, α or m).
 
     ``mask`` (present MUs) and ``alpha`` (this slot's physical α, for ``share_weight=offload``) are needed
     by the ``softmax`` encoding only; ``frame`` ``[..., 2]`` (unit vectors towards the MUs' centroid) by
-    ``move_centroid`` only."""
+    ``move_centroid`` and ``move_orbit``; ``centroid_m`` ``[..., 2]`` (the centroid relative to the UAV, m) and
+    ``mask`` by ``move_orbit``."""
     r = get_resource(resource)
     a = np.asarray(block, dtype=np.float64)
-    if enc in ("move", "move_centroid"):
-        a = np.clip(np.nan_to_num(a), -1.0, 1.0) * params.uav.speed_max_mps * params.scenario.slot_s
+    if enc in ("move", "move_centroid", "move_orbit"):
+        step_m = params.uav.speed_max_mps * params.scenario.slot_s
+        a = np.clip(np.nan_to_num(a), -1.0, 1.0) * step_m
         if enc == "move":
             return a
-        if frame is None:
-            raise ValueError("the centroid frame of 'move' needs the direction to the MUs' centroid")
+        if frame is None or (enc == "move_orbit" and (centroid_m is None or mask is None)):
+            raise ValueError(f"the '{enc}' map of 'move' needs the MUs' centroid (and, for the orbit, the MU mask)")
         ux, uy = frame[..., 0], frame[..., 1]  # radial axis (ux, uy), tangential (−uy, ux)
-        return np.stack([a[..., 0] * ux - a[..., 1] * uy, a[..., 0] * uy + a[..., 1] * ux], axis=-1)
+        move = np.stack([a[..., 0] * ux - a[..., 1] * uy, a[..., 0] * uy + a[..., 1] * ux], axis=-1)
+        if enc == "move_centroid":
+            return move
+        s, u = params.scenario, params.uav
+        orbit = mobility.orbit_step_m(centroid_m, *mobility.orbit_geometry(params), step_m, s.slot_s, u.accel_max_mps2)
+        orbit = np.where(np.asarray(mask).any(axis=-1)[..., None], orbit, 0.0)  # no MUs: no orbit
+        return mobility.limit_move_m(orbit + move, step_m)
     if enc == "binary":
         return (a > 0).astype(np.float64)
     if enc == "linear":
@@ -271,7 +284,8 @@ def block_to_physical(resource: str, block: np.ndarray, enc: str, params: Params
 
 
 def to_physical(blocks: Mapping[str, np.ndarray], params: Params, mask: np.ndarray | None = None,
-                encoding_of: Mapping[str, str] | None = None, frame: np.ndarray | None = None) -> PhysicalActions:
+                encoding_of: Mapping[str, str] | None = None, frame: np.ndarray | None = None,
+                centroid_m: np.ndarray | None = None) -> PhysicalActions:
     """Map blocks ``{resource: [K, V, size]}`` covering all of :data:`RESOURCES` to physics.
 
     ``encoding_of``: the encoding of each block (default: the learned agents' configured maps,
@@ -283,17 +297,23 @@ def to_physical(blocks: Mapping[str, np.ndarray], params: Params, mask: np.ndarr
     enc = {r: encoding(r, params) for r in RESOURCES}
     enc.update(encoding_of or {})
     alpha = block_to_physical("alpha", blocks["alpha"], enc["alpha"], params)
-    phys = {r: block_to_physical(r, blocks[r], enc[r], params, mask, alpha, frame) for r in ("w_ul", "w_dl", "power", "move")}
+    phys = {r: block_to_physical(r, blocks[r], enc[r], params, mask, alpha, frame, centroid_m)
+            for r in ("w_ul", "w_dl", "power", "move")}
     return PhysicalActions(w_ul=phys["w_ul"], w_dl=phys["w_dl"], p_dl_w=phys["power"], alpha=alpha, move_m=phys["move"])
 
 
-def centroid_frame(core: SimCore) -> np.ndarray:
-    """Unit vectors ``[K, V, 2]`` from each UAV towards the centroid of its present MUs ((1, 0) where the UAV
-    is at the centroid or has no MU)."""
+def centroid_offset_m(core: SimCore) -> np.ndarray:
+    """The centroid of each UAV's present MUs relative to the UAV ``[K, V, 2]`` in m (0 where it has no MU)."""
     mask = core.mu_mask
     count = np.maximum(mask.sum(axis=-1), 1)[..., None]
     rel = np.where(mask[..., None], core.padded_mu_xy_m, 0.0).sum(axis=2) / count - core.uav_xy_m
-    rel = np.where(mask.any(axis=-1)[..., None], rel, 0.0)
+    return np.where(mask.any(axis=-1)[..., None], rel, 0.0)
+
+
+def centroid_frame(core: SimCore, rel: np.ndarray | None = None) -> np.ndarray:
+    """Unit vectors ``[K, V, 2]`` from each UAV towards the centroid of its present MUs ((1, 0) where the UAV
+    is at the centroid or has no MU); ``rel``: :func:`centroid_offset_m`, if already computed."""
+    rel = centroid_offset_m(core) if rel is None else rel
     norm = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)[..., None]
     return np.where(norm > 1e-9, rel / np.where(norm > 1e-9, norm, 1.0), np.array([1.0, 0.0]))
 
@@ -303,8 +323,9 @@ def physical_actions(core: SimCore, blocks: Mapping[str, np.ndarray],
     """:func:`to_physical` for the current slot of ``core`` (its MU mask and the centroid frame)."""
     enc = {r: encoding(r, core.params) for r in RESOURCES}
     enc.update(encoding_of or {})
-    frame = centroid_frame(core) if enc["move"] == "move_centroid" else None
-    return to_physical(blocks, core.params, core.mu_mask, enc, frame)
+    rel = centroid_offset_m(core) if enc["move"] in ("move_centroid", "move_orbit") else None
+    frame = None if rel is None else centroid_frame(core, rel)
+    return to_physical(blocks, core.params, core.mu_mask, enc, frame, rel)
 
 
 def block_from_physical(resource: str, value: np.ndarray, enc: str, params: Params,

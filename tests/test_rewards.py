@@ -124,3 +124,18 @@ def test_state_dict_round_trip():
     b = RewardModel(p, {"alpha": ("alpha",)})
     b.load_state_dict(a.state_dict())
     np.testing.assert_array_equal(a(r2)[0]["alpha"], b(r2)[0]["alpha"])
+
+
+def test_team_move_credit_is_the_basis_averaged_over_the_uavs():
+    p = params("reward.move_credit=team")
+    rng = np.random.default_rng(5)
+    core = SimCore(p, K)
+    core.reset(seed=2)
+    blocks = random_blocks(p, rng)
+    result = core.step(views.physical_actions(core, blocks))
+    model = RewardModel(p, {"move": ("move",), "alpha": ("alpha",)})
+    rewards, penalties = model(result, blocks)
+    team = -result.cost.mean(axis=-1, keepdims=True) / p.reward.cost_scale
+    np.testing.assert_allclose(rewards["move"] + penalties["move"], np.broadcast_to(team, result.cost.shape), rtol=1e-12)
+    alone = RewardModel(params(), {"alpha": ("alpha",)})(result, blocks)[0]["alpha"]
+    np.testing.assert_allclose(rewards["alpha"], alone, rtol=1e-12)  # the per-MU agents keep their credit

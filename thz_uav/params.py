@@ -192,7 +192,9 @@ class RewardParams:
     ``proxy`` (ours): −(η E_fly + c_MU^idle(the UAV where it is) − c_MU^idle(the UAV at its MUs' centroid)) /
     cost_scale, where c_MU^idle is the MU part of the cost under the idle allocations (equal shares and
     powers, α = 1/2) on the same tasks; the other agents' exploration and the task sizes leave its signal,
-    and the subtracted term depends on the tasks only, not on any action."""
+    and the subtracted term depends on the tasks only, not on any action; or ``team`` (ours): the basis averaged
+    over the scenario's UAVs, the same for each, so that no UAV gains by shedding its MUs onto another (which
+    per-UAV costs reward under nearest association with handover)."""
     credit: str = "counterfactual"
     """``counterfactual`` (ours, default): an agent of per-MU resources (shares, power, α) is rewarded with
     (c_v with its own resources at their idle action − c_v) / cost_scale, the same slot re-evaluated, which
@@ -421,7 +423,7 @@ def validate(params: Params) -> Params:
         "uav.flight_model": (u.flight_model, ("rotary", "paper")),
         "reward.basis": (r.basis, ("delta", "utility")),
         "reward.credit": (r.credit, ("counterfactual", "shared")),
-        "reward.move_credit": (r.move_credit, ("basis", "proxy")),
+        "reward.move_credit": (r.move_credit, ("basis", "proxy", "team")),
         "actions.budget": (params.actions.budget, ("softmax", "penalty")),
         "actions.share_weight": (params.actions.share_weight, ("equal", "offload")),
         "actions.alpha": (params.actions.alpha, ("auto", "binary", "box")),

@@ -12,7 +12,8 @@ An agent controlling a tuple of resources receives, per UAV v and slot n,
   maximising it is maximising −Σ c_v, with the other agents' and the tasks' noise taken out. An agent that
   moves a UAV keeps the basis: a move shapes every later slot;
 
-an agent of the move alone gets the basis or, with ``reward.move_credit=proxy``,
+an agent of the move alone gets the basis, or with ``reward.move_credit=team`` the basis averaged over the
+scenario's UAVs (the same for each), or with ``reward.move_credit=proxy``
 :math:`-(η E_{fly} + c_{unserved} + c^{idle}_{MU}(l_v) - c^{idle}_{MU}(\bar l_v))/s` (the MU cost under the idle
 allocations where the UAV is, minus the same with the UAV at its MUs' centroid :math:`\bar l_v`: a term of
 the tasks only, which takes their noise out; :math:`c_{unserved}` is the cost of the arrivals the UAV blocked,
@@ -105,6 +106,10 @@ class RewardModel:
         """Whether agent ``name`` (the move alone) gets the ``proxy`` move reward."""
         return self.params.reward.move_credit == "proxy" and self.agents[name] == ("move",)
 
+    def uses_team(self, name: str) -> bool:
+        """Whether agent ``name`` (the move alone) gets the ``team`` move reward (the basis averaged over UAVs)."""
+        return self.params.reward.move_credit == "team" and self.agents[name] == ("move",)
+
     def uses_counterfactual(self, name: str) -> bool:
         """Whether agent ``name`` is rewarded with its counterfactual gain (per-MU resources only)."""
         return self.params.reward.credit == "counterfactual" and "move" not in self.agents[name]
@@ -146,6 +151,9 @@ class RewardModel:
                 gain = self.counterfactual_gain(result, blocks, enc, resources)
             elif self.uses_proxy(name):
                 gain = self.move_proxy(result)
+            elif self.uses_team(name):
+                base = self.base(result) if base is None else base
+                gain = np.broadcast_to(base.mean(axis=-1, keepdims=True), base.shape).copy()
             else:
                 base = self.base(result) if base is None else base
                 gain = base

@@ -73,7 +73,7 @@ reward:
   nu_per_w: 1.0               # ν per watt over P_max       chosen
   xi: 1.0                     # ξ for a UAV closer than L_min   chosen
   credit: counterfactual      # shares/power/α agents: (c_v with own resources idle − c_v)/scale   ours (paper: shared)
-  move_credit: basis          # trajectory agent: basis | proxy (MU cost under idle allocations, minus at the centroid)   ours
+  move_credit: basis          # trajectory agent: basis | proxy (MU cost under idle allocations, minus at the centroid) | team (basis averaged over UAVs)   ours
 
 actions:
   budget: softmax             # shares, powers: masked softmax over present MUs (feasible)   ours (paper: penalty)

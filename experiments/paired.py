@@ -26,6 +26,8 @@ def main(argv=None) -> int:
     parser.add_argument("folders", nargs="+", type=Path)
     parser.add_argument("--reference", default="optimization")
     parser.add_argument("--markdown", action="store_true")
+    parser.add_argument("--per-run", action="store_true",
+                        help="also each run's mean cost, delay and flight energy per slot (the spread over training seeds)")
     args = parser.parse_args(argv)
     frames = [pd.read_csv(f / "per_slot.csv") for f in args.folders]
     frame = pd.concat(frames, ignore_index=True).drop_duplicates(["method", "run", "eval_seed", "episode", "slot"])
@@ -52,6 +54,12 @@ def main(argv=None) -> int:
             print("| " + " | ".join(f"{x:.2f}" if isinstance(x, float) else str(x) for x in row) + " |")
     else:
         print(table.to_string(index=False, float_format=lambda x: f"{x:.2f}"))
+    if args.per_run:
+        cols = [c for c in ("cost", "delay_s", "e_fly_j", "served_mus", "unserved_mus") if c in frame.columns]
+        runs = frame.groupby(["method", "run"])[cols].mean().reset_index()
+        runs["run"] = runs["run"].map(lambda r: Path(str(r)).name)
+        print()
+        print(runs.to_string(index=False, float_format=lambda x: f"{x:.2f}"))
     return 0
 
 

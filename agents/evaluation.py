@@ -18,7 +18,7 @@ from thz_uav import views
 from thz_uav.baselines import fairness_all
 from thz_uav.core import SimCore
 from thz_uav.metrics import METRICS, NETWORK_METRICS, ci95, slot_metrics
-from thz_uav.params import ConfigError, Params
+from thz_uav.params import ConfigError, Params, effective
 from thz_uav.trace import TraceWriter
 
 Predict = Callable[[Mapping[str, np.ndarray]], np.ndarray]
@@ -93,8 +93,9 @@ def run_episodes(params: Params, agents: Sequence[tuple[tuple[str, ...], Predict
 
 
 def physics(params: Params) -> dict:
-    """The sections of ``params`` that define the simulated network (not the agents' maps or rewards)."""
-    d = params.to_dict()
+    """The sections of ``params`` that define the simulated network (not the agents' maps or rewards; keys that
+    cannot act at their defaults, :func:`thz_uav.params.effective`)."""
+    d = effective(params).to_dict()
     return {k: v for k, v in d.items() if k not in ("reward", "actions", "observation")}
 
 

@@ -459,3 +459,13 @@ def test_cost_per_mu_counts_the_unserved():
     for r in episode(SimCore(params, 2), seed=4):
         m = slot_metrics(r, params)
         np.testing.assert_allclose(m["cost_per_mu"] * np.maximum(m["served_mus"] + m["unserved_mus"], 1), m["cost"])
+
+
+def test_runs_of_a_static_network_evaluate_together_whatever_their_network_keys():
+    """A run written before ``network.unserved_cost`` existed (it reads as ``none``) and a new one (``local``) simulate
+    the same static network; under churn they differ."""
+    from agents.evaluation import physics
+
+    old, new = load_params("paper", ["network.unserved_cost=none"]), load_params("paper")
+    assert physics(old) == physics(new)
+    assert physics(dynamic_params("network.unserved_cost=none")) != physics(dynamic_params())

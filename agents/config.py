@@ -13,9 +13,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from thz_uav.params import (ActionParams, ChannelParams, ChecksParams, ComputeParams, ConfigError, LEGACY_PARAMS,
-                            NetworkParams, ObjectiveParams, ObservationParams, Params, RewardParams, ScenarioParams, UavParams,
-                            apply_overrides, effective, from_dict, parse_overrides, read_preset, validate)
+from thz_uav.params import (LEGACY_PARAMS, ActionParams, ChannelParams, ChecksParams, ComputeParams, ConfigError,
+                            NetworkParams, ObjectiveParams, ObservationParams, Params, RewardParams, ScenarioParams,
+                            UavParams, apply_overrides, effective, from_dict, parse_overrides, read_preset, validate,
+                            with_legacy)
 
 ALGOS = ("rmappo", "rmappo_opt", "gmappo", "fairness_w", "fairness_p", "fixed_alpha", "fairness_all", "random")
 """Algorithms as agent lists (see :mod:`agents.algorithms`); the last two learn nothing."""
@@ -246,7 +247,4 @@ def effective_config(cfg: RunConfig) -> RunConfig:
 def run_config_from_dict(data: Mapping[str, Any]) -> RunConfig:
     """Rebuild a run config from ``config.yaml`` of a run folder (or a checkpoint); sections or keys it
     lacks because it predates them take :data:`LEGACY_DEFAULTS`."""
-    data = dict(data)
-    for section, keys in LEGACY_DEFAULTS.items():
-        data[section] = {**keys, **dict(data.get(section) or {})}
-    return validate_run(from_dict(RunConfig, data))
+    return validate_run(from_dict(RunConfig, with_legacy(data, LEGACY_DEFAULTS)))

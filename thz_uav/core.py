@@ -603,13 +603,10 @@ class SimCore:
 
 def _params_from_checkpoint(saved: dict[str, Any]) -> Params | None:
     """The parameters a checkpoint was written with, keys it predates at their defaults (None if unreadable)."""
-    from thz_uav.params import LEGACY_PARAMS, ConfigError, from_dict
+    from thz_uav.params import ConfigError, from_dict, with_legacy
 
-    saved = dict(saved)
-    for section, keys in LEGACY_PARAMS.items():
-        saved[section] = {**keys, **dict(saved.get(section) or {})}
     try:
-        return from_dict(Params, saved)
+        return from_dict(Params, with_legacy(saved))
     except (ConfigError, TypeError, ValueError):
         return None
 

@@ -1,6 +1,8 @@
 """UAV moves (C15, area bounds) and the separation indicator (C14)."""
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from thz_uav.energy import economical_speed_mps
@@ -66,11 +68,16 @@ def too_close(uav_xy_m, separation_min_m):
 def orbit_geometry(params) -> tuple[float, float]:
     """(speed v* in m/s, radius R in m) of the economical orbit around the MUs' centroid: the flight model's
     economical speed on a circle of radius v*²/a, a = ``uav.accel_max_mps2`` (:data:`ORBIT_ACCEL_MPS2` when no
-    limit is set), at least half a slot's chord."""
-    u = params.uav
-    speed = economical_speed_mps(u, params.scenario.slot_s)
+    limit is set), at least half a slot's chord. Cached per UAV model and slot (the speed is a search, and the
+    orbit move map asks every tick)."""
+    return _orbit_geometry(params.uav, float(params.scenario.slot_s))
+
+
+@functools.lru_cache(maxsize=64)
+def _orbit_geometry(u, slot_s: float) -> tuple[float, float]:
+    speed = economical_speed_mps(u, slot_s)
     accel = u.accel_max_mps2 if u.accel_max_mps2 > 0 else ORBIT_ACCEL_MPS2
-    return speed, max(speed**2 / accel, speed * params.scenario.slot_s / 2.0)
+    return speed, max(speed**2 / accel, speed * slot_s / 2.0)
 
 
 def braking_step_m(distance_m, end_speed_mps: float, accel_max_mps2: float, slot_s: float) -> np.ndarray:

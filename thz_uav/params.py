@@ -271,6 +271,15 @@ LEGACY_PARAMS = {"network": {"unserved_cost": "none"}}
 objective priced unserved MUs at nothing): checkpoints and run folders are resumed and evaluated as they ran."""
 
 
+def with_legacy(data: Mapping[str, Any], legacy: Mapping[str, Mapping[str, Any]] = LEGACY_PARAMS) -> dict:
+    """``data`` (a params or run-config dict read back) with the keys it lacks taken from ``legacy``, section by
+    section: what it ran with before those keys existed."""
+    data = dict(data)
+    for section, keys in legacy.items():
+        data[section] = {**keys, **dict(data.get(section) or {})}
+    return data
+
+
 def effective(params: "Params") -> "Params":
     """``params`` with the keys that cannot act at their defaults (the ``network`` section of a static network):
     two parameter sets that simulate the same thing compare equal (checkpoints, cached grid jobs)."""

@@ -35,7 +35,8 @@ def test_registry_covers_every_resource_and_refuses_unknown_ones():
 def test_encodings_by_config_and_for_fixed_policies():
     p = params()
     assert views.encodings(views.RESOURCES, p) == {"w_ul": "softmax", "w_dl": "softmax", "power": "softmax",
-                                                  "alpha": "binary", "move": "move_centroid"}
+                                                  "alpha": "binary", "move": "move_orbit"}
+    assert views.encodings(("move",), params("actions.move_frame=centroid")) == {"move": "move_centroid"}
     assert set(views.encodings(views.RESOURCES, p, learned=False).values()) == {"linear", "move"}
     paper = params("actions.budget=penalty", "actions.alpha=box")
     assert views.encodings(("w_ul", "alpha"), paper) == {"w_ul": "linear", "alpha": "linear"}

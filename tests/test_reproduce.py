@@ -45,14 +45,43 @@ def test_smoke_budget_end_to_end(smoke):
     loss = pd.read_csv(out / "generalisation" / "generalisation_loss.csv")
     assert sorted(loss.num_mus) == [20, 80] and loss.loss_ci95_pct.notna().all()  # the smoke budget's U ≠ 50
     assert "Generalisation loss" in text
-    assert "## Ablation" in text and "| HM | + the centroid move frame (the default)" in text
+    assert "## Ablation" in text and "| ORB | + the move as a residual on the economical orbit (the default)" in text
     assert "Fairness_All flown on the economical orbit" in text
+    assert "What the power agent can gain at most" in text
     pngs = list((out / "figures").glob("*.png"))
     assert len(pngs) >= 8 and all(p.stat().st_size > 0 for p in pngs)
     import re
 
     images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
     assert len(images) >= 8 and all((out / image).is_file() for image in images), images  # no '.png.png' links
+
+
+def test_power_ceiling_prices_the_reference_powers_against_equal_splits(smoke, tmp_path):
+    """The reference's powers are the optimum for its α and shares, so no equal split costs less; and a trace
+    whose powers already are the equal split over all MUs prices that split exactly as its own."""
+    import pandas as pd
+
+    from agents.reproduce.studies import power_ceiling
+
+    _, out, _ = smoke
+    traces = out / "eval" / "traces" / "optimization"
+    costs = power_ceiling(traces / "trace_mu.csv")
+    assert costs["slots"] > 0
+    for split in ("equal over all MUs", "equal over the offloaders"):
+        assert costs[split] >= costs["reference"] - 1e-9 * costs["reference"], split
+    trace = pd.read_csv(traces / "trace_mu.csv")
+    count = trace.groupby(["episode", "scenario", "slot", "uav"])["task_bits"].transform("size")
+    from thz_uav.trace import read_params
+
+    trace["p_dl_w"] = read_params(traces).channel.power_dl_max_w / count
+    copy = tmp_path / "equal"
+    copy.mkdir()
+    for f in traces.iterdir():
+        if f.name != "trace_mu.csv":
+            (copy / f.name).write_bytes(f.read_bytes())
+    trace.to_csv(copy / "trace_mu.csv", index=False)
+    equal = power_ceiling(copy / "trace_mu.csv")
+    assert equal["reference"] == pytest.approx(equal["equal over all MUs"], rel=1e-12)
 
 
 def test_repeated_grid_skips_finished_jobs(smoke):

@@ -83,7 +83,7 @@ def test_idle_actions_earn_nothing_and_the_move_keeps_the_basis():
 
 
 def test_move_proxy_at_the_centroid_is_the_flight_energy():
-    p = params("reward.move_credit=proxy", "reward.xi=0")
+    p = params("reward.move_credit=proxy", "reward.xi=0", "actions.move_frame=centroid")  # zero move: hover
     core = SimCore(p, 1)
     core.reset(seed=5)
     mask = core.mu_mask

@@ -116,8 +116,9 @@ def test_ctrl_c_writes_a_checkpoint_and_resume_finishes(tmp_path):
     proc = subprocess.Popen([sys.executable, "train.py", *argv, "--run-dir", str(run)], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
-    while time.time() < deadline and not list((run / "checkpoints").glob("checkpoint_*.pt")):
-        time.sleep(0.5)  # wait until training is under way (the first periodic checkpoint)
+    while time.time() < deadline and not (list((run / "checkpoints").glob("checkpoint_*.pt"))
+                                          and (run / "history.csv").exists()):
+        time.sleep(0.5)  # wait until training is under way (the first periodic checkpoint and logged episode)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err

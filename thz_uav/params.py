@@ -227,12 +227,13 @@ class ActionParams:
     """``equal``: the softmax is taken over the present MUs; ``offload``: each MU's weight is also
     multiplied by its α of the slot, so the zero action splits the budget equally among the offloaders
     (all MUs alike when none offloads)."""
-    move_frame: str = "centroid"
+    move_frame: str = "orbit"
     """The learned move's axes: ``world`` (Δx, Δy) = a · V_max τ (the paper's), or ``centroid`` (ours): a = (radial,
     tangential) components along and across the direction from the UAV to its MUs' centroid, so flying to the
-    MUs and circling them are constant actions (a UAV at the centroid uses the x axis); or ``orbit`` (ours): the
-    centroid frame's displacement added to the economical orbit's step (:func:`thz_uav.mobility.orbit_step_m`),
-    so the zero action flies the orbit Fairness_All-on-the-orbit and the optimisation reference fly."""
+    MUs and circling them are constant actions (a UAV at the centroid uses the x axis); or ``orbit`` (ours, the
+    default): the centroid frame's displacement added to the economical orbit's step
+    (:func:`thz_uav.mobility.orbit_step_m`), so the zero action flies the orbit Fairness_All-on-the-orbit and the
+    optimisation reference fly, and the move agent starts where the flight power is lowest instead of at hover."""
     allocation: str = "agents"
     """``agents``: the shares and powers are the agents' actions; ``optimal`` (the hybrid ``rmappo_opt``):
     the core solves them each slot for the slot's α and geometry (:func:`thz_uav.allocation.allocate_given_alpha`),

@@ -109,6 +109,23 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
     lines += ["", "## Beyond the paper", "",
               f"- **Gap to the optimisation reference** (economical orbit around the centroid, BCD over ω, p, α, c each "
               f"slot): {gap_text}."]
+    trace = out / "eval" / "traces" / "optimization" / "trace_mu.csv"
+    if trace.exists() and "optimization" in methods:
+        from agents.reproduce.studies import power_ceiling
+
+        costs = power_ceiling(trace)
+        total = methods["optimization"]["cost"]["mean"]
+        equal, offloaders = (costs[k] - costs["reference"] for k in ("equal over all MUs", "equal over the offloaders"))
+        versus = _paired(per_slot, "rmappo", "fairness_p", "cost", False)
+        lines.append(
+            f"- **What the power agent can gain at most** (`agents.reproduce.studies.power_ceiling` on the reference's "
+            f"{costs['slots']:.0f} traced slots: its α and shares kept, its optimal downlink powers replaced, P1.1 "
+            f"re-solved): Fairness_P's equal split costs {equal:+.4f} per slot ({100 * equal / total:+.3f} % of the "
+            f"reference's cost), the equal split over the offloaders (the zero action of RMAPPO's power agent) "
+            f"{offloaders:+.4f} ({100 * offloaders / total:+.3f} %). So no power allocation can put RMAPPO more than "
+            f"{100 * equal / total:.2f} % ahead of Fairness_P"
+            + (f", against a paired CI of ± {versus[1]:.2f} % between them: that comparison measures how well the "
+               "other agents trained, not the power" if versus is not None else "") + ".")
     hist = []
     for j in jobs:
         if j.name.startswith("rmappo__") and (j.run_dir / "history.csv").exists():
@@ -163,14 +180,14 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
         lines += ["", "## Ablation: from the paper's setting to the default, lever by lever", "",
                   "From [experiments/EXPERIMENTS.md](../../experiments/EXPERIMENTS.md) (`experiments/ablation.csv`): "
                   "3 training seeds of 200,000 steps a row, the same 10 episodes (evaluation seed 10000), cost above the "
-                  "flying optimisation reference with its 95 % CI over the episodes. Each row adds its lever to the row "
-                  "above, except the last three.", "",
+                  "flying optimisation reference with its 95 % CI over the episodes (negative: below it). Each row adds its "
+                  "lever to the row above, except the last two (variants of HM).", "",
                   "| row | lever | utility | energy [J] | delay [s] | UL rate [Gbit/s] | cost above the reference |",
                   "|---|---|---|---|---|---|---|"]
         for r in a.itertuples():
             rate = "—" if pd.isna(r.ul_rate_gbps) else f"{r.ul_rate_gbps:.1f}"
             lines.append(f"| {r.row} | {r.lever} | {r.utility:.2f} | {r.energy_j:.1f} | {r.delay_s:.2f} | {rate} | "
-                         f"+{r.gap_pct:.2f} % ± {r.gap_ci95_pct:.2f} |")
+                         f"{r.gap_pct:+.2f} % ± {r.gap_ci95_pct:.2f} |")
     lines += ["", "## Figures", ""]
     for fig in figures:
         if fig.suffix == ".png":

@@ -144,3 +144,55 @@ def churn(jobs: list[Job], out: Path, episodes: int, rates: list[float], speeds:
     path = out / "churn.csv"
     pd.DataFrame(rows).to_csv(path, index=False)
     return path
+
+
+POWER_ALLOCATIONS = ("reference", "equal over all MUs", "equal over the offloaders")
+"""The downlink powers :func:`power_ceiling` compares: the optimisation reference's own, Fairness_P's equal
+split P_max / U_v, and the equal split over the MUs that offload (the zero action of RMAPPO's power agent)."""
+
+
+def power_ceiling(trace_mu_csv: Path) -> dict[str, float]:
+    """What a downlink-power allocation can gain at most: the optimisation reference's traced slots re-evaluated
+    with its own powers and with each of :data:`POWER_ALLOCATIONS` (α, shares and distances kept, the CPU
+    frequencies re-solved by P1.1). Returns the MU cost per network slot under each (the flight energy, the
+    same under all, is left out) and ``slots``, the network slots read.
+
+    The reference's powers are the optimum given its α and shares, so the difference to the equal split bounds
+    RMAPPO's gain over Fairness_P from the power agent alone."""
+    import numpy as np
+    import pandas as pd
+
+    from thz_uav.computation import uav_cost
+    from thz_uav.core import mu_slot_quantities
+    from thz_uav.p11 import make_p11_solver
+    from thz_uav.trace import read_params
+
+    params = read_params(Path(trace_mu_csv).parent)
+    trace = pd.read_csv(trace_mu_csv)
+    groups = [g for _, g in trace.groupby(["episode", "scenario", "slot", "uav"], sort=False)]
+    width = max(len(g) for g in groups)
+
+    def padded(column):
+        out = np.zeros((len(groups), width))
+        for i, g in enumerate(groups):
+            out[i, :len(g)] = g[column].to_numpy()
+        return out
+
+    bits, alpha = padded("task_bits"), padded("alpha")
+    mask = bits > 0
+    dist_m = np.where(mask, padded("distance_m"), params.scenario.altitude_m)
+    offload = mask & (alpha > 0)
+    p_max_w = params.channel.power_dl_max_w
+    powers = {
+        "reference": padded("p_dl_w"),
+        "equal over all MUs": np.where(mask, p_max_w / np.maximum(mask.sum(-1, keepdims=True), 1), 0.0),
+        "equal over the offloaders": np.where(offload, p_max_w / np.maximum(offload.sum(-1, keepdims=True), 1), 0.0),
+    }
+    p11 = make_p11_solver(params)
+    slots = trace.groupby(["episode", "scenario", "slot"]).ngroups
+    result = {"slots": float(slots)}
+    for name, p_dl_w in powers.items():
+        q = mu_slot_quantities(params, dist_m, bits, mask, padded("w_ul"), padded("w_dl"), p_dl_w, alpha, p11)
+        energy_j = np.sum(q["e_local_j"] + q["e_ul_j"] + q["e_mec_j"] + q["e_dl_j"], axis=-1)
+        result[name] = float(uav_cost(params.objective.eta, energy_j, q["delay_s"].sum(axis=-1)).sum() / slots)
+    return result

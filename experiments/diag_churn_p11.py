@@ -55,7 +55,7 @@ def iterations(calls: list[tuple]) -> tuple[list[int], np.ndarray]:
     """Root evaluations per call, and per binding row (evaluations alone, active MUs, budget per MU / c_free)."""
     per_call, per_row, start = [], [], sq._kkt_start
 
-    def counted(st, rows_out=None):
+    def counted(st):
         n, roots = [0], st.roots
 
         def roots_counted(rho, warm, ratio):

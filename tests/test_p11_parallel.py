@@ -7,7 +7,7 @@ import warnings
 import cvxpy as cp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
@@ -92,6 +92,8 @@ parallel_instances = st.tuples(instances.filter(lambda i: i["log_bits"] >= 7.0),
 
 @HYP
 @given(case=parallel_instances)
+@example(case=({"seed": 0, "eta": 0.0, "M": 6, "active_frac": 1.0, "alpha": "random", "budget": "slack", "log_bits": 8.0},
+               5.0))  # CVXPY stops 1.4e-6 above the optimum here (delay only, 5 s transfers)
 def test_parallel_exact_matches_cvxpy(case):
     inst, t_max = case
     compute, d_in, d_mec, mask = build(inst)
@@ -103,8 +105,10 @@ def test_parallel_exact_matches_cvxpy(case):
     n_fb = solver.n_fallbacks
     ref = solver.solve(d_in, d_mec, mask, t)
     assert solver.n_fallbacks == n_fb
+    # the exact solution is never worse; CVXPY's interior point may stop up to ~1e-6 above the optimum on
+    # delay-dominated instances with long transfers, hence 1e-5 on that side
     assert_objective_close(objective(*ex, d_in, d_mec, mask, compute, eta, t),
-                           objective(*ref, d_in, d_mec, mask, compute, eta, t))
+                           objective(*ref, d_in, d_mec, mask, compute, eta, t), rtol=1e-5)
 
 
 @pytest.mark.parametrize("case", ["exact_min", "slack", "alpha0", "alpha1", "no_transfer", "long_transfer"])

@@ -351,7 +351,8 @@ class SimCore:
         self.slot_mu = np.full((K, V, M), -1, dtype=np.int64)
         # the initial U: their cluster's UAV, or under nearest association the nearest UAV with a free slot
         # (V rounds of preferences; validation ensures V M ≥ U, so nobody is blocked at the start)
-        kk, uu = np.nonzero(self.mu_arrive_slot == 0)
+        self._index_schedule()
+        kk, uu = self._arriving[0]
         if s.association == "cluster":
             self._admit(kk, uu, self.mu_home_uav[kk, uu])
         else:
@@ -360,6 +361,17 @@ class SimCore:
                 waiting = self.mu_uav[kk, uu] < 0
                 self._admit(kk[waiting], uu[waiting], prefs[waiting, r])
         self._refresh_mus()
+
+    def _index_schedule(self) -> None:
+        """The episode's action-independent schedule by slot, derived from the drawn arrays (after a reset or a
+        checkpoint load): who arrives, whose lifetime ends (present or not), and what each MU's task would cost it
+        computed locally, the cost of a blocked MU ``[K, N + 1, U_cap]``."""
+        p, N = self.params, self.params.scenario.num_slots
+        self._arriving = network.by_slot(self.mu_arrive_slot, N)
+        self._leaving = network.by_slot(self.mu_leave_slot, N)
+        if p.network.unserved_cost == "local":
+            self._local_cost = computation.local_only_cost(p.objective.eta, self._tasks_bits, p.compute.cycles_per_bit_mu,
+                                                           local_cpu_hz(p.objective.eta, p.compute), p.compute.capacitance_mu)
 
     def _distance_to_uavs_m(self, kk: np.ndarray, uu: np.ndarray) -> np.ndarray:
         """Horizontal distances ``[C, V]`` in m from MUs (kk, uu) to every UAV of their scenario."""
@@ -382,8 +394,10 @@ class SimCore:
         self.slot_mu = self.slot_mu.copy()  # earlier SlotResults hold the old one
         self.mu_xy_m = self._mu_path_m[:, n].copy()
 
-        kk, uu = np.nonzero((self.mu_uav >= 0) & (self.mu_leave_slot <= n))  # departures
+        kk, uu = self._leaving[n]  # departures: the MUs whose lifetime ends now, if present
         vv = self.mu_uav[kk, uu]
+        present = vv >= 0
+        kk, uu, vv = kk[present], uu[present], vv[present]
         self.slot_mu[kk, vv, self.mu_slot[kk, uu]] = -1
         self.mu_uav[kk, uu] = self.mu_slot[kk, uu] = -1
         events["departures"] = network.per_uav_counts(kk, vv, (K, V))
@@ -402,16 +416,18 @@ class SimCore:
             events["handovers_in"] = network.per_uav_counts(kk, tv, (K, V))
             events["handovers_out"] = network.per_uav_counts(kk, old_v, (K, V))
 
-        kk, uu = np.nonzero(self.mu_arrive_slot == n)  # arrivals, after the handovers of present MUs
+        kk, uu = self._arriving[n]  # arrivals, after the handovers of present MUs
         if s.association == "cluster":
             vv = self.mu_home_uav[kk, uu]
         else:
             vv = np.argmin(self._distance_to_uavs_m(kk, uu), axis=-1) if kk.size else np.zeros(0, dtype=np.int64)
         ok = self._admit(kk, uu, vv)
-        self.mu_blocked_by[kk[~ok], uu[~ok]] = vv[~ok]
         events["arrivals"] = network.per_uav_counts(kk[ok], vv[ok], (K, V))
-        events["blocked"] = network.per_uav_counts(kk[~ok], vv[~ok], (K, V))
         events["arrived"][kk[ok], vv[ok], self.mu_slot[kk[ok], uu[ok]]] = True
+        if not ok.all():
+            no = ~ok
+            self.mu_blocked_by[kk[no], uu[no]] = vv[no]
+            events["blocked"] = network.per_uav_counts(kk[no], vv[no], (K, V))
         self._events = events
         self._refresh_mus()
 
@@ -425,18 +441,17 @@ class SimCore:
         vv = self.mu_blocked_by[kk, uu]
         cost = np.zeros((K, V))
         if self.params.network.unserved_cost == "local" and kk.size:
-            p = self.params
-            each = computation.local_only_cost(p.objective.eta, self._tasks_bits[kk, self.slot, uu],
-                                               p.compute.cycles_per_bit_mu, local_cpu_hz(p.objective.eta, p.compute),
-                                               p.compute.capacitance_mu)
-            np.add.at(cost, (kk, vv), each)
+            np.add.at(cost, (kk, vv), self._local_cost[kk, self.slot, uu])
         return network.per_uav_counts(kk, vv, (K, V)), cost
 
     def _refresh_mus(self) -> None:
         """The mask, padded positions and padded tasks of the current slot from ``slot_mu`` (dynamic network)."""
-        self.mu_mask = self.slot_mu >= 0
-        self._mu_xy_padded = self._padded_positions()
-        self._tasks_now = np.where(self.mu_mask, self._gather(self._tasks_bits[:, self.slot]), 0.0)
+        self.mu_mask = mask = self.slot_mu >= 0
+        rows = (np.arange(self.num_scenarios)[:, None, None], np.where(mask, self.slot_mu, 0))  # one gather for both
+        xy = np.where(mask[..., None], self.mu_xy_m[rows], 0.0)
+        xy.flags.writeable = False
+        self._mu_xy_padded = xy
+        self._tasks_now = np.where(mask, self._tasks_bits[:, self.slot][rows], 0.0)
 
     # ------------------------------------------------------------------ padded views of the MUs
     def _gather(self, per_mu: np.ndarray) -> np.ndarray:
@@ -599,6 +614,8 @@ class SimCore:
             self._events = {k: v.copy() for k, v in state["events"].items()}
         self._seed_entropy, self._episode = state["seed_entropy"], state["episode"]
         self.slot, self._reset_done = state["slot"], state["reset_done"]
+        if self._dynamic and self._reset_done:
+            self._index_schedule()
 
 
 def _params_from_checkpoint(saved: dict[str, Any]) -> Params | None:

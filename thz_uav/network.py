@@ -179,6 +179,16 @@ def admit(free, cand_k, cand_v) -> tuple[np.ndarray, np.ndarray]:
     return accepted, slot
 
 
+def by_slot(slot_of, num_slots: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The (scenario, MU) indices whose ``slot_of`` ``[K, U]`` is n, for n = 0 … N − 1, each in row-major order
+    (as ``np.nonzero(slot_of == n)`` gives them): an episode's arrivals or ends of lifetimes, indexed once."""
+    flat = np.asarray(slot_of).ravel()
+    order = np.argsort(flat, kind="stable")
+    bounds = np.searchsorted(flat[order], np.arange(num_slots + 1))
+    U = np.asarray(slot_of).shape[1]
+    return [divmod(order[bounds[n]:bounds[n + 1]], U) for n in range(num_slots)]
+
+
 def per_uav_counts(cand_k, cand_v, shape) -> np.ndarray:
     """Number of events per (scenario, UAV) ``[K, V]`` (int) from the events' scenario and UAV indices."""
     K, V = shape

@@ -489,3 +489,43 @@ def test_cubic_root_uses_the_warm_start_when_close():
     ratio[1] = 1.5  # far: that row restarts cold and is exact again
     mixed, _, _ = _cubic_root(rho * ratio, (x * (1 + 1e-3), sdx), ratio)
     np.testing.assert_allclose(mixed[1], _cubic_reference(rho[1] * 1.5).astype(float), rtol=4e-16, atol=0)
+
+
+def test_cubic_root_one_step_model_is_accurate_at_every_rho():
+    """The model of the solver's start (smooth-min start + one Newton step) is ≤ 1.2e-4 off at any ρ."""
+    x, _, _ = _cubic_root(RHO_GRID[None, :], cold_steps=1)
+    ref = _cubic_reference(RHO_GRID).astype(float)
+    assert np.max(np.abs(x[0] / ref - 1.0)) <= 1.2e-4
+
+
+@pytest.mark.parametrize("per_mu, most", [(0.26, 3), (0.45, 3), (0.63, 3), (0.9, 4)])
+def test_lightly_loaded_uavs_converge_in_few_root_evaluations(per_mu, most, monkeypatch):
+    """The start is good at every load: UAVs with a budget per MU from the paper's (0.26 c_free) to nearly
+    slack need at most 3 root evaluations, 4 at 0.9 c_free (ρ ≈ 2; the first-order series start used before
+    needed 3 / 4 / 5 / 5)."""
+    import thz_uav.p11.sequential as sequential
+
+    c_free = ((1 - ETA) / (2 * ETA * COMPUTE.capacitance_uav)) ** (1 / 3)
+    rng = np.random.default_rng(11)
+    n, M = 9, 24
+    d_in, d_mec, mask = make_instance(rng, (40, M), n, 1.0)
+    compute = dataclasses.replace(COMPUTE, cpu_uav_max_hz=per_mu * n * c_free)
+    evaluations, newton = [], sequential._kkt_newton
+
+    def counted(start, max_iter):
+        roots, calls = start.roots, [0]
+
+        def counting(*args):
+            calls[0] += 1
+            return roots(*args)
+
+        start.roots = counting
+        out = newton(start, max_iter)
+        evaluations.append(calls[0])
+        return out
+
+    monkeypatch.setattr(sequential, "_kkt_newton", counted)
+    c_in, c_mec = solve_p11_exact(d_in, d_mec, mask, compute, ETA)
+    assert_feasible(c_in, c_mec, mask, compute)
+    np.testing.assert_allclose(c_mec.sum(-1), compute.cpu_uav_max_hz, rtol=1e-9)
+    assert evaluations[0] <= most, evaluations

@@ -50,7 +50,7 @@ def _cubic_newton(rho, x, steps: int):
     return x
 
 
-def _cubic_root(rho_true, warm=None, ratio=None):
+def _cubic_root(rho_true, warm=None, ratio=None, cold_steps: int = _CUBIC_NEWTON_STEPS):
     r"""Positive root x of :math:`x^3 + x^2/\rho^2 = 1` and :math:`\rho\,dx/d\rho = x / (1.5 x \rho^2 + 1)`.
 
     ρ ≥ 0, shape [B, M] (ρ = 0 gives x = 0). The root is unique, below min(1, ρ); it is found by Newton,
@@ -64,6 +64,9 @@ def _cubic_root(rho_true, warm=None, ratio=None):
     others a cold start. Each row's arithmetic depends on that row alone, so a result does not depend
     on which other rows share the batch.
 
+    ``cold_steps``: Newton steps from the cold start; fewer than 3 give a model of the root (1 step: ≤ 1.2e-4
+    off at any ρ), which the P1.1 solver's start uses.
+
     Returns (x, ρ dx/dρ, warm) with ``warm`` to pass to the next call.
     """
     # Far tails: ρ < 1e-50 gives x = ρ (the cubic term is < 1e-150 of the quadratic one), ρ > 1e50 gives
@@ -75,7 +78,7 @@ def _cubic_root(rho_true, warm=None, ratio=None):
         rho = np.minimum(rho, _RHO_MAX)
     near = None if warm is None else np.abs(ratio[:, 0] - 1.0) <= _WARM_MAX_STEP
     if near is None or not near.any():
-        x = _cubic_newton(rho, _cubic_start(rho), _CUBIC_NEWTON_STEPS)
+        x = _cubic_newton(rho, _cubic_start(rho), cold_steps)
     elif near.all():
         x = _cubic_newton(rho, warm[0] + warm[1] * (ratio - 1.0), _WARM_NEWTON_STEPS)
     else:

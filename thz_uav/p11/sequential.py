@@ -20,7 +20,8 @@ def _uav_cpu_hz(d_mec, mask, compute: ComputeParams, eta: float, tol: float, max
     λ = 0 if Σ c_u(0) ≤ budget (slack); otherwise Σ c_u(λ) = budget (convex decreasing in λ) is solved
     by safeguarded Newton in λ (bisection bracket), all rows at once, each row leaving as it converges,
     starting from the exact solution of the linear model c_u ≈ max(C_min, ((1−η) β_v D_mec / λ)^{1/2})
-    (water-filling; exact for η = 0), and also using the tangent at λ = 0 (best near slack). The roots
+    (water-filling; exact for η = 0) refined by Newton steps on a model of the roots (:func:`_kkt_start`),
+    and also using the tangent at λ = 0 (best near slack). The roots
     r_u are computed in s = λ^{-1/2}, where they are nearly linear (:func:`_cubic_root`), each evaluation
     after the first warm-started from the previous one's roots.
     """
@@ -110,18 +111,16 @@ def _kkt_start(d_mec, a, cr, na, compute: ComputeParams, eta: float, c_free: flo
     # λ − (S(λ) − C)/S'(λ) is a lower bound of λ*, from either side; iterates approach λ* from below.
     lam = np.ones_like(s0)  # λ / λ0; λ0 is an upper bound of λ* (S ≤ C there), exact for η = 0
     if eta > 0 and math.isfinite(c_free):
-        # One Newton step in s on the first-order model r_u ≈ s k_u (1 − ρ_u³ / 2), ρ_u = s k_u / c_free
-        # (x³ + x²/ρ² = 1 gives x ≈ ρ (1 − ρ³ / 2)): the start's error drops from O(ρ³) to O(ρ⁶), which
-        # saves one of the (costly) root evaluations below. Only a starting point: the loop is unchanged.
-        sk = k * s0[:, None]
-        free = a & (sk > cmin)
-        rho3 = np.where(free, (sk / c_free) ** 3, 0.0)
-        g = -0.5 * np.sum(sk * rho3, axis=-1)
-        dg = np.sum(np.where(free, k * (1.0 - 2.0 * rho3), 0.0), axis=-1)
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            s1 = s0 - g / dg
-            start = (s0 / s1) ** 2
-        lam = np.where(np.isfinite(start) & (start > 0) & (start <= 1.0) & (dg > 0), start, lam)
+        # Newton steps in σ = s/s0 from σ = 1 on a model of the roots accurate at every ρ (the cubic's smooth-min
+        # start and one Newton step, ≤ 1.2e-4 off): S is nearly linear in s, so one step lands within ~1e-3
+        # of s* at the paper's loads, two for lightly loaded UAVs (ρ near 1), where the first-order series
+        # start used before (x ≈ ρ (1 − ρ³/2)) overshot and cost up to 6 root evaluations. Only a starting
+        # point: the loop below is unchanged.
+        sig = _model_newton_s(rho0, x_min, budget_x, np.ones_like(s0))
+        far = np.flatnonzero(sig > 1.0 + _SECOND_STEP)
+        if far.size:
+            sig[far] = _model_newton_s(rho0[far], x_min, budget_x[far], sig[far])
+        lam = 1.0 / (sig * sig)
     lo = np.zeros_like(lam)  # evaluated bracket: S(lo) > C (lo = 0: not slack), S(hi) < C
     hi = np.full_like(lam, np.inf)
     if eta > 0:  # tangent at λ = 0: S(0) = n c_free, S'(0) = −Σ 1 / (6 η q_v w_u); best near slack
@@ -131,6 +130,22 @@ def _kkt_start(d_mec, a, cr, na, compute: ComputeParams, eta: float, c_free: flo
     else:
         tangent_lo = np.zeros_like(lam)
     return _KktStart(rho0, unit, roots, x_min, budget_x, tol_x, lam, lo, hi, tangent_lo)
+
+
+_SECOND_STEP = 0.1
+"""A row whose first model step moved σ = s/s0 by more than this takes a second one (lightly loaded UAVs, where
+S(s) bends most between s0 and s*); at the paper's loads (U = 50, random actions) no row does, so the start costs
+one model evaluation there."""
+
+
+def _model_newton_s(rho0, x_min, budget_x, sig):
+    """One Newton step in σ = s/s0 on the roots' model, from σ ≥ 1 (rows [B, M]); σ where it does not apply."""
+    x, sdx, _ = _cubic_root(rho0 * sig[:, None], cold_steps=1)
+    g = np.maximum(x, x_min).sum(axis=-1) - budget_x
+    dg = np.where(x > x_min, sdx, 0.0).sum(axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        new = sig * (1.0 - g / dg)
+    return np.where(np.isfinite(new) & (new >= 1.0) & (dg > 0), new, sig)
 
 
 def _kkt_newton(st: _KktStart, max_iter: int) -> np.ndarray:

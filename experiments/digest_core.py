@@ -5,7 +5,7 @@
 Steps the core of several setups (the paper preset, its random walk, the ``dynamic`` preset in full, with churn only,
 with handover only, and a small busy dynamic network that blocks arrivals), K = 8, under random Box(−1, 1) actions,
 across episode boundaries, and prints one SHA-256 per setup over every ``SlotResult`` field, the observations and
-the core's MU state after each slot. ``--root`` imports ``thz_uav`` from another checkout (e.g. a worktree of the
+the core's padded views after each slot. ``--root`` imports ``thz_uav`` from another checkout (e.g. a worktree of the
 previous commit), so that both digests come from one command each.
 """
 from __future__ import annotations
@@ -55,7 +55,8 @@ def digest(preset: str, overrides: list[str], slots: int) -> str:
         if not core.truncated:
             for value in views.observe(core).values():
                 feed(value)
-            for name in ("mu_mask", "slot_mu", "mu_xy_m", "padded_mu_xy_m", "task_bits"):
+            for name in ("mu_mask", "slot_mu", "padded_mu_xy_m", "task_bits"):  # the padded views (not the
+                # global MU arrays, whose padding is internal)
                 feed(getattr(core, name))
     return h.hexdigest()
 

@@ -1,4 +1,5 @@
 """The dynamic network (issue 11): arrivals, departures, Gauss–Markov mobility, handover with hysteresis."""
+import dataclasses
 import hashlib
 import warnings
 
@@ -174,6 +175,24 @@ def test_the_mask_changes_and_every_array_stays_finite():
                 assert np.isfinite(value).all(), name
 
 
+def test_padded_views_read_zeros_from_the_padding_mu():
+    """Empty slots gather the last MU of a scenario, which never arrives, never moves from (0, 0) and has no tasks:
+    the padded positions and tasks are 0 wherever the mask is off, and the present MUs' own values elsewhere."""
+    core = SimCore(dynamic_params(), num_scenarios=3)
+    core.reset(seed=2)
+    assert (core.mu_arrive_slot[:, -1] == network.NEVER).all()
+    assert (core._mu_path_m[:, :, -1] == 0).all() and (core._tasks_bits[:, :, -1] == 0).all()
+    rng = np.random.default_rng(0)
+    while not core.truncated:
+        mask, idx, k = core.mu_mask, core.slot_mu, np.arange(3)[:, None, None]
+        assert (core.padded_mu_xy_m[~mask] == 0).all() and (core.task_bits[~mask] == 0).all()
+        np.testing.assert_array_equal(core.padded_mu_xy_m[mask], core.mu_xy_m[k, idx][mask])
+        np.testing.assert_array_equal(core.task_bits[mask], core._tasks_bits[:, core.slot][k, idx][mask])
+        assert (core.task_bits[mask] > 0).all()
+        actions = zero_actions(core)
+        core.step(dataclasses.replace(actions, move_m=rng.uniform(-20, 20, actions.move_m.shape)))
+
+
 def test_arrival_process_is_the_same_for_two_policies():
     params = dynamic_params()
     a, b = SimCore(params, num_scenarios=2), SimCore(params, num_scenarios=2)
@@ -208,7 +227,7 @@ def test_handover_in_the_core_by_hand():
                                    "network.handover=true", "network.handover_margin_m=10"])
     core = SimCore(params, num_scenarios=1)
     core.reset(seed=0)
-    core.mu_xy_m[:] = [[100.0, 100.0], [400.0, 400.0]]
+    core.mu_xy_m[:, :2] = [[100.0, 100.0], [400.0, 400.0]]  # MU 2, the last, is the padding MU that never arrives
     core._mu_path_m[:] = core.mu_xy_m[:, None]
     core.uav_xy_m[:] = [[100.0, 100.0], [400.0, 400.0]]
     core.slot_mu[:] = -1
@@ -218,13 +237,13 @@ def test_handover_in_the_core_by_hand():
     core._refresh_mus()
     assert core.slot_mu[0].tolist() == [[0, -1], [1, -1]]
     core.step(zero_actions(core))  # nobody moves: nobody hands over
-    assert core.mu_uav[0].tolist() == [0, 1]
+    assert core.mu_uav[0, :2].tolist() == [0, 1]
     core.uav_xy_m[0] = [[150.0, 100.0], [145.0, 100.0]]  # MU 0: own UAV at 50 m, the other at 45 m (5 m closer)
     core.step(zero_actions(core))
-    assert core.mu_uav[0].tolist() == [0, 1]
+    assert core.mu_uav[0, :2].tolist() == [0, 1]
     core.uav_xy_m[0, 1] = [135.0, 100.0]  # the other at 35 m: closer by 15 m > 10 m
     core.step(zero_actions(core))
-    assert core.mu_uav[0].tolist() == [1, 1]
+    assert core.mu_uav[0, :2].tolist() == [1, 1]
     r = core.step(zero_actions(core))
     assert r.mu_index[0].tolist() == [[-1, -1], [1, 0]]  # MU 1 kept its slot, MU 0 took UAV 1's free one
     assert r.handover_from[0].tolist() == [[-1, -1], [-1, 0]]

@@ -318,7 +318,7 @@ class SimCore:
             else:
                 walk = ()
             drawn.append((arrive, leave, home, tasks, start, walk))
-        cap = max(len(d[0]) for d in drawn)
+        cap = max(len(d[0]) for d in drawn) + 1  # the last MU of every scenario never arrives: see _refresh_mus
         self.mu_arrive_slot = np.full((K, cap), network.NEVER, dtype=np.int64)
         self.mu_leave_slot = np.full((K, cap), network.NEVER, dtype=np.int64)
         self.mu_home_uav = np.full((K, cap), -1, dtype=np.int64)
@@ -422,8 +422,9 @@ class SimCore:
         else:
             vv = np.argmin(self._distance_to_uavs_m(kk, uu), axis=-1) if kk.size else np.zeros(0, dtype=np.int64)
         ok = self._admit(kk, uu, vv)
-        events["arrivals"] = network.per_uav_counts(kk[ok], vv[ok], (K, V))
-        events["arrived"][kk[ok], vv[ok], self.mu_slot[kk[ok], uu[ok]]] = True
+        ka, ua, va = kk[ok], uu[ok], vv[ok]
+        events["arrivals"] = network.per_uav_counts(ka, va, (K, V))
+        events["arrived"][ka, va, self.mu_slot[ka, ua]] = True
         if not ok.all():
             no = ~ok
             self.mu_blocked_by[kk[no], uu[no]] = vv[no]
@@ -439,19 +440,24 @@ class SimCore:
             return np.zeros((K, V), dtype=np.int64), np.zeros((K, V))
         kk, uu = np.nonzero((self.mu_blocked_by >= 0) & (self.mu_leave_slot > self.slot))
         vv = self.mu_blocked_by[kk, uu]
-        cost = np.zeros((K, V))
-        if self.params.network.unserved_cost == "local" and kk.size:
-            np.add.at(cost, (kk, vv), self._local_cost[kk, self.slot, uu])
+        if self.params.network.unserved_cost == "local" and kk.size:  # summed in MU order, as np.add.at would
+            cost = np.bincount(kk * V + vv, self._local_cost[kk, self.slot, uu], minlength=K * V).reshape(K, V)
+        else:
+            cost = np.zeros((K, V))
         return network.per_uav_counts(kk, vv, (K, V)), cost
 
     def _refresh_mus(self) -> None:
         """The mask, padded positions and padded tasks of the current slot from ``slot_mu`` (dynamic network)."""
-        self.mu_mask = mask = self.slot_mu >= 0
-        rows = (np.arange(self.num_scenarios)[:, None, None], np.where(mask, self.slot_mu, 0))  # one gather for both
-        xy = np.where(mask[..., None], self.mu_xy_m[rows], 0.0)
+        self.mu_mask = self.slot_mu >= 0
+        # Flat gathers along slot_mu. An empty slot (−1) lands on the last MU of the scenario before (or, in scenario
+        # 0, of the last one): a padding MU that never arrives, at (0, 0) with no tasks, so it reads the zeros the
+        # padded views want without a mask.
+        K, cap = self.mu_uav.shape
+        first = np.arange(K)[:, None, None] * cap
+        xy = np.take(self.mu_xy_m.reshape(K * cap, 2), first + self.slot_mu, axis=0)
         xy.flags.writeable = False
         self._mu_xy_padded = xy
-        self._tasks_now = np.where(mask, self._tasks_bits[:, self.slot][rows], 0.0)
+        self._tasks_now = np.take(self._tasks_bits, first * self._tasks_bits.shape[1] + self.slot * cap + self.slot_mu)
 
     # ------------------------------------------------------------------ padded views of the MUs
     def _gather(self, per_mu: np.ndarray) -> np.ndarray:

@@ -168,10 +168,10 @@ def admit(free, cand_k, cand_v) -> tuple[np.ndarray, np.ndarray]:
     order = np.argsort(group, kind="stable")  # by UAV, priority kept within a UAV
     sorted_group = group[order]
     rank = np.arange(count) - np.searchsorted(sorted_group, sorted_group, side="left")
-    rows = free.reshape(K * V, M)[sorted_group]  # each candidate's UAV's slots
-    ok_sorted = rank < rows.sum(axis=-1)
-    free_order = np.argsort(~rows, axis=-1, kind="stable")  # free slot indices first, ascending
-    slot_sorted = np.where(ok_sorted, free_order[np.arange(count), np.minimum(rank, M - 1)], -1)
+    free_before = np.cumsum(free.reshape(K * V, M)[sorted_group], axis=-1)  # free slots up to each index, per candidate
+    ok_sorted = rank < free_before[:, -1]
+    # the (rank + 1)-th free slot: the first index where the running count exceeds the rank
+    slot_sorted = np.where(ok_sorted, np.count_nonzero(free_before <= rank[:, None], axis=-1), -1)
     accepted = np.empty(count, dtype=bool)
     slot = np.empty(count, dtype=np.int64)
     accepted[order] = ok_sorted

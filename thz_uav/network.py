@@ -165,18 +165,34 @@ def admit(free, cand_k, cand_v) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros(0, dtype=bool), np.zeros(0, dtype=np.int64)
     K, V, M = free.shape
     group = cand_k * V + cand_v
+    if count <= _PAIRWISE_MAX:  # the usual handful per slot: each one's rank among its UAV's candidates directly
+        rank = ((group[:, None] == group[None, :]) & _EARLIER[:count, :count]).sum(axis=-1)
+        return _nth_free(free.reshape(K * V, M)[group], rank)
     order = np.argsort(group, kind="stable")  # by UAV, priority kept within a UAV
     sorted_group = group[order]
     rank = np.arange(count) - np.searchsorted(sorted_group, sorted_group, side="left")
-    free_before = np.cumsum(free.reshape(K * V, M)[sorted_group], axis=-1)  # free slots up to each index, per candidate
-    ok_sorted = rank < free_before[:, -1]
-    # the (rank + 1)-th free slot: the first index where the running count exceeds the rank
-    slot_sorted = np.where(ok_sorted, np.count_nonzero(free_before <= rank[:, None], axis=-1), -1)
+    ok_sorted, slot_sorted = _nth_free(free.reshape(K * V, M)[sorted_group], rank)
     accepted = np.empty(count, dtype=bool)
     slot = np.empty(count, dtype=np.int64)
     accepted[order] = ok_sorted
     slot[order] = slot_sorted
     return accepted, slot
+
+
+_PAIRWISE_MAX = 64
+"""Up to this many candidates, :func:`admit` ranks them by a pairwise comparison instead of a sort."""
+
+_EARLIER = np.tril(np.ones((_PAIRWISE_MAX, _PAIRWISE_MAX), dtype=bool), -1)
+"""``_EARLIER[i, j]``: candidate j comes before candidate i."""
+
+
+def _nth_free(rows, rank) -> tuple[np.ndarray, np.ndarray]:
+    """For rows ``[C, M]`` of free-slot flags and ranks ``[C]``: whether row c has more than rank[c] free slots, and
+    the index of its (rank[c] + 1)-th free slot (−1 where it has not)."""
+    free_before = rows.cumsum(axis=-1)  # free slots up to each index
+    ok = rank < free_before[:, -1]
+    # the first index where the running count exceeds the rank
+    return ok, np.where(ok, (free_before <= rank[:, None]).sum(axis=-1), -1)
 
 
 def by_slot(slot_of, num_slots: int) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -120,6 +120,18 @@ def test_admit_first_come_first_served_into_the_lowest_free_slots():
     assert network.per_uav_counts([0, 0, 0], [1, 0, 1], (1, 2)).tolist() == [[1, 2]]
 
 
+def test_event_counts_by_hand():
+    counts = network.event_counts((2, 3), {"a": (np.array([0, 1, 1]), np.array([2, 0, 0])),
+                                           "b": (np.array([], dtype=np.int64), np.array([], dtype=np.int64)),
+                                           "c": (np.array([1]), np.array([2]))})
+    assert list(counts) == ["a", "b", "c"]
+    assert counts["a"].tolist() == [[0, 0, 1], [2, 0, 0]]
+    assert counts["b"].tolist() == [[0, 0, 0], [0, 0, 0]]
+    assert counts["c"].tolist() == [[0, 0, 0], [0, 0, 1]]
+    for kind, (k, v) in {"a": ([0, 1, 1], [2, 0, 0]), "c": ([1], [2])}.items():
+        np.testing.assert_array_equal(counts[kind], network.per_uav_counts(k, v, (2, 3)))
+
+
 # --------------------------------------------------------------------------- the core under churn
 
 def test_preset_is_dynamic_and_paper_is_not():

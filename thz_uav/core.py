@@ -185,6 +185,7 @@ class SimCore:
         self._reset_done = False
         self._dynamic = is_dynamic(self.params)
         self._events = self._no_events()
+        self._unserved_now = None  # the dynamic network's blocked MUs still present, cached (see _unserved)
 
     # ------------------------------------------------------------------ shapes and constants
     @property
@@ -352,6 +353,7 @@ class SimCore:
         # the initial U: their cluster's UAV, or under nearest association the nearest UAV with a free slot
         # (V rounds of preferences; validation ensures V M ≥ U, so nobody is blocked at the start)
         self._index_schedule()
+        self._unserved_now = None
         kk, uu = self._arriving[0]
         if s.association == "cluster":
             self._admit(kk, uu, self.mu_home_uav[kk, uu])
@@ -400,7 +402,7 @@ class SimCore:
         kk, uu, vv = kk[present], uu[present], vv[present]
         self.slot_mu[kk, vv, self.mu_slot[kk, uu]] = -1
         self.mu_uav[kk, uu] = self.mu_slot[kk, uu] = -1
-        events["departures"] = network.per_uav_counts(kk, vv, (K, V))
+        happened = {"departures": (kk, vv)}  # per kind of event, its (scenario, UAV) indices: counted at the end
 
         if net.handover:  # to the nearest UAV past the margin, into its free slots (freed ones count next slot)
             target = network.handover_targets(network.horizontal_distance_m(self.mu_xy_m, self.uav_xy_m),
@@ -413,8 +415,7 @@ class SimCore:
             self.slot_mu[kk, tv, slots] = uu
             self.mu_uav[kk, uu], self.mu_slot[kk, uu] = tv, slots
             events["handover_from"][kk, tv, slots] = old_v
-            events["handovers_in"] = network.per_uav_counts(kk, tv, (K, V))
-            events["handovers_out"] = network.per_uav_counts(kk, old_v, (K, V))
+            happened.update(handovers_in=(kk, tv), handovers_out=(kk, old_v))
 
         kk, uu = self._arriving[n]  # arrivals, after the handovers of present MUs
         if s.association == "cluster":
@@ -423,12 +424,14 @@ class SimCore:
             vv = np.argmin(self._distance_to_uavs_m(kk, uu), axis=-1) if kk.size else np.zeros(0, dtype=np.int64)
         ok = self._admit(kk, uu, vv)
         ka, ua, va = kk[ok], uu[ok], vv[ok]
-        events["arrivals"] = network.per_uav_counts(ka, va, (K, V))
+        happened["arrivals"] = (ka, va)
         events["arrived"][ka, va, self.mu_slot[ka, ua]] = True
         if not ok.all():
             no = ~ok
             self.mu_blocked_by[kk[no], uu[no]] = vv[no]
-            events["blocked"] = network.per_uav_counts(kk[no], vv[no], (K, V))
+            happened["blocked"] = (kk[no], vv[no])
+            self._unserved_now = None  # someone new to price
+        events.update(network.event_counts((K, V), happened))
         self._events = events
         self._refresh_mus()
 
@@ -438,13 +441,18 @@ class SimCore:
         K, V, _ = self.shape
         if not self._dynamic:
             return np.zeros((K, V), dtype=np.int64), np.zeros((K, V))
-        kk, uu = np.nonzero((self.mu_blocked_by >= 0) & (self.mu_leave_slot > self.slot))
-        vv = self.mu_blocked_by[kk, uu]
+        if self._unserved_now is None or self._unserved_now[3] <= self.slot:  # the set changed: find it again
+            kk, uu = np.nonzero((self.mu_blocked_by >= 0) & (self.mu_leave_slot > self.slot))
+            vv = self.mu_blocked_by[kk, uu]
+            # (who, their refusing UAV's flat index, how many per UAV, the first slot the set changes by a departure)
+            self._unserved_now = ((kk, uu), kk * V + vv, network.per_uav_counts(kk, vv, (K, V)),
+                                  self.mu_leave_slot[kk, uu].min(initial=network.NEVER))
+        (kk, uu), group, counts, _ = self._unserved_now
         if self.params.network.unserved_cost == "local" and kk.size:  # summed in MU order, as np.add.at would
-            cost = np.bincount(kk * V + vv, self._local_cost[kk, self.slot, uu], minlength=K * V).reshape(K, V)
+            cost = np.bincount(group, self._local_cost[kk, self.slot, uu], minlength=K * V).reshape(K, V)
         else:
             cost = np.zeros((K, V))
-        return network.per_uav_counts(kk, vv, (K, V)), cost
+        return counts.copy(), cost
 
     def _refresh_mus(self) -> None:
         """The mask, padded positions and padded tasks of the current slot from ``slot_mu`` (dynamic network)."""
@@ -622,6 +630,7 @@ class SimCore:
         self.slot, self._reset_done = state["slot"], state["reset_done"]
         if self._dynamic and self._reset_done:
             self._index_schedule()
+            self._unserved_now = None
 
 
 def _params_from_checkpoint(saved: dict[str, Any]) -> Params | None:

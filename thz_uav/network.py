@@ -205,6 +205,15 @@ def by_slot(slot_of, num_slots: int) -> list[tuple[np.ndarray, np.ndarray]]:
     return [divmod(order[bounds[n]:bounds[n + 1]], U) for n in range(num_slots)]
 
 
+def event_counts(shape, events) -> dict[str, np.ndarray]:
+    """Per-(scenario, UAV) counts ``[K, V]`` of several kinds of event in one pass: ``events`` maps each kind to its
+    events' (scenario, UAV) index arrays. The counts are views of one array (read them, do not write into them)."""
+    K, V = shape
+    keys = np.concatenate([k * V + v + i * (K * V) for i, (k, v) in enumerate(events.values())])
+    counts = np.bincount(keys, minlength=len(events) * K * V).reshape(len(events), K, V)
+    return dict(zip(events, counts))
+
+
 def per_uav_counts(cand_k, cand_v, shape) -> np.ndarray:
     """Number of events per (scenario, UAV) ``[K, V]`` (int) from the events' scenario and UAV indices."""
     K, V = shape

@@ -184,6 +184,7 @@ class SimCore:
         self.slot = 0
         self._reset_done = False
         self._dynamic = is_dynamic(self.params)
+        self._no_handover = np.full(self.shape, -1, dtype=np.int64)  # "handed over from nobody", copied per slot
         self._events = self._no_events()
         self._unserved_now = None  # the dynamic network's blocked MUs still present, cached (see _unserved)
 
@@ -285,7 +286,7 @@ class SimCore:
         K, V, M = self.shape
         zeros = np.zeros((K, V), dtype=np.int64)
         return {"arrivals": zeros, "departures": zeros, "handovers_in": zeros, "handovers_out": zeros, "blocked": zeros,
-                "arrived": np.zeros((K, V, M), dtype=bool), "handover_from": np.full((K, V, M), -1, dtype=np.int64)}
+                "arrived": np.zeros((K, V, M), dtype=bool), "handover_from": self._no_handover.copy()}
 
     def _reset_network(self) -> None:
         """Draw each scenario's arrivals, lifetimes, the newcomers' tasks and every MU path; admit the initial U.
@@ -369,6 +370,9 @@ class SimCore:
         checkpoint load): who arrives, whose lifetime ends (present or not), and what each MU's task would cost it
         computed locally, the cost of a blocked MU ``[K, N + 1, U_cap]``."""
         p, N = self.params, self.params.scenario.num_slots
+        K, cap = self.mu_arrive_slot.shape
+        self._first_mu = np.arange(K)[:, None, None] * cap  # flat index of each scenario's MU 0, for the padded views
+        self._tasks_by_slot = np.ascontiguousarray(self._tasks_bits.transpose(1, 0, 2))  # [N + 1, K, U_cap]
         self._arriving = network.by_slot(self.mu_arrive_slot, N)
         self._leaving = network.by_slot(self.mu_leave_slot, N)
         if p.network.unserved_cost == "local":
@@ -460,12 +464,11 @@ class SimCore:
         # Flat gathers along slot_mu. An empty slot (−1) lands on the last MU of the scenario before (or, in scenario
         # 0, of the last one): a padding MU that never arrives, at (0, 0) with no tasks, so it reads the zeros the
         # padded views want without a mask.
-        K, cap = self.mu_uav.shape
-        first = np.arange(K)[:, None, None] * cap
-        xy = np.take(self.mu_xy_m.reshape(K * cap, 2), first + self.slot_mu, axis=0)
+        flat = self._first_mu + self.slot_mu
+        xy = np.take(self.mu_xy_m.reshape(-1, 2), flat, axis=0)
         xy.flags.writeable = False
         self._mu_xy_padded = xy
-        self._tasks_now = np.take(self._tasks_bits, first * self._tasks_bits.shape[1] + self.slot * cap + self.slot_mu)
+        self._tasks_now = np.take(self._tasks_by_slot[self.slot], flat)
 
     # ------------------------------------------------------------------ padded views of the MUs
     def _gather(self, per_mu: np.ndarray) -> np.ndarray:

@@ -632,8 +632,23 @@ class SimCore:
         self._seed_entropy, self._episode = state["seed_entropy"], state["episode"]
         self.slot, self._reset_done = state["slot"], state["reset_done"]
         if self._dynamic and self._reset_done:
+            if (self.mu_arrive_slot[:, -1] != network.NEVER).any():  # written before the padding MU: add it
+                self._append_padding_mu()
             self._index_schedule()
             self._unserved_now = None
+
+    _PADDING_MU = {"mu_arrive_slot": network.NEVER, "mu_leave_slot": network.NEVER, "mu_home_uav": -1, "mu_uav": -1,
+                   "mu_slot": -1, "mu_blocked_by": -1, "mu_xy_m": 0.0, "_tasks_bits": 0.0, "_mu_path_m": 0.0}
+    """Each global MU array of the dynamic network and the value it holds for a padding MU."""
+
+    def _append_padding_mu(self) -> None:
+        """Give every scenario one more MU, a padding MU that never arrives (at the origin, with no tasks), as the
+        last: the padded views read empty slots from it (:meth:`_refresh_mus`)."""
+        for name, value in self._PADDING_MU.items():
+            a = getattr(self, name)
+            axis = 2 if name in ("_tasks_bits", "_mu_path_m") else 1  # [K, N + 1, U, ...] or [K, U, ...]
+            pad = np.full(a.shape[:axis] + (1,) + a.shape[axis + 1:], value, dtype=a.dtype)
+            setattr(self, name, np.concatenate([a, pad], axis=axis))
 
 
 def _params_from_checkpoint(saved: dict[str, Any]) -> Params | None:

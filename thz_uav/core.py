@@ -374,7 +374,7 @@ class SimCore:
         self._first_mu = np.arange(K)[:, None, None] * cap  # flat index of each scenario's MU 0, for the padded views
         self._tasks_by_slot = np.ascontiguousarray(self._tasks_bits.transpose(1, 0, 2))  # [N + 1, K, U_cap]
         self._arriving = network.by_slot(self.mu_arrive_slot, N)
-        self._leaving = network.by_slot(self.mu_leave_slot, N)
+        self._leaving = [k * cap + u for k, u in network.by_slot(self.mu_leave_slot, N)]
         if p.network.unserved_cost == "local":
             self._local_cost = computation.local_only_cost(p.objective.eta, self._tasks_bits, p.compute.cycles_per_bit_mu,
                                                            local_cpu_hz(p.objective.eta, p.compute), p.compute.capacitance_mu)
@@ -400,12 +400,14 @@ class SimCore:
         self.slot_mu = self.slot_mu.copy()  # earlier SlotResults hold the old one
         self.mu_xy_m = self._mu_path_m[:, n].copy()
 
-        kk, uu = self._leaving[n]  # departures: the MUs whose lifetime ends now, if present
-        vv = self.mu_uav[kk, uu]
+        mu = self._leaving[n]  # departures: the MUs whose lifetime ends now (flat indices), if present
+        vv = self.mu_uav.take(mu)
         present = vv >= 0
-        kk, uu, vv = kk[present], uu[present], vv[present]
-        self.slot_mu[kk, vv, self.mu_slot[kk, uu]] = -1
-        self.mu_uav[kk, uu] = self.mu_slot[kk, uu] = -1
+        mu, vv = mu[present], vv[present]
+        kk = mu // self.mu_uav.shape[1]
+        self.slot_mu[kk, vv, self.mu_slot.take(mu)] = -1
+        self.mu_uav.put(mu, -1)
+        self.mu_slot.put(mu, -1)
         happened = {"departures": (kk, vv)}  # per kind of event, its (scenario, UAV) indices: counted at the end
 
         if net.handover:  # to the nearest UAV past the margin, into its free slots (freed ones count next slot)
@@ -430,7 +432,7 @@ class SimCore:
         ka, ua, va = kk[ok], uu[ok], vv[ok]
         happened["arrivals"] = (ka, va)
         events["arrived"][ka, va, self.mu_slot[ka, ua]] = True
-        if not ok.all():
+        if ka.size < kk.size:
             no = ~ok
             self.mu_blocked_by[kk[no], uu[no]] = vv[no]
             happened["blocked"] = (kk[no], vv[no])

@@ -374,7 +374,7 @@ class SimCore:
         self._first_mu = np.arange(K)[:, None, None] * cap  # flat index of each scenario's MU 0, for the padded views
         self._tasks_by_slot = np.ascontiguousarray(self._tasks_bits.transpose(1, 0, 2))  # [N + 1, K, U_cap]
         self._arriving = network.by_slot(self.mu_arrive_slot, N)
-        self._leaving = network.by_slot(self.mu_leave_slot, N)
+        self._leaving = [k * cap + u for k, u in network.by_slot(self.mu_leave_slot, N)]
         if p.network.unserved_cost == "local":
             self._local_cost = computation.local_only_cost(p.objective.eta, self._tasks_bits, p.compute.cycles_per_bit_mu,
                                                            local_cpu_hz(p.objective.eta, p.compute), p.compute.capacitance_mu)
@@ -400,12 +400,14 @@ class SimCore:
         self.slot_mu = self.slot_mu.copy()  # earlier SlotResults hold the old one
         self.mu_xy_m = self._mu_path_m[:, n].copy()
 
-        kk, uu = self._leaving[n]  # departures: the MUs whose lifetime ends now, if present
-        vv = self.mu_uav[kk, uu]
+        mu = self._leaving[n]  # departures: the MUs whose lifetime ends now (flat indices), if present
+        vv = self.mu_uav.take(mu)
         present = vv >= 0
-        kk, uu, vv = kk[present], uu[present], vv[present]
-        self.slot_mu[kk, vv, self.mu_slot[kk, uu]] = -1
-        self.mu_uav[kk, uu] = self.mu_slot[kk, uu] = -1
+        mu, vv = mu[present], vv[present]
+        kk = mu // self.mu_uav.shape[1]
+        self.slot_mu[kk, vv, self.mu_slot.take(mu)] = -1
+        self.mu_uav.put(mu, -1)
+        self.mu_slot.put(mu, -1)
         happened = {"departures": (kk, vv)}  # per kind of event, its (scenario, UAV) indices: counted at the end
 
         if net.handover:  # to the nearest UAV past the margin, into its free slots (freed ones count next slot)
@@ -430,7 +432,7 @@ class SimCore:
         ka, ua, va = kk[ok], uu[ok], vv[ok]
         happened["arrivals"] = (ka, va)
         events["arrived"][ka, va, self.mu_slot[ka, ua]] = True
-        if not ok.all():
+        if ka.size < kk.size:
             no = ~ok
             self.mu_blocked_by[kk[no], uu[no]] = vv[no]
             happened["blocked"] = (kk[no], vv[no])
@@ -632,8 +634,23 @@ class SimCore:
         self._seed_entropy, self._episode = state["seed_entropy"], state["episode"]
         self.slot, self._reset_done = state["slot"], state["reset_done"]
         if self._dynamic and self._reset_done:
+            if (self.mu_arrive_slot[:, -1] != network.NEVER).any():  # written before the padding MU: add it
+                self._append_padding_mu()
             self._index_schedule()
             self._unserved_now = None
+
+    _PADDING_MU = {"mu_arrive_slot": network.NEVER, "mu_leave_slot": network.NEVER, "mu_home_uav": -1, "mu_uav": -1,
+                   "mu_slot": -1, "mu_blocked_by": -1, "mu_xy_m": 0.0, "_tasks_bits": 0.0, "_mu_path_m": 0.0}
+    """Each global MU array of the dynamic network and the value it holds for a padding MU."""
+
+    def _append_padding_mu(self) -> None:
+        """Give every scenario one more MU, a padding MU that never arrives (at the origin, with no tasks), as the
+        last: the padded views read empty slots from it (:meth:`_refresh_mus`)."""
+        for name, value in self._PADDING_MU.items():
+            a = getattr(self, name)
+            axis = 2 if name in ("_tasks_bits", "_mu_path_m") else 1  # [K, N + 1, U, ...] or [K, U, ...]
+            pad = np.full(a.shape[:axis] + (1,) + a.shape[axis + 1:], value, dtype=a.dtype)
+            setattr(self, name, np.concatenate([a, pad], axis=axis))
 
 
 def _params_from_checkpoint(saved: dict[str, Any]) -> Params | None:

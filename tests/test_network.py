@@ -120,16 +120,23 @@ def test_admit_first_come_first_served_into_the_lowest_free_slots():
     assert network.per_uav_counts([0, 0, 0], [1, 0, 1], (1, 2)).tolist() == [[1, 2]]
 
 
-def test_event_counts_by_hand():
-    counts = network.event_counts((2, 3), {"a": (np.array([0, 1, 1]), np.array([2, 0, 0])),
-                                           "b": (np.array([], dtype=np.int64), np.array([], dtype=np.int64)),
-                                           "c": (np.array([1]), np.array([2]))})
-    assert list(counts) == ["a", "b", "c"]
-    assert counts["a"].tolist() == [[0, 0, 1], [2, 0, 0]]
-    assert counts["b"].tolist() == [[0, 0, 0], [0, 0, 0]]
-    assert counts["c"].tolist() == [[0, 0, 0], [0, 0, 1]]
-    for kind, (k, v) in {"a": ([0, 1, 1], [2, 0, 0]), "c": ([1], [2])}.items():
-        np.testing.assert_array_equal(counts[kind], network.per_uav_counts(k, v, (2, 3)))
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2**31), count=st.sampled_from([1, 2, 3, 5, 8, 40, 64, 65, 200]),
+       free_fraction=st.sampled_from([0.0, 0.1, 0.5, 1.0]))
+def test_admit_matches_first_come_first_served_one_by_one(seed, count, free_fraction):
+    """Every path of admit (one candidate per UAV, a few sharing UAVs, many) against the rule taken literally."""
+    rng = np.random.default_rng(seed)
+    free = rng.random((4, 3, 6)) < free_fraction
+    k, v = rng.integers(4, size=count), rng.integers(3, size=count)
+    accepted, slot = network.admit(free, k, v)
+    left = free.copy()
+    for i in range(count):
+        open_slots = np.flatnonzero(left[k[i], v[i]])
+        assert accepted[i] == (open_slots.size > 0)
+        assert slot[i] == (open_slots[0] if open_slots.size else -1)
+        if open_slots.size:
+            left[k[i], v[i], open_slots[0]] = False
 
 
 # --------------------------------------------------------------------------- the core under churn

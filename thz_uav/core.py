@@ -408,7 +408,7 @@ class SimCore:
         self.slot_mu[kk, vv, self.mu_slot.take(mu)] = -1
         self.mu_uav.put(mu, -1)
         self.mu_slot.put(mu, -1)
-        happened = {"departures": (kk, vv)}  # per kind of event, its (scenario, UAV) indices: counted at the end
+        events["departures"] = network.per_uav_counts(kk, vv, (K, V))
 
         if net.handover:  # to the nearest UAV past the margin, into its free slots (freed ones count next slot)
             target = network.handover_targets(network.horizontal_distance_m(self.mu_xy_m, self.uav_xy_m),
@@ -421,7 +421,8 @@ class SimCore:
             self.slot_mu[kk, tv, slots] = uu
             self.mu_uav[kk, uu], self.mu_slot[kk, uu] = tv, slots
             events["handover_from"][kk, tv, slots] = old_v
-            happened.update(handovers_in=(kk, tv), handovers_out=(kk, old_v))
+            events["handovers_in"] = (events["handover_from"] >= 0).sum(axis=-1)
+            events["handovers_out"] = network.per_uav_counts(kk, old_v, (K, V))
 
         kk, uu = self._arriving[n]  # arrivals, after the handovers of present MUs
         if s.association == "cluster":
@@ -430,14 +431,13 @@ class SimCore:
             vv = np.argmin(self._distance_to_uavs_m(kk, uu), axis=-1) if kk.size else np.zeros(0, dtype=np.int64)
         ok = self._admit(kk, uu, vv)
         ka, ua, va = kk[ok], uu[ok], vv[ok]
-        happened["arrivals"] = (ka, va)
         events["arrived"][ka, va, self.mu_slot[ka, ua]] = True
+        events["arrivals"] = events["arrived"].sum(axis=-1)
         if ka.size < kk.size:
             no = ~ok
             self.mu_blocked_by[kk[no], uu[no]] = vv[no]
-            happened["blocked"] = (kk[no], vv[no])
+            events["blocked"] = network.per_uav_counts(kk[no], vv[no], (K, V))
             self._unserved_now = None  # someone new to price
-        events.update(network.event_counts((K, V), happened))
         self._events = events
         self._refresh_mus()
 

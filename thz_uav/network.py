@@ -165,9 +165,14 @@ def admit(free, cand_k, cand_v) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros(0, dtype=bool), np.zeros(0, dtype=np.int64)
     K, V, M = free.shape
     group = cand_k * V + cand_v
-    if count <= _PAIRWISE_MAX:  # the usual handful per slot: each one's rank among its UAV's candidates directly
-        rank = ((group[:, None] == group[None, :]) & _EARLIER[:count, :count]).sum(axis=-1)
-        return _nth_free(free.reshape(K * V, M)[group], rank)
+    if count <= _PAIRWISE_MAX:  # the usual handful per slot
+        rows = free.reshape(K * V, M)[group]
+        if len(set(group.tolist())) == count:  # one candidate per UAV: its lowest free slot, if any
+            slot = rows.argmax(axis=-1)
+            ok = rows[np.arange(count), slot]
+            return ok, np.where(ok, slot, -1)
+        rank = ((group[:, None] == group[None, :]) & _EARLIER[:count, :count]).sum(axis=-1)  # among its UAV's
+        return _nth_free(rows, rank)
     order = np.argsort(group, kind="stable")  # by UAV, priority kept within a UAV
     sorted_group = group[order]
     rank = np.arange(count) - np.searchsorted(sorted_group, sorted_group, side="left")
@@ -203,15 +208,6 @@ def by_slot(slot_of, num_slots: int) -> list[tuple[np.ndarray, np.ndarray]]:
     bounds = np.searchsorted(flat[order], np.arange(num_slots + 1))
     U = np.asarray(slot_of).shape[1]
     return [divmod(order[bounds[n]:bounds[n + 1]], U) for n in range(num_slots)]
-
-
-def event_counts(shape, events) -> dict[str, np.ndarray]:
-    """Per-(scenario, UAV) counts ``[K, V]`` of several kinds of event in one pass: ``events`` maps each kind to its
-    events' (scenario, UAV) index arrays. The counts are views of one array (read them, do not write into them)."""
-    K, V = shape
-    keys = np.concatenate([k * V + v + i * (K * V) for i, (k, v) in enumerate(events.values())])
-    counts = np.bincount(keys, minlength=len(events) * K * V).reshape(len(events), K, V)
-    return dict(zip(events, counts))
 
 
 def per_uav_counts(cand_k, cand_v, shape) -> np.ndarray:

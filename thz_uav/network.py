@@ -68,14 +68,20 @@ def reflect_m(x_m, side_m) -> tuple[np.ndarray, np.ndarray]:
     """Fold coordinates back into [0, side] by reflection at the walls; return (folded, flipped), flipped
     True where an odd number of reflections reversed the direction of travel along that axis."""
     x = np.asarray(x_m, dtype=np.float64)
-    period = 2.0 * side_m
-    folded, flipped = x.copy(), np.zeros(x.shape, dtype=bool)
+    folded = x.copy()
+    return folded, _fold(folded, side_m)
+
+
+def _fold(x, side_m) -> np.ndarray:
+    """:func:`reflect_m` in place on the float64 array x; returns ``flipped``."""
+    flipped = np.zeros(x.shape, dtype=bool)
     out = (x < 0.0) | (x > side_m)
     if out.any():  # most coordinates lie inside: fold only the others
+        period = 2.0 * side_m
         y = np.mod(x[out], period)
         flipped[out] = y > side_m
-        folded[out] = np.where(y > side_m, period - y, y)
-    return folded, flipped
+        x[out] = np.where(y > side_m, period - y, y)
+    return flipped
 
 
 def gauss_markov_draws(rng: np.random.Generator, num_mus: int, num_slots: int) -> tuple[np.ndarray, np.ndarray]:
@@ -85,17 +91,16 @@ def gauss_markov_draws(rng: np.random.Generator, num_mus: int, num_slots: int) -
 
 
 def ar1(first, drift, noise, memory: float) -> np.ndarray:
-    """The AR(1) recursion ``y(0) = first``, ``y(n) = memory · y(n − 1) + drift + noise(n)`` along axis 0,
-    without a Python loop. first ``[...]``, drift scalar or ``[...]``, noise ``[N + 1, ...]`` (noise(0) unused);
-    returns ``[N + 1, ...]``."""
-    from scipy.signal import lfilter
-
-    first = np.asarray(first, dtype=np.float64)
-    inputs = np.asarray(drift, dtype=np.float64) + np.asarray(noise, dtype=np.float64)[1:]
-    if inputs.shape[0] == 0:
-        return first[None].copy()
-    rest, _ = lfilter([1.0], [1.0, -memory], inputs, axis=0, zi=(memory * first)[None])
-    return np.concatenate([first[None], rest], axis=0)
+    """The AR(1) recursion ``y(0) = first``, ``y(n) = memory · y(n − 1) + drift + noise(n)`` along axis 0.
+    first ``[...]``, drift scalar or ``[...]``, noise ``[N + 1, ...]`` (noise(0) unused); returns ``[N + 1, ...]``.
+    One vectorised step per slot (faster than a filter for the few hundred slots of an episode)."""
+    noise = np.asarray(noise, dtype=np.float64)
+    y = np.empty(noise.shape)
+    y[0] = first
+    np.add(drift, noise[1:], out=y[1:])  # the inputs drift + noise(n), then the recursion over them in place
+    for n in range(1, y.shape[0]):
+        y[n] += memory * y[n - 1]
+    return y
 
 
 def gauss_markov_path_m(start_xy_m, arrive_slot, mean_heading_rad, noise, slot_s: float, area_side_m: float,
@@ -113,7 +118,7 @@ def gauss_markov_path_m(start_xy_m, arrive_slot, mean_heading_rad, noise, slot_s
     noise is symmetric).
 
     start_xy_m ``[..., 2]``, arrive_slot and mean_heading_rad ``[...]``, noise ``[N + 1, 2, ...]`` (any batch
-    shape, e.g. scenarios × MUs). Vectorised over slots (no Python loop).
+    shape, e.g. scenarios × MUs). Vectorised over MUs; the speed and heading recursions take one step per slot.
     """
     start = np.asarray(start_xy_m, dtype=np.float64)
     noise = np.asarray(noise, dtype=np.float64)
@@ -124,9 +129,14 @@ def gauss_markov_path_m(start_xy_m, arrive_slot, mean_heading_rad, noise, slot_s
     heading = ar1(mean_heading, (1 - memory) * mean_heading, scale * heading_std_rad * noise[:, 1], memory)
     slots = np.arange(1, noise.shape[0]).reshape((-1,) + (1,) * start[..., 0].ndim)
     step = np.where(slots > np.asarray(arrive_slot), np.maximum(speed[:-1], 0.0) * slot_s, 0.0)  # [N, ...]
-    moves = np.stack([step * np.cos(heading[:-1]), step * np.sin(heading[:-1])], axis=-1)
-    free = np.concatenate([start[None], start + np.cumsum(moves, axis=0)], axis=0)
-    return reflect_m(free, area_side_m)[0]
+    path = np.empty(noise.shape[:1] + start.shape)  # the free path, then folded into the area in place
+    path[0] = start
+    for axis, trig in enumerate((np.cos, np.sin)):
+        moves = trig(heading[:-1])
+        moves *= step
+        np.add(start[..., axis], np.cumsum(moves, axis=0, out=moves), out=path[1:, ..., axis])
+    _fold(path, area_side_m)
+    return path
 
 
 # ---------------------------------------------------------------------------------------------

@@ -91,17 +91,32 @@ CHURN_ONLY = ["network.handover=false", "scenario.association=cluster"]
 the same geometry as :data:`CHURN_OFF`, so that the difference is the churn alone."""
 
 
-def bench_churn(num_scenarios: int = 8, num_slots: int = 300, seed: int = 0, block: int = 10) -> dict[str, dict]:
+def bench_churn(num_scenarios: int = 8, num_slots: int = 300, seed: int = 0, block: int = 10,
+                resets: int = 9) -> dict[str, dict]:
     """The slot cost of the dynamic network, K scenarios each, measured interleaved: ``off`` (:data:`CHURN_OFF`),
     ``churn`` (:data:`CHURN_ONLY`) and ``full`` (the ``dynamic`` preset: also nearest association and
-    handover, a different geometry, whose P1.1 instances differ too). Ratios are against ``off``."""
+    handover, a different geometry, whose P1.1 instances differ too). Ratios are against ``off``.
+
+    Besides the slot (the median per slot, without the episode resets), the median of ``resets`` resets, taken in
+    turn (``reset_ms``: the episode's draws, and the MU paths under churn), and the slot cost with the reset
+    shared over the episode's N slots (``ms_per_slot_episode``, ``ratio_episode``)."""
     rng = np.random.default_rng(seed)
     setups = {"off": CHURN_OFF, "churn": CHURN_ONLY, "full": []}
     cores = [SimCore(load_params("dynamic", overrides), num_scenarios) for overrides in setups.values()]
     results = dict(zip(setups, _interleaved(cores, [_random_actions(core, rng) for core in cores], num_slots, block, seed)))
+    times = {name: [] for name in setups}
+    for _ in range(resets):
+        for name, core in zip(setups, cores):
+            t0 = time.perf_counter()
+            core.reset()
+            times[name].append(time.perf_counter() - t0)
+    for (name, r), core in zip(results.items(), cores):
+        r["reset_ms"] = 1e3 * float(np.median(times[name]))
+        r["ms_per_slot_episode"] = r["ms_per_slot"] + r["reset_ms"] / core.params.scenario.num_slots
     for r in results.values():
         r["ratio"] = r["ms_per_slot"] / results["off"]["ms_per_slot"]
         r["ratio_obs"] = r["ms_per_slot_obs"] / results["off"]["ms_per_slot_obs"]
+        r["ratio_episode"] = r["ms_per_slot_episode"] / results["off"]["ms_per_slot_episode"]
     return results
 
 
@@ -133,9 +148,10 @@ def main(argv=None) -> None:
     churn = bench_churn(8, args.slots)
     print("Dynamic network, K = 8: the dynamic preset with its network off, with churn only (arrivals, departures,")
     print("Gauss–Markov; cluster association as off), and in full (+ nearest association and handover)")
+    print(f"  {'':<6} {'ms/slot':>8} {'vs off':>7} {'+obs':>8} {'vs off':>7} {'reset ms':>9} {'+reset/N':>9} {'vs off':>7}")
     for name, r in churn.items():
-        print(f"  {name:<6} {r['ms_per_slot']:8.3f} ms/slot  {r['ratio']:5.2f}x   {r['ms_per_slot_obs']:8.3f} with observations  "
-              f"{r['ratio_obs']:5.2f}x")
+        print(f"  {name:<6} {r['ms_per_slot']:8.3f} {r['ratio']:6.2f}x {r['ms_per_slot_obs']:8.3f} {r['ratio_obs']:6.2f}x "
+              f"{r['reset_ms']:9.2f} {r['ms_per_slot_episode']:9.3f} {r['ratio_episode']:6.2f}x")
     print()
     from p11_bench import bench_p11, print_p11  # noqa: E402  (same folder)
 

@@ -23,6 +23,9 @@ def test_churn_bench_compares_the_dynamic_preset_with_its_network_off():
     r = bench_churn(num_scenarios=2, num_slots=4, block=2)
     assert list(r) == ["off", "churn", "full"] and r["off"]["ratio"] == 1.0
     assert r["full"]["K"] == 2 and r["full"]["ratio"] == pytest.approx(r["full"]["ms_per_slot"] / r["off"]["ms_per_slot"])
+    for x in r.values():  # the reset shared over the preset's 100 slots
+        assert x["reset_ms"] > 0 and x["ms_per_slot_episode"] == pytest.approx(x["ms_per_slot"] + x["reset_ms"] / 100)
+    assert r["churn"]["ratio_episode"] == pytest.approx(r["churn"]["ms_per_slot_episode"] / r["off"]["ms_per_slot_episode"])
 
 
 @pytest.mark.parametrize("delay_model", ["sequential", "parallel"])

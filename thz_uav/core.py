@@ -367,17 +367,13 @@ class SimCore:
 
     def _index_schedule(self) -> None:
         """The episode's action-independent schedule by slot, derived from the drawn arrays (after a reset or a
-        checkpoint load): who arrives, whose lifetime ends (present or not), and what each MU's task would cost it
-        computed locally, the cost of a blocked MU ``[K, N + 1, U_cap]``."""
-        p, N = self.params, self.params.scenario.num_slots
+        checkpoint load): who arrives and whose lifetime ends (present or not), and the tasks slot by slot."""
+        N = self.params.scenario.num_slots
         K, cap = self.mu_arrive_slot.shape
         self._first_mu = np.arange(K)[:, None, None] * cap  # flat index of each scenario's MU 0, for the padded views
         self._tasks_by_slot = np.ascontiguousarray(self._tasks_bits.transpose(1, 0, 2))  # [N + 1, K, U_cap]
         self._arriving = network.by_slot(self.mu_arrive_slot, N)
         self._leaving = [k * cap + u for k, u in network.by_slot(self.mu_leave_slot, N)]
-        if p.network.unserved_cost == "local":
-            self._local_cost = computation.local_only_cost(p.objective.eta, self._tasks_bits, p.compute.cycles_per_bit_mu,
-                                                           local_cpu_hz(p.objective.eta, p.compute), p.compute.capacitance_mu)
 
     def _distance_to_uavs_m(self, kk: np.ndarray, uu: np.ndarray) -> np.ndarray:
         """Horizontal distances ``[C, V]`` in m from MUs (kk, uu) to every UAV of their scenario."""
@@ -447,18 +443,21 @@ class SimCore:
         K, V, _ = self.shape
         if not self._dynamic:
             return np.zeros((K, V), dtype=np.int64), np.zeros((K, V))
-        if self._unserved_now is None or self._unserved_now[3] <= self.slot:  # the set changed: find it again
+        p = self.params
+        if self._unserved_now is None or self._unserved_now[2] <= self.slot:  # the set changed: find it again
             kk, uu = np.nonzero((self.mu_blocked_by >= 0) & (self.mu_leave_slot > self.slot))
             vv = self.mu_blocked_by[kk, uu]
-            # (who, their refusing UAV's flat index, how many per UAV, the first slot the set changes by a departure)
-            self._unserved_now = ((kk, uu), kk * V + vv, network.per_uav_counts(kk, vv, (K, V)),
-                                  self.mu_leave_slot[kk, uu].min(initial=network.NEVER))
-        (kk, uu), group, counts, _ = self._unserved_now
-        if self.params.network.unserved_cost == "local" and kk.size:  # summed in MU order, as np.add.at would
-            cost = np.bincount(group, self._local_cost[kk, self.slot, uu], minlength=K * V).reshape(K, V)
-        else:
-            cost = np.zeros((K, V))
-        return counts.copy(), cost
+            # (their refusing UAV's flat index, how many per UAV, the first slot the set changes by a departure, and
+            # what each one's tasks cost it computed locally, in every slot [C, N + 1])
+            cost = (computation.local_only_cost(p.objective.eta, self._tasks_bits[kk, :, uu], p.compute.cycles_per_bit_mu,
+                                                local_cpu_hz(p.objective.eta, p.compute), p.compute.capacitance_mu)
+                    if p.network.unserved_cost == "local" else None)
+            self._unserved_now = (kk * V + vv, network.per_uav_counts(kk, vv, (K, V)),
+                                  self.mu_leave_slot[kk, uu].min(initial=network.NEVER), cost)
+        group, counts, _, cost = self._unserved_now
+        if cost is not None and group.size:  # summed in MU order, as np.add.at would
+            return counts.copy(), np.bincount(group, cost[:, self.slot], minlength=K * V).reshape(K, V)
+        return counts.copy(), np.zeros((K, V))
 
     def _refresh_mus(self) -> None:
         """The mask, padded positions and padded tasks of the current slot from ``slot_mu`` (dynamic network)."""

@@ -1,7 +1,7 @@
 """Simulator benchmark: slot throughput for K = 1, 8, 64, the dynamic network's cost, and the exact P1.1
 solver against CVXPY.
 
-    python benchmarks/sim.py [--slots 300] [--instances 200] [--cvxpy-slots 20]
+    python benchmarks/sim.py [--slots 300] [--instances 200] [--cvxpy-slots 20] [--only throughput|churn|p11]
 
 Everything is measured side by side in one run on the paper preset and printed as tables: the slot
 throughput under the sequential delay model (the default) and under the parallel one (exact P1.1 for
@@ -128,36 +128,43 @@ def print_throughput(results: list[dict[str, float]]) -> None:
               f"{r['scenario_slots_per_s_obs']:>10.0f} {r['scenario_slots_per_s'] / base:>7.1f}x")
 
 
-def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--slots", type=int, default=300, help="slots timed per K")
-    parser.add_argument("--instances", type=int, default=200, help="random P1.1 instances for the solver comparison")
-    parser.add_argument("--cvxpy-slots", type=int, default=20, help="slots timed with CVXPY P1.1 (parallel model, K = 8)")
-    args = parser.parse_args(argv)
-
-    s = load_params("paper").scenario
-    print(f"Slot throughput, paper preset (V = {s.num_uavs}, U = {s.num_mus}, M = {s.max_mus_per_uav}), random actions")
-    print_throughput(bench_throughput((1, 8, 64), args.slots))
-    print()
-    parallel = ["compute.delay_model=parallel"]
-    print("Slot throughput, parallel delay model, exact P1.1")
-    print_throughput(bench_throughput((1, 8, 64), args.slots, overrides=parallel))
-    slow = bench_throughput((8,), args.cvxpy_slots, block=2, overrides=parallel + ["compute.p11_solver=cvxpy"])[0]
-    print(f"   8 {slow['ms_per_slot']:>9.3f}   (CVXPY P1.1, {args.cvxpy_slots} slots)")
-    print()
-    churn = bench_churn(8, args.slots)
+def print_churn(churn: dict[str, dict]) -> None:
     print("Dynamic network, K = 8: the dynamic preset with its network off, with churn only (arrivals, departures,")
     print("Gauss–Markov; cluster association as off), and in full (+ nearest association and handover)")
     print(f"  {'':<6} {'ms/slot':>8} {'vs off':>7} {'+obs':>8} {'vs off':>7} {'reset ms':>9} {'+reset/N':>9} {'vs off':>7}")
     for name, r in churn.items():
         print(f"  {name:<6} {r['ms_per_slot']:8.3f} {r['ratio']:6.2f}x {r['ms_per_slot_obs']:8.3f} {r['ratio_obs']:6.2f}x "
               f"{r['reset_ms']:9.2f} {r['ms_per_slot_episode']:9.3f} {r['ratio_episode']:6.2f}x")
-    print()
-    from p11_bench import bench_p11, print_p11  # noqa: E402  (same folder)
 
-    print_p11(bench_p11(num_instances=args.instances))
-    print()
-    print_p11(bench_p11(num_instances=args.instances, delay_model="parallel"))
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--slots", type=int, default=300, help="slots timed per K")
+    parser.add_argument("--instances", type=int, default=200, help="random P1.1 instances for the solver comparison")
+    parser.add_argument("--cvxpy-slots", type=int, default=20, help="slots timed with CVXPY P1.1 (parallel model, K = 8)")
+    parser.add_argument("--only", choices=["throughput", "churn", "p11"], help="one part of the benchmark")
+    args = parser.parse_args(argv)
+
+    if args.only in (None, "throughput"):
+        s = load_params("paper").scenario
+        print(f"Slot throughput, paper preset (V = {s.num_uavs}, U = {s.num_mus}, M = {s.max_mus_per_uav}), random actions")
+        print_throughput(bench_throughput((1, 8, 64), args.slots))
+        print()
+        parallel = ["compute.delay_model=parallel"]
+        print("Slot throughput, parallel delay model, exact P1.1")
+        print_throughput(bench_throughput((1, 8, 64), args.slots, overrides=parallel))
+        slow = bench_throughput((8,), args.cvxpy_slots, block=2, overrides=parallel + ["compute.p11_solver=cvxpy"])[0]
+        print(f"   8 {slow['ms_per_slot']:>9.3f}   (CVXPY P1.1, {args.cvxpy_slots} slots)")
+        print()
+    if args.only in (None, "churn"):
+        print_churn(bench_churn(8, args.slots))
+        print()
+    if args.only in (None, "p11"):
+        from p11_bench import bench_p11, print_p11  # noqa: E402  (same folder)
+
+        print_p11(bench_p11(num_instances=args.instances))
+        print()
+        print_p11(bench_p11(num_instances=args.instances, delay_model="parallel"))
 
 
 if __name__ == "__main__":

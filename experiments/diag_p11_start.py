@@ -1,5 +1,9 @@
 """A prototype, not the solver: P1.1's multiplier start from a model accurate at every ρ (issue 11, session 7).
 
+Superseded in session 8: the solver's start (``thz_uav.p11.sequential._kkt_start``) now takes these model steps
+itself (one cubic step, one σ-step, a second where the first moved σ by more than 10 %), so run against today's
+solver this adds its steps to those; ``experiments/ab_p11.py`` compares two versions of the solver instead.
+
     python experiments/diag_p11_start.py SIGMA_STEPS CUBIC_STEPS     # e.g. 2 2
 
 The solver's start (``thz_uav.p11.sequential._kkt_start``) is exact for the linear model of the roots plus one

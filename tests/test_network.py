@@ -269,7 +269,8 @@ def test_handover_in_the_core_by_hand():
     assert r.handovers_in[0].tolist() == [0, 1] and r.handovers_out[0].tolist() == [1, 0]
 
 
-def test_checkpoint_mid_episode_continues_bit_identically():
+def assert_resumes_identically(edit=lambda state: state):
+    """Three slots, a checkpoint, three more; a fresh core loaded from ``edit(checkpoint)`` repeats those three."""
     params = dynamic_params()
     core = SimCore(params, num_scenarios=2)
     core.reset(seed=3)
@@ -279,39 +280,31 @@ def test_checkpoint_mid_episode_continues_bit_identically():
     state, rng_state = core.state_dict(), rng.bit_generator.state
     first = [core.step(random_moves(core, rng)) for _ in range(3)]
     other = SimCore(params, num_scenarios=2)
-    other.load_state_dict(state)
+    other.load_state_dict(edit(state))
     rng.bit_generator.state = rng_state
     second = [other.step(random_moves(other, rng)) for _ in range(3)]
     for x, y in zip(first, second):
         for name, value in vars(x).items():
             if isinstance(value, np.ndarray):
                 np.testing.assert_array_equal(value, getattr(y, name), err_msg=name)
+
+
+def test_checkpoint_mid_episode_continues_bit_identically():
+    assert_resumes_identically()
 
 
 def test_a_dynamic_checkpoint_without_the_padding_mu_continues_identically():
     """Checkpoints written before the padding MU at the end of each scenario (which the padded views read for
     empty slots) get one on loading, and continue as they would have."""
-    params = dynamic_params()
-    core = SimCore(params, num_scenarios=2)
-    core.reset(seed=3)
-    rng = np.random.default_rng(0)
-    for _ in range(3):
-        core.step(random_moves(core, rng))
-    state, rng_state = core.state_dict(), rng.bit_generator.state
-    first = [core.step(random_moves(core, rng)) for _ in range(3)]
-    old = dict(state)
-    for name in SimCore._PADDING_MU:
-        axis = 2 if name in ("_tasks_bits", "_mu_path_m") else 1
-        old[name] = np.delete(state[name], -1, axis=axis)  # as the previous version wrote them
-    assert (old["mu_arrive_slot"][:, -1] != network.NEVER).any()  # its last MU is a real one
-    other = SimCore(params, num_scenarios=2)
-    other.load_state_dict(old)
-    rng.bit_generator.state = rng_state
-    second = [other.step(random_moves(other, rng)) for _ in range(3)]
-    for x, y in zip(first, second):
-        for name, value in vars(x).items():
-            if isinstance(value, np.ndarray):
-                np.testing.assert_array_equal(value, getattr(y, name), err_msg=name)
+    def as_before(state):
+        old = dict(state)
+        for name in SimCore._PADDING_MU:
+            axis = 2 if name in ("_tasks_bits", "_mu_path_m") else 1
+            old[name] = np.delete(state[name], -1, axis=axis)  # as the previous version wrote them
+        assert (old["mu_arrive_slot"][:, -1] != network.NEVER).any()  # its last MU is a real one
+        return old
+
+    assert_resumes_identically(as_before)
 
 
 # --------------------------------------------------------------------------- the static model is untouched

@@ -372,7 +372,8 @@ def test_extends_loop_is_refused(tmp_path):
 
 # --------------------------------------------------------------------------- the envs under churn
 
-def test_gymnasium_and_sb3_checkers_pass_under_churn():
+@pytest.mark.parametrize("extra", [[], ["observation.mu_count=true"]])
+def test_gymnasium_and_sb3_checkers_pass_under_churn(extra):
     from gymnasium.utils.env_checker import check_env as gym_check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -380,8 +381,8 @@ def test_gymnasium_and_sb3_checkers_pass_under_churn():
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        gym_check_env(MecUavEnv(params=dynamic_params()), skip_render_check=True)
-        sb3_check_env(MecUavEnv(params=dynamic_params()), warn=True)
+        gym_check_env(MecUavEnv(params=dynamic_params(*extra)), skip_render_check=True)
+        sb3_check_env(MecUavEnv(params=dynamic_params(*extra)), warn=True)
 
 
 def test_pettingzoo_api_and_seed_tests_pass_under_churn():

@@ -77,6 +77,11 @@ def test_observation_features_hand_checked():
     core.step(PhysicalActions(*(np.zeros(core.shape),) * 4, move_m=moves))
     np.testing.assert_allclose(views.observe(core)["uav"][0, 0, 9:], [0.5, 0.0], atol=1e-7)
     assert views.uav_feature_size(small_params("observation.motion=false")) == 7
+    counted = SimCore(small_params("observation.mu_count=true"), 1)
+    counted.reset(seed=1)
+    feats = views.observe(counted)["uav"]
+    assert views.uav_feature_size(counted.params) == feats.shape[-1] == views.uav_feature_size(p) + 1
+    np.testing.assert_allclose(feats[0, :, -1], counted.mu_mask[0].sum(-1) / counted.shape[2], atol=1e-7)
     v = 1
     j = int(np.flatnonzero(core.mu_mask[0, v])[0])
     u = core.slot_mu[0, v, j]

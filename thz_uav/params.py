@@ -211,6 +211,10 @@ class ObservationParams:
     features (ours; the paper's observation has neither, and under ``uav.accel_max_mps2`` the velocity is
     part of the state)."""
 
+    mu_count: bool = False
+    """Add the number of the UAV's MUs over M to the ``uav`` features (ours). The set encoder's masked-mean
+    context cannot count its MUs otherwise, and the cost-optimal α depends on that count (the UAV's CPU per MU)."""
+
 
 @dataclass(frozen=True)
 class ActionParams:

@@ -28,8 +28,8 @@ Observation of every agent for UAV v (``gymnasium.spaces.Dict``, float32):
 key         shape             content
 ==========  ================  ==============================================================
 ``uav``     (2 + 2(V−1) + 1    own position 2·l_v/area − 1; others' (l_w − l_v)/area; n / N; with
-            [+ 4],)           ``observation.motion`` (default) also its MUs' centroid (c_v − l_v)/area and
-                              its last velocity v/V_max
+            [+ 4] [+ 1],)     ``observation.motion`` (default) also its MUs' centroid (c_v − l_v)/area and
+                              its last velocity v/V_max; with ``observation.mu_count`` its MUs' number / M
 ``mus``     (M, 5)            per MU: (l_u − l_v)/area (2), d/area, D_pre/D_max, C_min/C_u^max
 ``mu_mask`` (M,)              1 for a present MU, 0 for a padded slot (its ``mus`` row is 0)
 ==========  ================  ==============================================================
@@ -153,7 +153,8 @@ def encodings(resources: Sequence[str], params: Params, learned: bool = True) ->
 
 
 def uav_feature_size(params: Params) -> int:
-    return 2 + 2 * (params.scenario.num_uavs - 1) + 1 + (4 if params.observation.motion else 0)
+    o = params.observation
+    return 2 + 2 * (params.scenario.num_uavs - 1) + 1 + (4 if o.motion else 0) + (1 if o.mu_count else 0)
 
 
 def observation_space(params: Params) -> spaces.Dict:
@@ -196,6 +197,8 @@ def observe(core: SimCore) -> dict[str, np.ndarray]:
         count = np.maximum(mask.sum(axis=-1), 1)[..., None]
         parts.append(np.where(mask[..., None], rel_mu, 0.0).sum(axis=2) / count)  # centroid of its MUs, relative
         parts.append(core.uav_velocity_mps / p.uav.speed_max_mps)
+    if p.observation.mu_count:
+        parts.append(mask.sum(axis=-1, keepdims=True) / M)
     uav_feat = np.concatenate(parts, axis=-1)
     dist = channel.distance_m(uav_xy[:, :, None, :], mu_xy, s.altitude_m) / area
     task = core.task_bits / s.task_bits_max

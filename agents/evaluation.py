@@ -203,14 +203,20 @@ def load_run(run_dir: str | Path, overrides: Sequence[str] = ()):
     return cfg, agents
 
 
-BASELINES = ("fairness_all", "fairness_all_orbit", "random", "optimization", "optimization_hover")
+BASELINES = ("fairness_all", "fairness_all_orbit", "random", "optimization", "optimization_orbit",
+             "optimization_hover")
 """Non-learning methods: Fairness_All (hovering at the centroid, the paper's) and flown on the economical
-orbit; random allocation; the optimisation reference flying the orbit (the yardstick) and hovering."""
+orbit; random allocation; the optimisation reference with its optimised flight (the yardstick), on the fixed
+economical orbit (the former yardstick) and hovering."""
+
+OPTIMIZATION_TRAJECTORIES = {"optimization": "optimized", "optimization_orbit": "orbit",
+                             "optimization_hover": "centroid"}
+"""The optimisation reference's methods and their trajectories (:class:`thz_uav.reference.OptimizationReference`)."""
 
 
-def optimization_agents(params: Params, trajectory: str = "orbit"):
-    """Agents of the optimisation reference (:mod:`thz_uav.reference`) for :func:`run_episodes` (``orbit``:
-    the flying reference; ``centroid``: the hovering one)."""
+def optimization_agents(params: Params, trajectory: str = "optimized"):
+    """Agents of the optimisation reference (:mod:`thz_uav.reference`) for :func:`run_episodes` (``optimized``:
+    the flight searched against the episode cost; ``orbit``: the fixed economical orbit; ``centroid``: hovering)."""
     from thz_uav.reference import OptimizationReference
 
     return [(views.RESOURCES, fixed_predict(OptimizationReference(params, trajectory=trajectory)))]
@@ -220,8 +226,8 @@ def baseline_agents(name: str, params: Params, seed: int = 0):
     """Agents of a non-learning method of :data:`BASELINES`."""
     from thz_uav.baselines import fairness_all_orbit, random_allocation
 
-    if name in ("optimization", "optimization_hover"):
-        return optimization_agents(params, trajectory="orbit" if name == "optimization" else "centroid")
+    if name in OPTIMIZATION_TRAJECTORIES:
+        return optimization_agents(params, trajectory=OPTIMIZATION_TRAJECTORIES[name])
     if name == "fairness_all":
         return [(views.RESOURCES, fixed_predict(fairness_all(params)))]
     if name == "fairness_all_orbit":

@@ -125,3 +125,27 @@ def fairness_all_orbit(params: Params, resources: Sequence[str] = RESOURCES) -> 
 def random_allocation(params: Params, resources: Sequence[str] = RESOURCES, seed: int | None = 0) -> BaselinePolicy:
     """Random allocation (the paper's rate comparison): random shares, powers and α; centroid trajectory."""
     return BaselinePolicy(params, resources, allocation="random", alpha=None, trajectory="centroid", seed=seed)
+
+
+class FlightPolicy:
+    """The ``move`` of any flight planner (:class:`thz_uav.trajectory.FixedFlight`, or one of your own with
+    ``move_m(slot, uav_xy_m, mu_xy_m, mask) -> (move_m, new_xy_m)``) as a fixed policy in the linear encoding.
+
+    Reads the UAV's position, the slot and its MUs from the raw observation rows (as the reference does)."""
+
+    def __init__(self, params: Params, planner):
+        self.params, self.planner = params, planner
+        self.resources = ("move",)
+
+    def predict(self, obs: Mapping[str, np.ndarray], state=None, episode_start=None, deterministic: bool = True):
+        from thz_uav.views import UAV_OWN_XY, uav_slot_column
+
+        s = self.params.scenario
+        area, step_m = s.area_side_m, self.params.uav.speed_max_mps * s.slot_s
+        mask = np.asarray(obs["mu_mask"]) > 0.5
+        uav = np.asarray(obs["uav"], dtype=np.float64)
+        own = (uav[:, UAV_OWN_XY] + 1.0) / 2.0 * area
+        slot = int(round(float(uav[0, uav_slot_column(self.params)]) * s.num_slots))
+        mu_xy = own[:, None, :] + np.asarray(obs["mus"], dtype=np.float64)[..., MU_REL_XY] * area
+        moved, _ = self.planner.move_m(slot, own, mu_xy, mask)
+        return np.clip(moved / step_m, -1.0, 1.0).astype(np.float32), None

@@ -237,7 +237,10 @@ class ActionParams:
     MUs and circling them are constant actions (a UAV at the centroid uses the x axis); or ``orbit`` (ours, the
     default): the centroid frame's displacement added to the economical orbit's step
     (:func:`thz_uav.mobility.orbit_step_m`), so the zero action flies the orbit Fairness_All-on-the-orbit and the
-    optimisation reference fly, and the move agent starts where the flight power is lowest instead of at hover."""
+    optimisation reference fly, and the move agent starts where the flight power is lowest instead of at hover;
+    or ``flight``: the same residual on the economical flight (:func:`thz_uav.trajectory.economical_step_m`: the
+    flight model's least-power speed all the way, no V_max approach, then the tightest circle the chord and the
+    acceleration limit allow), the flight the trajectory-optimising reference converges to."""
     allocation: str = "agents"
     """``agents``: the shares and powers are the agents' actions; ``optimal`` (the hybrid ``rmappo_opt``):
     the core solves them each slot for the slot's α and geometry (:func:`thz_uav.allocation.allocate_given_alpha`),
@@ -442,7 +445,7 @@ def validate(params: Params) -> Params:
         "actions.share_weight": (params.actions.share_weight, ("equal", "offload")),
         "actions.alpha": (params.actions.alpha, ("auto", "binary", "box")),
         "actions.allocation": (params.actions.allocation, ("agents", "optimal")),
-        "actions.move_frame": (params.actions.move_frame, ("world", "centroid", "orbit")),
+        "actions.move_frame": (params.actions.move_frame, ("world", "centroid", "orbit", "flight")),
         "network.unserved_cost": (params.network.unserved_cost, ("local", "none")),
     }
     for key, (value, allowed) in choices.items():

@@ -67,6 +67,7 @@ from thz_uav.core import BOUND_SHARE, _scale_to_budget, mu_slot_quantities
 from thz_uav.mobility import limit_move_m
 from thz_uav.p11 import local_cpu_hz, make_p11_solver, solve_p11_exact
 from thz_uav.params import Params, validate
+from thz_uav.trajectory import FlightPlanner
 
 BLOCKS = ("w_ul", "w_dl", "power", "alpha", "cpu", "alpha_move")
 """Blocks of one BCD iteration, in order (the columns of ``block_history``)."""
@@ -119,13 +120,19 @@ class OptimizationReference:
         alpha_move: run block 5 (joint moves of the offloading set); False gives the plain blocks 1-4.
         moves: candidate sets of block 5: ``chain`` (default) and/or ``flips`` (single flips of the current
             set; slower, and no better in our tests).
-        trajectory: ``orbit`` (default: circle the centroid at the economical speed, the flying reference)
-            or ``centroid`` (fly to the centroid and hover, the hovering reference); see
-            :mod:`thz_uav.baselines`.
+        trajectory: ``optimized`` (default: the flight searched against the episode cost,
+            :mod:`thz_uav.trajectory`), ``orbit`` (circle the centroid at the economical speed after a V_max
+            approach, the former reference, ``optimization_orbit``) or ``centroid`` (fly to the centroid and hover,
+            the hovering reference); see :mod:`thz_uav.baselines`.
+        replan_slots: under ``optimized``, replan every this many slots where MUs move or churn.
+        planner: any flight of your own instead (an object with ``move_m(slot, uav_xy_m [B, 2], mu_xy_m [B, M, 2],
+            mask [B, M]) -> (move_m, new_xy_m)``, e.g. :class:`thz_uav.trajectory.FixedFlight`); the reference
+            then allocates every slot for that flight.
     """
 
     def __init__(self, params: Params, tol: float = 1e-6, max_iter: int = 50, alpha_move: bool = True,
-                 moves: tuple[str, ...] = ("chain",), trajectory: str = "orbit"):
+                 moves: tuple[str, ...] = ("chain",), trajectory: str = "optimized", replan_slots: int = 10,
+                 planner=None):
         self.params = validate(params)
         if self.params.compute.delay_model != "sequential":
             raise ValueError("the optimisation reference implements the sequential delay model only")
@@ -136,11 +143,14 @@ class OptimizationReference:
             raise ValueError(f"moves {moves} must be a non-empty subset of ('chain', 'flips')")
         self.score_share_iter = 0  # Newton steps of the share solver when scoring candidates (0: equal shares)
         self.final_window = 2  # chain sizes within this of the current set's in the convergence checks
-        if trajectory not in ("orbit", "centroid"):
-            raise ValueError(f"trajectory '{trajectory}' is not 'orbit' or 'centroid'")
+        if trajectory not in ("optimized", "orbit", "centroid"):
+            raise ValueError(f"trajectory '{trajectory}' is not 'optimized', 'orbit' or 'centroid'")
         self.trajectory = trajectory
-        self._centroid = BaselinePolicy(self.params, resources=("move",), trajectory=trajectory)
-        self._fair = BaselinePolicy(self.params, allocation="fair", alpha=0.5, trajectory=trajectory)
+        fixed = "orbit" if trajectory == "optimized" else trajectory  # the fair fallback's own path (unused then)
+        self._centroid = BaselinePolicy(self.params, resources=("move",), trajectory=fixed)
+        self._fair = BaselinePolicy(self.params, allocation="fair", alpha=0.5, trajectory=fixed)
+        self.planner = (FlightPlanner(self.params, lambda d, b, m: self.solve_slot(d, b, m)["cost"], replan_slots)
+                        if trajectory == "optimized" else None) if planner is None else planner
         ch, c = self.params.channel, self.params.compute
         self._eta = float(self.params.objective.eta)
         self._c_in = local_cpu_hz(self._eta, c)
@@ -406,12 +416,18 @@ class OptimizationReference:
         s, u = self.params.scenario, self.params.uav
         area = s.area_side_m
         mask = np.asarray(obs["mu_mask"]) > 0.5
-        move_action = self._centroid.predict(obs)[0]
         mus = np.asarray(obs["mus"], dtype=np.float64)
         own = (np.asarray(obs["uav"], dtype=np.float64)[:, views.UAV_OWN_XY] + 1.0) / 2.0 * area
         step_m = u.speed_max_mps * s.slot_s
-        move_m = limit_move_m(np.clip(move_action.astype(np.float64), -1.0, 1.0) * step_m, step_m)
-        moved = np.clip(own + move_m, 0.0, area) - own  # as mobility.move_uavs_m
+        if self.planner is not None:
+            slot = int(round(float(np.asarray(obs["uav"])[0, views.uav_slot_column(self.params)]) * s.num_slots))
+            mu_xy = own[:, None, :] + mus[..., views.MU_REL_XY] * area
+            moved, _ = self.planner.move_m(slot, own, mu_xy, mask)
+            move_action = np.clip(moved / step_m, -1.0, 1.0).astype(np.float32)
+        else:
+            move_action = self._centroid.predict(obs)[0]
+            move_m = limit_move_m(np.clip(move_action.astype(np.float64), -1.0, 1.0) * step_m, step_m)
+            moved = np.clip(own + move_m, 0.0, area) - own  # as mobility.move_uavs_m
         rel = mus[..., views.MU_REL_XY] * area - moved[:, None, :]
         distance = np.sqrt(s.altitude_m**2 + np.sum(rel**2, axis=-1))
         bits = mus[..., views.MU_TASK] * s.task_bits_max

@@ -42,7 +42,7 @@ from typing import Mapping, Sequence
 import numpy as np
 from gymnasium import spaces
 
-from thz_uav import channel, mobility
+from thz_uav import channel, mobility, trajectory
 from thz_uav.core import PhysicalActions, SimCore, SlotResult
 from thz_uav.params import Params
 
@@ -79,7 +79,8 @@ REGISTRY: dict[str, Resource] = {r.name: r for r in (
 RESOURCES: tuple[str, ...] = tuple(REGISTRY)
 """Every resource an agent can control, in the order of a combined action vector."""
 
-ENCODINGS = ("linear", "softmax", "binary", "move", "move_centroid", "move_orbit")
+ENCODINGS = ("linear", "softmax", "binary", "move", "move_centroid", "move_orbit", "move_flight")
+MOVE_ENCODINGS = ("move", "move_centroid", "move_orbit", "move_flight")
 """How a block of Box(−1, 1) (or MultiBinary) actions is read:
 
 - ``linear``: x = (a + 1)/2 ∈ [0, 1] of the budget per MU (shares, powers) or α = x: the paper's map,
@@ -103,6 +104,11 @@ MU_DISTANCE, MU_TASK, MU_CPU_MIN = 2, 3, 4
 over the MU's maximum CPU frequency (see :func:`observe`)."""
 UAV_OWN_XY = slice(0, 2)
 """The ``uav`` columns of the UAV's own position, mapped to [−1, 1] over the area."""
+
+
+def uav_slot_column(params: Params) -> int:
+    """The ``uav`` column of the slot index n / N."""
+    return 2 + 2 * (params.scenario.num_uavs - 1)
 
 
 def resource_size(resource: str, params: Params) -> int:
@@ -140,7 +146,7 @@ def encoding(resource: str, params: Params, learned: bool = True) -> str:
     if not r.per_mu:
         if not learned or params.actions.move_frame == "world":
             return "move"
-        return "move_centroid" if params.actions.move_frame == "centroid" else "move_orbit"
+        return {"centroid": "move_centroid", "orbit": "move_orbit", "flight": "move_flight"}[params.actions.move_frame]
     if not learned:
         return "linear"
     if r.budget is not None:
@@ -258,19 +264,22 @@ def block_to_physical(resource: str, block: np.ndarray, enc: str, params: Params
     ``mask`` by ``move_orbit``."""
     r = get_resource(resource)
     a = np.asarray(block, dtype=np.float64)
-    if enc in ("move", "move_centroid", "move_orbit"):
+    if enc in MOVE_ENCODINGS:
         step_m = params.uav.speed_max_mps * params.scenario.slot_s
         a = np.clip(np.nan_to_num(a), -1.0, 1.0) * step_m
         if enc == "move":
             return a
-        if frame is None or (enc == "move_orbit" and (centroid_m is None or mask is None)):
+        if frame is None or (enc in ("move_orbit", "move_flight") and (centroid_m is None or mask is None)):
             raise ValueError(f"the '{enc}' map of 'move' needs the MUs' centroid (and, for the orbit, the MU mask)")
         ux, uy = frame[..., 0], frame[..., 1]  # radial axis (ux, uy), tangential (−uy, ux)
         move = np.stack([a[..., 0] * ux - a[..., 1] * uy, a[..., 0] * uy + a[..., 1] * ux], axis=-1)
         if enc == "move_centroid":
             return move
         s, u = params.scenario, params.uav
-        orbit = mobility.orbit_step_m(centroid_m, *mobility.orbit_geometry(params), step_m, s.slot_s, u.accel_max_mps2)
+        if enc == "move_flight":
+            orbit = trajectory.economical_step_m(centroid_m, params)
+        else:
+            orbit = mobility.orbit_step_m(centroid_m, *mobility.orbit_geometry(params), step_m, s.slot_s, u.accel_max_mps2)
         orbit = np.where(np.asarray(mask).any(axis=-1)[..., None], orbit, 0.0)  # no MUs: no orbit
         return mobility.limit_move_m(orbit + move, step_m)
     if enc == "binary":
@@ -326,7 +335,7 @@ def physical_actions(core: SimCore, blocks: Mapping[str, np.ndarray],
     """:func:`to_physical` for the current slot of ``core`` (its MU mask and the centroid frame)."""
     enc = {r: encoding(r, core.params) for r in RESOURCES}
     enc.update(encoding_of or {})
-    rel = centroid_offset_m(core) if enc["move"] in ("move_centroid", "move_orbit") else None
+    rel = centroid_offset_m(core) if enc["move"] in MOVE_ENCODINGS[1:] else None
     frame = None if rel is None else centroid_frame(core, rel)
     return to_physical(blocks, core.params, core.mu_mask, enc, frame, rel)
 

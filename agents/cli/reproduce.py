@@ -5,6 +5,8 @@
     python reproduce.py --budget paper --seeds 5       # the paper's 200,000-step budget
     python reproduce.py --budget quick --backend ray   # the same jobs on a Ray cluster (RAY_ADDRESS)
     python reproduce.py --budget paper --methods rmappo gmappo   # a subset of the grid (its studies follow)
+    python reproduce.py --suite --jobs 2               # the scenario suite: default RMAPPO on 14 scenarios, 3 seeds
+    python reproduce.py --suite --evaluate-only        # the suite's yardsticks and bound only (no training)
 
 The grid is every algorithm of the paper (RMAPPO, GMAPPO, Fairness_W, Fairness_P), RMAPPO with α fixed
 to 0.3, 0.5, 0.7, RMAPPO with the set version of the attention encoder (masked-mean context, per-MU head)
@@ -54,7 +56,14 @@ def main(argv=None) -> int:
     parser.add_argument("--runs-root", type=Path, help="training runs (default runs/reproduce_<budget>)")
     parser.add_argument("--methods", nargs="+", metavar="METHOD",
                         help="train and study only these methods of the grid (default: all): " + ", ".join(l for l, _ in GRID))
+    parser.add_argument("--suite", action="store_true",
+                        help="run the scenario suite (agents/reproduce/suite.yaml) instead of the paper grid")
+    parser.add_argument("--scenarios", nargs="+", metavar="NAME", help="with --suite: only these scenarios")
+    parser.add_argument("--evaluate-only", action="store_true",
+                        help="with --suite: train nothing; evaluate the yardsticks, the bound and the finished runs")
     args = parser.parse_args(argv)
+    if args.suite:
+        return suite_main(args, argv)
     start = time.perf_counter()
     budget = BUDGETS[args.budget]
     seeds = args.seeds or budget["seeds"]
@@ -90,6 +99,32 @@ def main(argv=None) -> int:
                          [Path(f) for f in figures], command.strip(), (time.perf_counter() - start) / 60)
     print(f"wrote {path}")
     return 1 if failed else 0
+
+
+def suite_main(args, argv) -> int:
+    """``--suite``: train the default RMAPPO on every scenario, evaluate each against the yardsticks and the bound."""
+    from agents.reproduce import suite
+
+    start = time.perf_counter()
+    budget = suite.BUDGETS[args.budget]
+    seeds = args.seeds or budget["seeds"]
+    out = args.out or Path("results") / ("suite" if args.budget == "paper" else f"suite_{args.budget}")
+    runs_root = args.runs_root or Path("runs") / f"suite_{args.budget}"
+    scenarios = args.scenarios or list(suite.SCENARIOS)
+    try:
+        jobs = suite.make_suite_jobs(args.budget, seeds, runs_root, runs_root / "logs", scenarios)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if not args.evaluate_only:
+        run_jobs(jobs, args.jobs, args.backend)
+    summaries = suite.summaries_for(out, args.budget, jobs, scenarios)
+    command = "python reproduce.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    path = suite.write_suite_results(out, summaries, args.budget, command.strip(), (time.perf_counter() - start) / 60,
+                                     jobs)
+    print(f"wrote {path}")
+    unfinished = [j for j in jobs if not j.finished]
+    return 1 if unfinished and not args.evaluate_only else 0
 
 
 if __name__ == "__main__":

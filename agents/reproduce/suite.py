@@ -1,0 +1,294 @@
+"""The scenario suite of ``reproduce.py --suite``: the default RMAPPO trained on every scenario of ``suite.yaml``,
+evaluated against the paper's baselines, the constant-speed yardsticks, the old and new optimisation references and
+the lower bound, on the same episodes per scenario; ``results/suite/RESULTS.md``, ``summary.json`` and a figure."""
+from __future__ import annotations
+
+import importlib.resources
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from agents.reproduce.jobs import Job
+from thz_uav import views
+from thz_uav.metrics import ci95
+from thz_uav.params import Params, load_params, max_mus_any_uav, read_yaml
+
+SUITE_FILE = Path(str(importlib.resources.files("agents.reproduce") / "suite.yaml"))
+SUITE = read_yaml(SUITE_FILE)
+SCENARIOS: dict[str, dict] = SUITE["scenarios"]
+BUDGETS: dict[str, dict] = SUITE["budgets"]
+
+
+def scenario_overrides(name: str, budget: str = "paper") -> tuple[str, list[str]]:
+    """(preset, the scenario's simulator overrides, with M derived where it says so and the budget's own)."""
+    spec = SCENARIOS[name]
+    preset, overrides = spec.get("preset", "paper"), list(spec.get("overrides") or [])
+    sim = [o for o in BUDGETS[budget]["overrides"] if not o.startswith(("train.", "eval."))]
+    if spec.get("max_mus_per_uav") == "derived":
+        scenario = load_params(preset, overrides + ["scenario.max_mus_per_uav=1024"]).scenario  # M: any that fits
+        overrides.append(f"scenario.max_mus_per_uav={max(1, max_mus_any_uav(scenario))}")
+    return preset, overrides + sim
+
+
+def scenario_params(name: str, budget: str = "paper") -> Params:
+    preset, overrides = scenario_overrides(name, budget)
+    return load_params(preset, overrides)
+
+
+def make_suite_jobs(budget: str, seeds: int, runs_root: Path, logs: Path, scenarios: list[str] | None = None) -> list[Job]:
+    """One default-RMAPPO training job per scenario and seed: ``<scenario>__s<seed>`` under ``runs_root``."""
+    unknown = sorted(set(scenarios or ()) - set(SCENARIOS))
+    if unknown:
+        raise ValueError(f"unknown suite scenario(s) {', '.join(unknown)}; the suite has {', '.join(SCENARIOS)}")
+    jobs = []
+    for name in SCENARIOS:
+        if scenarios is not None and name not in scenarios:
+            continue
+        preset, overrides = scenario_overrides(name)
+        train = BUDGETS[budget]["overrides"]
+        for seed in range(seeds):
+            job = f"{name}__s{seed}"
+            args = ["--run-dir", str(runs_root / job), "--no-progress", "--config", preset]
+            for o in overrides + train + [f"seed={seed}"]:
+                args += ["--set", o]
+            jobs.append(Job(job, args, runs_root / job, logs / f"{job}.log"))
+    return jobs
+
+
+# ---------------------------------------------------------------------------------------------
+# The constant-speed yardsticks
+# ---------------------------------------------------------------------------------------------
+
+def constant_speed_flight(params: Params, speed_mps: float):
+    """Today's orbit rule at one constant speed v: approach and circle the centroid at v, on the orbit's radius
+    for v (v² / a, a = the acceleration limit or 5 m/s²; at least the chord)."""
+    from thz_uav.mobility import ORBIT_ACCEL_MPS2
+    from thz_uav.trajectory import FixedFlight, min_radius_m
+
+    a = params.uav.accel_max_mps2 if params.uav.accel_max_mps2 > 0 else ORBIT_ACCEL_MPS2
+    radius = max(speed_mps**2 / a, float(min_radius_m(speed_mps, params)))
+    return FixedFlight(params, speed_mps, speed_mps, radius)
+
+
+def constant_speed_agents(method: str, params: Params, speed_mps: float):
+    """Agents of ``method`` (``fairness_all`` or ``optimization_orbit``) flown at one constant speed."""
+    from agents.evaluation import fixed_predict
+    from thz_uav.baselines import BaselinePolicy, FlightPolicy
+    from thz_uav.reference import OptimizationReference
+
+    flight = constant_speed_flight(params, speed_mps)
+    if method == "fairness_all":
+        alloc = BaselinePolicy(params, ("w_ul", "w_dl", "power", "alpha"))
+        return [(("w_ul", "w_dl", "power", "alpha"), fixed_predict(alloc)),
+                (("move",), fixed_predict(FlightPolicy(params, flight)))]
+    if method == "optimization_orbit":
+        return [(views.RESOURCES, fixed_predict(OptimizationReference(params, trajectory="orbit", planner=flight)))]
+    raise ValueError(f"no constant-speed variant of '{method}'")
+
+
+def best_constant_speed(method: str, params: Params, episodes: int, seed: int) -> tuple[float, dict[float, float]]:
+    """The speed of the grid {2, 4, ..., V_max} ∪ {v*} with the least mean cost on the tuning episodes."""
+    from agents.evaluation import run_episodes
+    from thz_uav.energy import economical_speed_mps
+
+    v_max = params.uav.speed_max_mps
+    grid = np.unique(np.concatenate([np.arange(2.0, v_max + 1e-9, 2.0), [v_max],
+                                     [economical_speed_mps(params.uav, params.scenario.slot_s)]]))
+    costs = {float(v): float(run_episodes(params, constant_speed_agents(method, params, v), episodes, seed)["cost"].mean())
+             for v in grid}
+    return min(costs, key=costs.get), costs
+
+
+# ---------------------------------------------------------------------------------------------
+# Evaluation of one scenario
+# ---------------------------------------------------------------------------------------------
+
+def _episode_means(per_slot: dict) -> dict[str, np.ndarray]:
+    return {k: np.asarray(per_slot[k]).mean(axis=1) for k in ("cost", "e_fly_j", "delay_s", "energy_j")}
+
+
+def evaluate_scenario(name: str, budget: str, run_dirs: list[Path]) -> dict:
+    """Every method's per-episode means on the scenario's evaluation episodes, the bound's, and timings."""
+    from agents.evaluation import baseline_agents, load_run, run_episodes
+
+    params = scenario_params(name, budget)
+    b = BUDGETS[budget]
+    episodes, seed = b["eval_episodes"], SUITE["eval_seed"]
+    tune = b.get("tune_episodes", SUITE["tune_episodes"])
+    methods, seconds, speeds = {}, {}, {}
+    for method in SUITE["baselines"]:
+        t0 = time.perf_counter()
+        methods[method] = _episode_means(run_episodes(params, baseline_agents(method, params), episodes, seed))
+        seconds[method] = time.perf_counter() - t0
+    for method in SUITE["constant_speed"]:
+        speed, _ = best_constant_speed(method, params, tune, SUITE["tune_seed"])
+        label = f"{method}_const"
+        t0 = time.perf_counter()
+        methods[label] = _episode_means(run_episodes(params, constant_speed_agents(method, params, speed), episodes, seed))
+        seconds[label], speeds[label] = time.perf_counter() - t0, speed
+    runs = []
+    for run_dir in run_dirs:
+        cfg, agents = load_run(run_dir)
+        runs.append(_episode_means(run_episodes(cfg.params, agents, episodes, seed)))
+    if runs:
+        methods["rmappo"] = {k: np.mean([r[k] for r in runs], axis=0) for k in runs[0]}
+        methods["rmappo"]["seeds_cost"] = np.array([r["cost"].mean() for r in runs])
+    bound = _bound(params, episodes, seed)
+    return {"scenario": name, "about": SCENARIOS[name].get("about", ""), "episodes": episodes, "seed": seed,
+            "methods": methods, "bound": bound, "seconds": seconds, "constant_speeds_mps": speeds,
+            "runs": [str(r) for r in run_dirs]}
+
+
+def _bound(params: Params, episodes: int, seed: int) -> np.ndarray | None:
+    """The lower bound's per-episode mean cost per slot (:mod:`thz_uav.bound`), or None where it is not built."""
+    try:
+        from thz_uav.bound import episode_lower_bound
+    except ImportError:
+        return None
+    return np.asarray(episode_lower_bound(params, episodes, seed)).mean(axis=1)
+
+
+# ---------------------------------------------------------------------------------------------
+# The report
+# ---------------------------------------------------------------------------------------------
+
+FEASIBLE = ("optimization", "optimization_orbit", "optimization_hover", "optimization_orbit_const", "fairness_all",
+            "fairness_all_orbit", "fairness_all_const", "random")
+"""The non-learning methods (every one a feasible policy): the yardsticks RMAPPO is measured against."""
+
+
+def paired_percent(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Mean and 95 % half-width of (a − b) / mean(b) over paired episodes, in %."""
+    mean, half, _ = ci95((np.asarray(a) - np.asarray(b)) / np.mean(b))
+    return 100.0 * float(mean), 100.0 * float(half)
+
+
+def scenario_summary(result: dict) -> dict:
+    """Means, brackets (above the bound; above the best feasible method) and RMAPPO against the best yardstick."""
+    m, bound = result["methods"], result["bound"]
+    means = {k: float(np.mean(v["cost"])) for k, v in m.items()}
+    feasible = {k: v for k, v in means.items() if k in FEASIBLE}
+    best = min(feasible, key=feasible.get)
+    lb = None if bound is None else float(np.mean(bound))
+    out = {"scenario": result["scenario"], "about": result["about"], "cost": means, "best_yardstick": best,
+           "bound": lb, "constant_speeds_mps": result["constant_speeds_mps"], "seconds": result["seconds"],
+           "above_bound_pct": {k: 100.0 * (v / lb - 1.0) for k, v in means.items()} if lb else None,
+           "above_best_pct": {k: 100.0 * (v / feasible[best] - 1.0) for k, v in means.items()},
+           "runs": result["runs"]}
+    if "rmappo" in m:
+        out["rmappo_vs_best"] = paired_percent(m["rmappo"]["cost"], m[best]["cost"])
+        out["rmappo_vs_optimization"] = paired_percent(m["rmappo"]["cost"], m["optimization"]["cost"])
+        out["rmappo_seed_costs"] = [float(x) for x in m["rmappo"]["seeds_cost"]]
+    return out
+
+
+def write_suite_results(out: Path, summaries: list[dict], budget: str, command: str, minutes: float,
+                        jobs: list[Job]) -> Path:
+    """``RESULTS.md``, ``summary.json`` and ``suite.png`` into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps({"budget": budget, "command": command, "minutes": minutes,
+                                                  "scenarios": summaries}, indent=2))
+    figure = plot_suite(summaries, out / "suite.png")
+    lines = _report_lines(summaries, budget, command, minutes, jobs, figure)
+    path = out / "RESULTS.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _cell(s: dict, method: str) -> str:
+    if method not in s["cost"]:
+        return "—"
+    text = f"{s['cost'][method]:.2f}"
+    if s["above_bound_pct"]:
+        text += f" ({s['above_bound_pct'][method]:+.1f} %)"
+    return f"**{text}**" if method == s["best_yardstick"] else text
+
+
+def _report_lines(summaries, budget, command, minutes, jobs, figure) -> list[str]:
+    cols = ["rmappo", "optimization", "optimization_orbit", "optimization_orbit_const", "optimization_hover",
+            "fairness_all", "fairness_all_const", "fairness_all_orbit", "random"]
+    lines = ["# The scenario suite", "", f"`{command}` ({minutes:.0f} min). Budget `{budget}`; every scenario's methods "
+             "face the same evaluation episodes (common random numbers). Cost per slot (lower is better); in brackets "
+             "each method's cost above the lower bound (`thz_uav/bound.py`). Bold: the best non-learning method "
+             "(the yardstick).", "", f"![suite]({Path(figure).name})", "",
+             "| scenario | bound | " + " | ".join(cols) + " |", "|---|---|" + "---|" * len(cols)]
+    for s in summaries:
+        lb = "—" if s["bound"] is None else f"{s['bound']:.2f}"
+        lines.append(f"| {s['scenario']} | {lb} | " + " | ".join(_cell(s, c) for c in cols) + " |")
+    lines += ["", "## RMAPPO against the best yardstick", "",
+              "| scenario | best yardstick | RMAPPO vs it (paired, 95 % CI) | RMAPPO vs `optimization` | within +1 %? | "
+              "best yardstick above the bound |", "|---|---|---|---|---|---|"]
+    for s in summaries:
+        gap = s["above_bound_pct"][s["best_yardstick"]] if s["above_bound_pct"] else None
+        gap_text = "—" if gap is None else f"{gap:.1f} %"
+        if "rmappo_vs_best" in s:
+            mean, half = s["rmappo_vs_best"]
+            m2, h2 = s["rmappo_vs_optimization"]
+            ok = "yes" if m2 + h2 <= 1.0 else "no"
+            lines.append(f"| {s['scenario']} | {s['best_yardstick']} | {mean:+.2f} % ± {half:.2f} | {m2:+.2f} % ± {h2:.2f} "
+                         f"| {ok} | {gap_text} |")
+        else:
+            lines.append(f"| {s['scenario']} | {s['best_yardstick']} | not trained | — | — | {gap_text} |")
+    lines += ["", "Constant-speed yardsticks (`*_const`): the orbit rule at one speed for approach and circle, the speed "
+              "chosen on separate tuning episodes:", ""]
+    for s in summaries:
+        speeds = ", ".join(f"{k} {v:.1f} m/s" for k, v in s["constant_speeds_mps"].items())
+        lines.append(f"- {s['scenario']}: {speeds}; `optimization` solved its episodes in "
+                     f"{s['seconds'].get('optimization', float('nan')):.0f} s")
+    failed = [j for j in jobs if not j.status.startswith("done")]
+    if failed:
+        lines += ["", "**Jobs not finished:** " + ", ".join(f"{j.name} ({j.status})" for j in failed)]
+    return lines
+
+
+def plot_suite(summaries: list[dict], path: Path) -> Path:
+    """One figure: every method's cost above the bound per scenario (or above the best yardstick without one)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    methods = ["rmappo", "optimization", "optimization_orbit", "optimization_hover", "fairness_all_const", "fairness_all"]
+    names = [s["scenario"] for s in summaries]
+    key = "above_bound_pct" if all(s["above_bound_pct"] for s in summaries) else "above_best_pct"
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(names)), 4.0))
+    width = 0.8 / len(methods)
+    for i, m in enumerate(methods):
+        vals = [s[key].get(m, math.nan) for s in summaries]
+        ax.bar(np.arange(len(names)) + (i - len(methods) / 2 + 0.5) * width, vals, width, label=m)
+    ax.set_xticks(np.arange(len(names)), names, rotation=35, ha="right")
+    ax.set_ylabel("cost above the lower bound [%]" if key == "above_bound_pct" else "cost above the best yardstick [%]")
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.legend(fontsize=7, ncol=3)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def summaries_for(out: Path, budget: str, jobs: list[Job], scenarios: list[str]) -> list[dict]:
+    """Evaluate every scenario (its finished runs, or none), cached per scenario in ``out/scenarios/<name>.json``."""
+    cache = out / "scenarios"
+    cache.mkdir(parents=True, exist_ok=True)
+    summaries = []
+    for name in scenarios:
+        runs = [j.run_dir for j in jobs if j.name.startswith(f"{name}__") and j.finished]
+        path = cache / f"{name}.json"
+        if path.exists():
+            cached = json.loads(path.read_text())
+            if cached.get("runs") == [str(r) for r in runs]:
+                summaries.append(cached)
+                continue
+        summary = scenario_summary(evaluate_scenario(name, budget, runs))
+        path.write_text(json.dumps(summary, indent=2))
+        summaries.append(summary)
+        print(f"  suite: {name} evaluated (best yardstick {summary['best_yardstick']})", flush=True)
+    return summaries
+
+
+__all__ = ["SCENARIOS", "BUDGETS", "scenario_overrides", "scenario_params", "make_suite_jobs", "evaluate_scenario",
+           "scenario_summary", "write_suite_results", "summaries_for", "best_constant_speed"]

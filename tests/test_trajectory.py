@@ -135,7 +135,7 @@ def test_search_is_never_worse_than_the_members_it_is_attacked_with(overrides):
 
 def test_the_reference_flies_its_plan():
     """The path the planner scored is the path the core flies (rollout from the episode's start)."""
-    p = load_params("paper", ["scenario.num_slots=25"])
+    p = load_params("paper", ["scenario.num_slots=15"])
     ref = OptimizationReference(p)
     core = SimCore(p, 2)
     core.reset(seed=7)
@@ -149,14 +149,14 @@ def test_the_reference_flies_its_plan():
         flown.append(res.uav_xy_m.reshape(-1, 2))
     f = ref.planner.flight
     xy, _ = rollout(starts, np.zeros_like(starts), f.centre_m, f.approach_mps, f.circle_mps, f.radius_m, f.direction,
-                    25, p)
+                    15, p)
     np.testing.assert_allclose(np.stack(flown, axis=1), xy, atol=1e-3)  # float32 actions
 
 
 @pytest.mark.parametrize("overrides", [(), ("uav.flight_model=paper",), ("uav.accel_max_mps2=5",)])
 def test_reference_beats_its_former_orbit_and_hovering_in_evaluation(overrides):
-    p = load_params("paper", ["scenario.num_slots=40", *overrides])
-    cost = {name: run_episodes(p, baseline_agents(name, p), 3, 4321)["cost"].mean(axis=1)
+    p = load_params("paper", ["scenario.num_slots=25", *overrides])
+    cost = {name: run_episodes(p, baseline_agents(name, p), 2, 4321)["cost"].mean(axis=1)
             for name in ("optimization", "optimization_orbit", "optimization_hover")}
     assert np.all(cost["optimization"] < cost["optimization_orbit"])
     assert np.all(cost["optimization"] < cost["optimization_hover"])

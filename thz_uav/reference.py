@@ -131,7 +131,7 @@ class OptimizationReference:
     """
 
     def __init__(self, params: Params, tol: float = 1e-6, max_iter: int = 50, alpha_move: bool = True,
-                 moves: tuple[str, ...] = ("chain",), trajectory: str = "optimized", replan_slots: int = 10,
+                 moves: tuple[str, ...] = ("chain",), trajectory: str = "optimized", replan_slots: int = 20,
                  planner=None):
         self.params = validate(params)
         if self.params.compute.delay_model != "sequential":
@@ -149,8 +149,11 @@ class OptimizationReference:
         fixed = "orbit" if trajectory == "optimized" else trajectory  # the fair fallback's own path (unused then)
         self._centroid = BaselinePolicy(self.params, resources=("move",), trajectory=fixed)
         self._fair = BaselinePolicy(self.params, allocation="fair", alpha=0.5, trajectory=fixed)
-        self.planner = (FlightPlanner(self.params, lambda d, b, m: self.solve_slot(d, b, m)["cost"], replan_slots)
-                        if trajectory == "optimized" else None) if planner is None else planner
+        if planner is None and trajectory == "optimized":
+            # the planner's cost map needs f to ~1e-4 of the cost (its bilinear interpolation is coarser than that)
+            mapper = OptimizationReference(self.params, tol=1e-4, max_iter=10, trajectory="orbit")
+            planner = FlightPlanner(self.params, lambda d, b, m: mapper.solve_slot(d, b, m)["cost"], replan_slots)
+        self.planner = planner
         ch, c = self.params.channel, self.params.compute
         self._eta = float(self.params.objective.eta)
         self._c_in = local_cpu_hz(self._eta, c)

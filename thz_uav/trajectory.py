@@ -256,7 +256,7 @@ def candidate_flights(params: Params, centres_m: np.ndarray) -> dict[str, np.nda
             radii = sorted({r_min, *(r for r in (r_orbit, 5.0, 10.0, 20.0, 40.0, 80.0) if r >= r_min)})
         for r in radii:
             for va in approach:
-                for d in ((1.0,) if vc == 0 else (1.0, -1.0)):
+                for d in (1.0,):  # f is close to isotropic: the turning sense is left to the refinement
                     for z in range(centres_m.shape[1]):
                         rows.append((z, va, vc, r, d))
     rows.append((0, params.uav.speed_max_mps, v_orbit, r_orbit, 1.0))  # today's orbit around the centroid
@@ -301,8 +301,8 @@ def plan_flights(start_xy_m, start_move_m, num_slots: int, cost_map: MuCostMap, 
 
 def refine(flight: Flight, cost: np.ndarray, start_xy_m, start_move_m, num_slots: int, cost_map: MuCostMap,
            params: Params, iterations: int = 12) -> tuple[Flight, np.ndarray]:
-    """Coordinate search on (v_a, v_c, R) per row: try ± a step in each, keep a lower surrogate cost, halve the
-    steps of rows that did not improve. Feasibility: 0 < v_a ≤ V_max, 0 ≤ v_c ≤ V_max, R ≥ the smallest radius."""
+    """Coordinate search on (v_a, v_c, R) per row: try ± a step in each (and the other turning sense), keep a lower
+    surrogate cost, halve the steps of rows that did not improve. Feasibility: 0 < v_a ≤ V_max, 0 ≤ v_c ≤ V_max, R ≥ the smallest radius."""
     v_max = params.uav.speed_max_mps
     B = cost.shape[0]
     step_v = np.full(B, 1.0)
@@ -311,17 +311,16 @@ def refine(flight: Flight, cost: np.ndarray, start_xy_m, start_move_m, num_slots
                                                                           "radius_m", "direction")))
     cost = cost.copy()
     for _ in range(iterations):
-        trials = []
+        d = f.direction
+        trials = [(f.approach_mps, f.circle_mps, f.radius_m, -d)]  # the other turning sense
         for sign in (1.0, -1.0):
-            trials.append((np.clip(f.approach_mps + sign * step_v, 0.1, v_max), f.circle_mps, f.radius_m))
+            trials.append((np.clip(f.approach_mps + sign * step_v, 0.1, v_max), f.circle_mps, f.radius_m, d))
             vc = np.clip(f.circle_mps + sign * step_v, 0.0, v_max)
-            trials.append((f.approach_mps, vc, np.maximum(f.radius_m, min_radius_m(vc, params))))
+            trials.append((f.approach_mps, vc, np.maximum(f.radius_m, min_radius_m(vc, params)), d))
             trials.append((f.approach_mps, f.circle_mps,
-                           np.maximum(f.radius_m + sign * step_r, min_radius_m(f.circle_mps, params))))
-        va = np.stack([t[0] for t in trials])
-        vc = np.stack([t[1] for t in trials])
-        r = np.stack([t[2] for t in trials])
-        xy, speed = rollout(start_xy_m, start_move_m, f.centre_m, va, vc, r, f.direction, num_slots, params)
+                           np.maximum(f.radius_m + sign * step_r, min_radius_m(f.circle_mps, params)), d))
+        va, vc, r, dirs = (np.stack([t[j] for t in trials]) for j in range(4))
+        xy, speed = rollout(start_xy_m, start_move_m, f.centre_m, va, vc, r, dirs, num_slots, params)
         c = flight_cost(xy, speed, cost_map, params)  # [T, B]
         i = np.argmin(c, axis=0)
         rows = np.arange(B)
@@ -329,6 +328,7 @@ def refine(flight: Flight, cost: np.ndarray, start_xy_m, start_move_m, num_slots
         f.approach_mps = np.where(better, va[i, rows], f.approach_mps)
         f.circle_mps = np.where(better, vc[i, rows], f.circle_mps)
         f.radius_m = np.where(better, r[i, rows], f.radius_m)
+        f.direction = np.where(better, dirs[i, rows], f.direction)
         cost = np.where(better, c[i, rows], cost)
         step_v = np.where(better, step_v, 0.5 * step_v)
         step_r = np.where(better, step_r, 0.5 * step_r)
@@ -349,7 +349,7 @@ class FlightPlanner:
         replan_slots: replanning period where MUs can move or churn (0: plan once per episode).
     """
 
-    def __init__(self, params: Params, solve_cost, replan_slots: int = 10):
+    def __init__(self, params: Params, solve_cost, replan_slots: int = 20):
         self.params = params
         self.solve_cost = solve_cost
         s = params.scenario

@@ -106,13 +106,14 @@ def best_constant_speed(method: str, params: Params, episodes: int, seed: int) -
 # Evaluation of one scenario
 # ---------------------------------------------------------------------------------------------
 
-def _episode_means(per_slot: dict) -> dict[str, np.ndarray]:
-    return {k: np.asarray(per_slot[k]).mean(axis=1) for k in ("cost", "e_fly_j", "delay_s", "energy_j")}
+def _episode_means(per_slot: dict) -> dict[str, list[float]]:
+    return {k: np.asarray(per_slot[k]).mean(axis=1).tolist() for k in ("cost", "e_fly_j", "delay_s", "energy_j")}
 
 
-def evaluate_scenario(name: str, budget: str, run_dirs: list[Path]) -> dict:
-    """Every method's per-episode means on the scenario's evaluation episodes, the bound's, and timings."""
-    from agents.evaluation import baseline_agents, load_run, run_episodes
+def evaluate_yardsticks(name: str, budget: str) -> dict:
+    """Every non-learning method's per-episode means on the scenario's evaluation episodes (and the seconds each
+    took, and the constant speeds chosen on the tuning episodes)."""
+    from agents.evaluation import baseline_agents, run_episodes
 
     params = scenario_params(name, budget)
     b = BUDGETS[budget]
@@ -129,26 +130,36 @@ def evaluate_scenario(name: str, budget: str, run_dirs: list[Path]) -> dict:
         t0 = time.perf_counter()
         methods[label] = _episode_means(run_episodes(params, constant_speed_agents(method, params, speed), episodes, seed))
         seconds[label], speeds[label] = time.perf_counter() - t0, speed
+    return {"scenario": name, "about": SCENARIOS[name].get("about", ""), "episodes": episodes, "seed": seed,
+            "methods": methods, "seconds": seconds, "constant_speeds_mps": speeds}
+
+
+def evaluate_runs(name: str, budget: str, run_dirs: list[Path]) -> dict | None:
+    """The trained runs' per-episode means on the scenario's evaluation episodes, averaged over the runs (and each
+    run's mean cost), or None without runs."""
+    from agents.evaluation import load_run, run_episodes
+
+    b = BUDGETS[budget]
     runs = []
     for run_dir in run_dirs:
         cfg, agents = load_run(run_dir)
-        runs.append(_episode_means(run_episodes(cfg.params, agents, episodes, seed)))
-    if runs:
-        methods["rmappo"] = {k: np.mean([r[k] for r in runs], axis=0) for k in runs[0]}
-        methods["rmappo"]["seeds_cost"] = np.array([r["cost"].mean() for r in runs])
-    bound = _bound(params, episodes, seed)
-    return {"scenario": name, "about": SCENARIOS[name].get("about", ""), "episodes": episodes, "seed": seed,
-            "methods": methods, "bound": bound, "seconds": seconds, "constant_speeds_mps": speeds,
-            "runs": [str(r) for r in run_dirs]}
+        runs.append(_episode_means(run_episodes(cfg.params, agents, b["eval_episodes"], SUITE["eval_seed"])))
+    if not runs:
+        return None
+    out = {k: np.mean([r[k] for r in runs], axis=0).tolist() for k in runs[0]}
+    out["seeds_cost"] = [float(np.mean(r["cost"])) for r in runs]
+    return out
 
 
-def _bound(params: Params, episodes: int, seed: int) -> np.ndarray | None:
+def evaluate_bound(name: str, budget: str) -> list[float] | None:
     """The lower bound's per-episode mean cost per slot (:mod:`thz_uav.bound`), or None where it is not built."""
     try:
         from thz_uav.bound import episode_lower_bound
     except ImportError:
         return None
-    return np.asarray(episode_lower_bound(params, episodes, seed)).mean(axis=1)
+    b = BUDGETS[budget]
+    bound = episode_lower_bound(scenario_params(name, budget), b["eval_episodes"], SUITE["eval_seed"])
+    return np.asarray(bound).mean(axis=1).tolist()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -162,13 +173,17 @@ FEASIBLE = ("optimization", "optimization_orbit", "optimization_hover", "optimiz
 
 def paired_percent(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     """Mean and 95 % half-width of (a − b) / mean(b) over paired episodes, in %."""
-    mean, half, _ = ci95((np.asarray(a) - np.asarray(b)) / np.mean(b))
+    b = np.asarray(b)
+    mean, half, _ = ci95((np.asarray(a) - b) / np.mean(b))
     return 100.0 * float(mean), 100.0 * float(half)
 
 
 def scenario_summary(result: dict) -> dict:
     """Means, brackets (above the bound; above the best feasible method) and RMAPPO against the best yardstick."""
-    m, bound = result["methods"], result["bound"]
+    m = dict(result["methods"])
+    if result.get("rmappo"):
+        m["rmappo"] = result["rmappo"]
+    bound = result.get("bound")
     means = {k: float(np.mean(v["cost"])) for k, v in m.items()}
     feasible = {k: v for k, v in means.items() if k in FEASIBLE}
     best = min(feasible, key=feasible.get)
@@ -177,11 +192,11 @@ def scenario_summary(result: dict) -> dict:
            "bound": lb, "constant_speeds_mps": result["constant_speeds_mps"], "seconds": result["seconds"],
            "above_bound_pct": {k: 100.0 * (v / lb - 1.0) for k, v in means.items()} if lb else None,
            "above_best_pct": {k: 100.0 * (v / feasible[best] - 1.0) for k, v in means.items()},
-           "runs": result["runs"]}
+           "runs": result.get("runs", [])}
     if "rmappo" in m:
         out["rmappo_vs_best"] = paired_percent(m["rmappo"]["cost"], m[best]["cost"])
         out["rmappo_vs_optimization"] = paired_percent(m["rmappo"]["cost"], m["optimization"]["cost"])
-        out["rmappo_seed_costs"] = [float(x) for x in m["rmappo"]["seeds_cost"]]
+        out["rmappo_seed_costs"] = m["rmappo"]["seeds_cost"]
     return out
 
 
@@ -271,24 +286,27 @@ def plot_suite(summaries: list[dict], path: Path) -> Path:
 
 
 def summaries_for(out: Path, budget: str, jobs: list[Job], scenarios: list[str]) -> list[dict]:
-    """Evaluate every scenario (its finished runs, or none), cached per scenario in ``out/scenarios/<name>.json``."""
+    """Evaluate every scenario, caching each part in ``out/scenarios/<name>.json``: the yardsticks once, the bound
+    once it is built, the runs whenever the set of finished runs changed."""
     cache = out / "scenarios"
     cache.mkdir(parents=True, exist_ok=True)
     summaries = []
     for name in scenarios:
-        runs = [j.run_dir for j in jobs if j.name.startswith(f"{name}__") and j.finished]
+        runs = [str(j.run_dir) for j in jobs if j.name.startswith(f"{name}__") and j.finished]
         path = cache / f"{name}.json"
-        if path.exists():
-            cached = json.loads(path.read_text())
-            if cached.get("runs") == [str(r) for r in runs]:
-                summaries.append(cached)
-                continue
-        summary = scenario_summary(evaluate_scenario(name, budget, runs))
-        path.write_text(json.dumps(summary, indent=2))
+        result = json.loads(path.read_text()) if path.exists() else None
+        if result is None or result.get("budget") != budget:
+            result = {**evaluate_yardsticks(name, budget), "budget": budget, "bound": None, "runs": [], "rmappo": None}
+        if result.get("bound") is None:
+            result["bound"] = evaluate_bound(name, budget)
+        if result.get("runs") != runs:
+            result["rmappo"], result["runs"] = evaluate_runs(name, budget, [Path(r) for r in runs]), runs
+        path.write_text(json.dumps(result))
+        summary = scenario_summary(result)
         summaries.append(summary)
-        print(f"  suite: {name} evaluated (best yardstick {summary['best_yardstick']})", flush=True)
+        print(f"  suite: {name}: best yardstick {summary['best_yardstick']}", flush=True)
     return summaries
 
 
-__all__ = ["SCENARIOS", "BUDGETS", "scenario_overrides", "scenario_params", "make_suite_jobs", "evaluate_scenario",
+__all__ = ["SCENARIOS", "BUDGETS", "scenario_overrides", "scenario_params", "make_suite_jobs", "evaluate_yardsticks", "evaluate_runs", "evaluate_bound",
            "scenario_summary", "write_suite_results", "summaries_for", "best_constant_speed"]

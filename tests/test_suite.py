@@ -1,0 +1,74 @@
+"""The scenario suite (agents/reproduce/suite.py, suite.yaml): every scenario is a valid configuration, the jobs
+train the default configuration only, and ``reproduce.py --suite`` writes its report, summary and figure."""
+import json
+
+import numpy as np
+import pytest
+
+from agents.cli import reproduce
+from agents.reproduce import suite
+
+
+def test_the_suite_has_the_scenarios_the_issue_names():
+    assert {"paper", "printed_flight", "eta_0.2", "eta_0.01", "v5_u120", "u20", "area_1km", "wide_clusters",
+            "uniform_nearest", "pmax_0.05", "heavy_tasks", "gauss_markov", "dynamic", "accel_5"} <= set(suite.SCENARIOS)
+
+
+@pytest.mark.parametrize("name", list(suite.SCENARIOS))
+def test_every_scenario_is_a_valid_configuration(name):
+    p = suite.scenario_params(name)
+    assert p.scenario.max_mus_per_uav >= 1
+
+
+def test_derived_mu_slots():
+    assert suite.scenario_params("v5_u120").scenario.max_mus_per_uav == 24  # ceil(120 / 5)
+    assert suite.scenario_params("uniform_nearest").scenario.max_mus_per_uav == 50  # nearest: any UAV may get all
+
+
+def test_jobs_train_the_default_configuration(tmp_path):
+    jobs = suite.make_suite_jobs("paper", 3, tmp_path, tmp_path / "logs")
+    assert len(jobs) == 3 * len(suite.SCENARIOS)
+    for job in jobs:
+        overrides = [job.args[i + 1] for i, a in enumerate(job.args) if a == "--set"]
+        # only the scenario's physics and the seed: no agent, reward or training setting per scenario
+        assert all(o.startswith(("scenario.", "uav.", "objective.", "channel.", "seed=")) for o in overrides), overrides
+    with pytest.raises(ValueError, match="unknown suite scenario"):
+        suite.make_suite_jobs("paper", 1, tmp_path, tmp_path, ["nope"])
+
+
+def test_constant_speed_flight_keeps_the_orbit_radius_rule():
+    p = suite.scenario_params("paper")
+    assert suite.constant_speed_flight(p, 10.0).radius == pytest.approx(20.0)  # v² / 5 m/s²
+    assert suite.constant_speed_flight(p, 2.0).radius == pytest.approx(1.0)  # the chord binds
+    q = suite.scenario_params("accel_5")
+    assert suite.constant_speed_flight(q, 20.0).radius == pytest.approx(80.0)
+
+
+def test_suite_smoke_writes_its_report(tmp_path):
+    out = tmp_path / "suite"
+    code = reproduce.main(["--suite", "--budget", "smoke", "--evaluate-only", "--scenarios", "paper",
+                           "--out", str(out), "--runs-root", str(tmp_path / "runs")])
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    (row,) = summary["scenarios"]
+    assert row["scenario"] == "paper" and row["best_yardstick"] in suite.FEASIBLE
+    cost = row["cost"]
+    assert {"optimization", "optimization_orbit", "fairness_all_const", "optimization_orbit_const"} <= set(cost)
+    assert cost["optimization"] <= cost["optimization_orbit"] and cost["optimization"] <= cost["optimization_hover"]
+    if row["bound"] is not None:
+        assert all(c >= row["bound"] for c in cost.values())
+    assert (out / "suite.png").stat().st_size > 0
+    text = (out / "RESULTS.md").read_text()
+    assert "| paper |" in text and "not trained" in text
+    # cached: a second call evaluates nothing again and gives the same numbers
+    assert reproduce.main(["--suite", "--budget", "smoke", "--evaluate-only", "--scenarios", "paper",
+                           "--out", str(out), "--runs-root", str(tmp_path / "runs")]) == 0
+    again = json.loads((out / "summary.json").read_text())["scenarios"][0]["cost"]
+    assert again == cost
+
+
+def test_paired_percent():
+    a, b = np.array([1.1, 2.2, 3.3]), np.array([1.0, 2.0, 3.0])
+    mean, half = suite.paired_percent(a, b)
+    assert mean == pytest.approx(100 * np.mean(a - b) / 2.0)
+    assert half > 0

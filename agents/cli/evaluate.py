@@ -42,7 +42,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--seeds", type=int, nargs="+", help="evaluation seeds (default: the preset's eval.seed)")
     parser.add_argument("--baselines", nargs="*", default=["fairness_all", "random"],
                         help="non-learning methods to evaluate beside the runs: " + ", ".join(BASELINES)
-                             + " (optimization: the BCD reference on the economical orbit); default: fairness_all random")
+                             + " (optimization: the BCD reference on its optimised flight; optimization_orbit: on the former economical orbit); default: fairness_all random")
     parser.add_argument("--paired-with", metavar="METHOD",
                         help="report every method's cost difference to METHOD on the same episodes (paired.csv)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",

@@ -47,4 +47,4 @@ methods:
   rmappo_dynamic: {overrides: [train.algo=rmappo], preset: dynamic, seeds: 3}   # trained under churn
 # (the studies' methods stop at 3 seeds: --seeds 5 adds seeds to the methods of the paper's comparison only)
 
-baselines: [fairness_all, fairness_all_orbit, random, optimization, optimization_hover]
+baselines: [fairness_all, fairness_all_orbit, random, optimization, optimization_orbit, optimization_hover]

@@ -92,7 +92,8 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
               "| against | RMAPPO's cost reduction | RMAPPO ahead? |", "|---|---|---|"]
     for other, what in (("fairness_all_orbit", "Fairness_All flown on the economical orbit"),
                         ("random", "random allocation"), ("rmappo_opt", "the hybrid rmappo_opt (shares and powers solved)"),
-                        ("optimization", "the flying optimisation reference"),
+                        ("optimization", "the optimisation reference (its flight optimised)"),
+                        ("optimization_orbit", "the optimisation reference on the former orbit"),
                         ("optimization_hover", "the hovering optimisation reference")):
         result = _paired(per_slot, "rmappo", other, "cost", False)
         if result is not None:
@@ -102,13 +103,14 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
     if gap is None:
         gap_text = "not evaluated"
     elif gap[0] > 0:
-        gap_text = (f"the reference's cost is {gap[0]:.2f} % ± {gap[1]:.2f} below RMAPPO's (the reference circles its "
-                    "MUs' centroid at the flight model's economical speed, 126 W against 168.5 W hovering)")
+        gap_text = (f"the reference's cost is {gap[0]:.2f} % ± {gap[1]:.2f} below RMAPPO's (the reference flies the "
+                    "flight it optimised against the episode's cost, at the flight model's least-power speed where that "
+                    "pays)")
     else:
-        gap_text = (f"RMAPPO's cost is {-gap[0]:.2f} % ± {gap[1]:.2f} below the flying reference's")
+        gap_text = (f"RMAPPO's cost is {-gap[0]:.2f} % ± {gap[1]:.2f} below the reference's")
     lines += ["", "## Beyond the paper", "",
-              f"- **Gap to the optimisation reference** (economical orbit around the centroid, BCD over ω, p, α, c each "
-              f"slot): {gap_text}."]
+              f"- **Gap to the optimisation reference** (its flight searched against the episode's cost, "
+              f"`thz_uav/trajectory.py`; BCD over ω, p, α, c each slot): {gap_text}."]
     trace = out / "eval" / "traces" / "optimization" / "trace_mu.csv"
     if trace.exists() and "optimization" in methods:
         from agents.reproduce.studies import power_ceiling

@@ -7,7 +7,7 @@
 
 eval_seed: 40000
 tune_seed: 41000
-tune_episodes: 5
+tune_episodes: 3
 
 budgets:
   smoke: {overrides: [scenario.num_slots=10, train.total_steps=480, train.rollout_transitions=240,

@@ -362,9 +362,20 @@ def distance_index(tables: BoundTables, distance_m) -> np.ndarray:
 
 
 def _chord(grid: np.ndarray, price):
-    """(lower index, weight) of linear interpolation on ``grid`` (grid[0] = 0), clamped at the last point."""
+    """(lower index, weight) of linear interpolation on ``grid`` (0, then geometric), clamped at the last point.
+
+    The index is guessed from the geometric spacing and then lowered until grid[index] ≤ price (the chord then
+    lies below the concave function; a price past grid[index + 1] is clamped there, which is below it too)."""
     n = grid.size
-    j = np.clip(np.searchsorted(grid, price, side="right") - 1, 0, n - 2)
+    price = np.asarray(price, dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        guess = 1.0 + np.floor(np.log(price / grid[1]) / math.log(grid[2] / grid[1]))
+    j = np.clip(np.nan_to_num(guess, nan=0.0, neginf=0.0, posinf=n - 2), 0, n - 2).astype(np.intp)
+    while True:
+        high = grid[j] > price
+        if not high.any():
+            break
+        j = np.where(high, j - 1, j)
     w = np.clip((price - grid[j]) / (grid[j + 1] - grid[j]), 0.0, 1.0)
     return j, w
 
@@ -457,12 +468,38 @@ def _rect_distance_m(rect, xy):
     return np.sqrt(dx * dx + dy * dy)
 
 
-def _cells_bound(params, tables, rect, start_xy, radius, mu_xy, task_bits, mask, lam):
-    """g(λ) of each cell ``[N, C]`` (inf for cells out of reach): rect [N or 1, C, 4], mu_xy [N, M, 2]."""
+def _term_columns(params: Params, tables: BoundTables, task_bits, mask, lam):
+    """Each MU's term m_u of :func:`dual_value` at every grid distance, ``[N, M, Nd]`` (0 for absent MUs), and the
+    budget term λ·b ``[N]``: the same numbers as :func:`dual_value`, gathered once per slot instead of per cell."""
+    c, ch = params.compute, params.channel
+    D = np.where(mask, task_bits, 1.0)
+    mu = [lam[:, i, None] / D for i in range(4)]  # [N, M]
+    j, w = _chord(tables.mu_ul, mu[0])
+    up = (1.0 - w) * tables.ul[:, j] + w * tables.ul[:, j + 1]  # [Nd, N, M]
+    jw, ww = _chord(tables.mu_w, mu[1])
+    jp, wp = _chord(tables.mu_p, mu[2])
+    t = tables.dl
+    down = ((1.0 - ww) * ((1.0 - wp) * t[:, jw, jp] + wp * t[:, jw, jp + 1])
+            + ww * ((1.0 - wp) * t[:, jw + 1, jp] + wp * t[:, jw + 1, jp + 1]))
+    jc, wc = _chord(tables.mu_c, mu[3])
+    cpu = (1.0 - wc) * tables.cpu[jc] + wc * tables.cpu[jc + 1]
+    m = D * np.minimum(tables.local_per_bit + mu[3] * c.cpu_min_hz, up + down + cpu)  # [Nd, N, M]
+    m = np.where(mask, m, 0.0)
+    budget = lam[:, 0] + lam[:, 1] + lam[:, 2] * ch.power_dl_max_w + lam[:, 3] * c.cpu_uav_max_hz
+    return np.ascontiguousarray(m.transpose(1, 2, 0)), budget
+
+
+def _cells_bound(params, tables, rect, start_xy, radius, mu_xy, columns, static_mus: bool):
+    """g(λ) of each cell ``[N, C]`` (inf for cells out of reach): rect [N or 1, C, 4], mu_xy [N, M, 2],
+    ``columns`` from :func:`_term_columns`; ``static_mus``: the MUs stand still (distances computed once)."""
     H = params.scenario.altitude_m
-    h = _rect_distance_m(rect[..., None, :], mu_xy[:, None, :, :])  # [N, C, M]
+    m_col, budget = columns
+    N, M, Nd = m_col.shape
+    xy = mu_xy[:1] if static_mus and rect.shape[0] == 1 else mu_xy
+    h = _rect_distance_m(rect[..., None, :], xy[:, None, :, :])  # [N or 1, C, M]
     d_idx = distance_index(tables, np.sqrt(H * H + h * h))
-    g = dual_value(params, tables, task_bits[:, None, :], mask[:, None, :], d_idx, lam[:, None, :])
+    flat = (np.arange(N)[:, None, None] * M + np.arange(M)) * Nd + d_idx  # [N, C, M]
+    g = m_col.ravel()[flat].sum(axis=-1) - budget[:, None]
     reach = _rect_distance_m(rect, start_xy) <= radius[:, None] * (1.0 + 1e-9) + 1e-9  # float slack on the disc
     return np.where(reach, g, np.inf)
 
@@ -493,8 +530,10 @@ def uav_mu_cost_lb(params: Params, tables: BoundTables, start_xy, mu_xy, task_bi
     lam = ascend_multipliers(params, tables, task_bits, mask, distance_index(tables, d_rep), lam0)
     if positions_xy is not None:
         return np.maximum(dual_value(params, tables, task_bits, mask, distance_index(tables, d_rep), lam), 0.0)
+    columns = _term_columns(params, tables, task_bits, mask, lam)
+    static_mus = bool(np.all(mu_xy == mu_xy[:1]))
     rect = _cell_rectangles(s.area_side_m, coarse_cells)[None]  # [1, C, 4]
-    g1 = _cells_bound(params, tables, rect, start_xy, radius, mu_xy, task_bits, mask, lam)  # [N, C]
+    g1 = _cells_bound(params, tables, rect, start_xy, radius, mu_xy, columns, static_mus)  # [N, C]
     r = min(refine, g1.shape[1])
     best = np.argpartition(g1, r - 1, axis=1)[:, :r]  # [N, r]
     parent = rect[0][best]  # [N, r, 4]
@@ -505,7 +544,7 @@ def uav_mu_cost_lb(params: Params, tables: BoundTables, start_xy, mu_xy, task_bi
     fy1 = parent[..., None, 2] + (parent[..., None, 3] - parent[..., None, 2]) * t[1][:, 0]
     sub = np.stack(np.broadcast_arrays(fx0[..., :, None], fx1[..., :, None], fy0[..., None, :], fy1[..., None, :]), axis=-1)
     sub = sub.reshape(N, r * split * split, 4)
-    g2 = _cells_bound(params, tables, sub, start_xy, radius, mu_xy, task_bits, mask, lam)
+    g2 = _cells_bound(params, tables, sub, start_xy, radius, mu_xy, columns, static_mus)
     np.put_along_axis(g1, best, np.inf, axis=1)  # refined cells: their children's values instead
     out = np.minimum(g1.min(axis=1), g2.min(axis=1))
     return np.maximum(out, 0.0)

@@ -171,6 +171,11 @@ METHOD_CONFIGS = [
      "scenario.mobility=random_walk", "scenario.max_mus_per_uav=6"),
     ("uav.flight_model=paper", "objective.eta=0.05", "scenario.num_uavs=2", "scenario.association=nearest",
      "scenario.placement=uniform", "scenario.max_mus_per_uav=6"),
+    # the dynamic network, busy (arrivals get blocked): its relaxed association
+    ("scenario.num_uavs=2", "scenario.association=nearest", "scenario.mobility=gauss_markov", "network.handover=true",
+     "network.arrival_rate_per_slot=3", "network.mean_lifetime_slots=3", "scenario.max_mus_per_uav=4"),
+    ("scenario.num_uavs=3", "uav.accel_max_mps2=3", "network.arrival_rate_per_slot=2", "network.mean_lifetime_slots=4",
+     "network.unserved_cost=none"),
 ]
 
 
@@ -224,8 +229,12 @@ def test_tables_are_monotone():
     assert np.all(np.diff(t.cpu) >= 0)
 
 
-@pytest.mark.parametrize("extra, field", [(("compute.delay_model=parallel",), "delay_model"),
-                                          (("network.handover=true", "scenario.association=nearest"), "static networks")])
-def test_unsupported_configurations_are_refused(extra, field):
-    with pytest.raises(ValueError, match=field):
-        bound.episode_lower_bound(load_params("paper", SMALL_BOUND + list(extra)), 1, 0)
+def test_parallel_delay_model_is_refused():
+    with pytest.raises(ValueError, match="compute.delay_model=sequential"):
+        bound.episode_lower_bound(load_params("paper", SMALL_BOUND + ["compute.delay_model=parallel"]), 1, 0)
+
+
+def test_fixed_path_diagnostic_refused_in_a_dynamic_network():
+    p = load_params("paper", SMALL_BOUND + ["network.arrival_rate_per_slot=1"])
+    with pytest.raises(ValueError, match="static networks"):
+        bound.episode_lower_bound_parts(p, 1, 0, positions_xy_m=np.zeros((1, 3, 4, 2)))

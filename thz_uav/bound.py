@@ -85,8 +85,11 @@ whose answer meets them is covered, so the bound does not rely on P1.1 being sol
 4. **Association and the MU set.** Static network (cluster or nearest association at reset): each UAV's
    MUs, their tasks and their positions (random walk included) do not depend on the actions; they are read
    from a core reset with the same seed and episode indices as :func:`agents.evaluation.run_episodes`
-   (common random numbers) and stepped with zero actions. The dynamic network (handover, arrivals,
-   admission, blocking depend on the UAVs' positions) is refused.
+   (common random numbers) and stepped with zero actions. Dynamic network: who is present in each slot, where
+   and with which task is fixed at reset, but the association (nearest with handover), admission and
+   blocking depend on the UAVs' positions; relaxed (:func:`dynamic_network_lb`): each present MU is served by
+   the UAV and reachable position best for it alone, or refused where that can happen (paying its local cost
+   under ``network.unserved_cost=local``, 0 under ``none``), with the V budgets pooled. Loose.
 
 The delay model must be ``sequential`` (the parallel model's max(·) is not affine in α; refused).
 Floating point: every number above is computed in float64 with relative errors of order 1e-15; the final
@@ -395,10 +398,14 @@ def per_bit_terms(tables: BoundTables, d_idx, mu_ul, mu_w, mu_p, mu_c):
     return up, down, cpu
 
 
-def dual_value(params: Params, tables: BoundTables, task_bits, mask, d_idx, lam) -> np.ndarray:
+def dual_value(params: Params, tables: BoundTables, task_bits, mask, d_idx, lam, alternative=None,
+               budget_copies: float = 1.0) -> np.ndarray:
     r"""g(λ) of step 3 for one UAV's MUs: ``task_bits``, ``mask``, ``d_idx`` ``[..., M]`` (tasks in bits,
     presence, distance grid indices), ``lam`` ``[..., 4]`` = (λ_ul, λ_dl, λ_p in 1/W, λ_c in 1/Hz) ≥ 0.
-    Returns ``[...]``: a lower bound of the UAV's MU cost Σ_u f_u at distances ≥ the grid's."""
+    Returns ``[...]``: a lower bound of the UAV's MU cost Σ_u f_u at distances ≥ the grid's.
+
+    ``alternative`` ``[..., M]``: a cost an MU may pay instead of being served (the dynamic network's blocked MUs;
+    inf: none); ``budget_copies``: how many UAVs' budgets the MUs share (the dynamic network's pooled relaxation)."""
     c, ch = params.compute, params.channel
     lam = np.asarray(lam, dtype=np.float64)
     D = np.where(mask, task_bits, 1.0)
@@ -406,8 +413,10 @@ def dual_value(params: Params, tables: BoundTables, task_bits, mask, d_idx, lam)
     mu = [lam[..., i, None] * inv for i in range(4)]
     up, down, cpu = per_bit_terms(tables, d_idx, *mu)
     m = D * np.minimum(tables.local_per_bit + mu[3] * c.cpu_min_hz, up + down + cpu)
+    if alternative is not None:
+        m = np.minimum(m, alternative)
     budget = lam[..., 0] + lam[..., 1] + lam[..., 2] * ch.power_dl_max_w + lam[..., 3] * c.cpu_uav_max_hz
-    return np.where(mask, m, 0.0).sum(axis=-1) - budget
+    return np.where(mask, m, 0.0).sum(axis=-1) - budget_copies * budget
 
 
 # ---------------------------------------------------------------------------------------------
@@ -436,18 +445,21 @@ _SWEEPS = ((30.0, 15), (4.0, 9), (1.5, 7), (1.15, 5))
 """Coordinate-ascent sweeps on ln λ: (largest factor, candidates) per sweep, each coordinate in turn."""
 
 
-def ascend_multipliers(params: Params, tables: BoundTables, task_bits, mask, d_idx, lam0) -> np.ndarray:
-    """λ ``[..., 4]`` ≥ 0 that (approximately) maximises the concave g of :func:`dual_value`, by coordinate
-    ascent in ln λ from ``lam0`` (candidates include 0 and the current value, so g never decreases)."""
+def ascend_multipliers(params: Params, tables: BoundTables, task_bits, mask, d_idx, lam0, **dual) -> np.ndarray:
+    """λ ``[..., 4]`` ≥ 0 that (approximately) maximises the concave g of :func:`dual_value` (``dual``: its
+    keywords), by coordinate ascent in ln λ from ``lam0`` (candidates include 0 and the current value, so g never
+    decreases)."""
     lam = np.array(lam0, dtype=np.float64)
     scale = np.where(lam > 0, lam, 1e-300)
+    if dual.get("alternative") is not None:
+        dual["alternative"] = dual["alternative"][..., None, :]
     for top, count in _SWEEPS:
         factors = np.concatenate([[0.0], np.geomspace(1.0 / top, top, count)])
         for i in range(4):
             base = np.where(lam[..., i] > 0, lam[..., i], scale[..., i])
             cand = np.repeat(lam[..., None, :], factors.size + 1, axis=-2)  # [..., C, 4]
             cand[..., :-1, i] = base[..., None] * factors
-            g = dual_value(params, tables, task_bits[..., None, :], mask[..., None, :], d_idx[..., None, :], cand)
+            g = dual_value(params, tables, task_bits[..., None, :], mask[..., None, :], d_idx[..., None, :], cand, **dual)
             best = np.argmax(g, axis=-1)
             lam = np.take_along_axis(cand, best[..., None, None], axis=-2)[..., 0, :]
     return lam
@@ -556,11 +568,52 @@ def check_supported(params: Params) -> Params:
     if params.compute.delay_model != "sequential":
         raise ValueError("the lower bound covers compute.delay_model=sequential only (the parallel model's "
                          "max(t_loc, t_remote) is not affine in α); set compute.delay_model=sequential")
-    if is_dynamic(params):
-        raise ValueError("the lower bound covers static networks only (association and the MU set of the dynamic "
-                         "network depend on the UAVs' positions); turn network.* off and use scenario.mobility "
-                         "static or random_walk")
     return params
+
+
+def dynamic_network_lb(params: Params, tables: BoundTables, core) -> np.ndarray:
+    r"""Lower bound ``[E, N]`` of the MU part Σ_v Σ_u f_u + unserved costs of a dynamic network, for a core just
+    reset (step 4's relaxation for the dynamic network).
+
+    Who is in the network in slot n (arrived, not yet left), where and with which task does not depend on the
+    actions; which UAV serves an MU (nearest with handover), whether an arrival is admitted and where the UAVs
+    are, does. Relaxed: every present MU is served by any UAV at that UAV's reachable position nearest to it
+    (each MU on its own), or, if it can be refused (an arrival after slot 0; one arriving at slot 0 beyond
+    the initial U when the capacity could run out), costs its local cost D ℓ (``network.unserved_cost=local``)
+    or 0 (``none``); the V UAVs' budgets are pooled, with one λ: Σ_u min(m_u, alternative) − V λ·b. Loose by
+    the association (MUs split freely over the UAVs and their budgets), the per-MU positions, and, under
+    ``unserved_cost=none``, the free refusals."""
+    s, net = params.scenario, params.network
+    N, V, M, U = s.num_slots, s.num_uavs, s.max_mus_per_uav, s.num_mus
+    arrive, leave = core.mu_arrive_slot, core.mu_leave_slot  # [E, cap]
+    n = np.arange(N)[None, :, None]
+    present = (arrive[:, None, :] <= n) & (n < leave[:, None, :])  # [E, N, cap]
+    xy = core._mu_path_m[:, :N]  # [E, N, cap, 2]
+    tasks = core._tasks_bits[:, :N]  # [E, N, cap]
+    radius = reach_radius_m(params)[:N]
+    gap = np.linalg.norm(xy[:, :, :, None, :] - core.uav_xy_m[:, None, None, :, :], axis=-1) - radius[None, :, None, None]
+    h = np.maximum(gap.min(axis=-1), 0.0)  # horizontal distance to the nearest reachable point of any UAV
+    d = np.sqrt(s.altitude_m**2 + h * h)
+    refusable = arrive >= 1
+    at_start = arrive == 0
+    if s.association == "cluster":
+        home = core.mu_home_uav
+        counts = np.stack([((home == v) & at_start).sum(axis=1) for v in range(V)], axis=1)
+        full_risk = (counts > M).any(axis=1)
+    else:
+        full_risk = at_start.sum(axis=1) > V * M
+    first = np.arange(arrive.shape[1])[None, :] < U
+    refusable = refusable | (at_start & ~first & full_risk[:, None])
+    free_start = at_start & ~first & full_risk[:, None]  # never admitted nor charged: may cost nothing
+    local = tasks * tables.local_per_bit if net.unserved_cost == "local" else np.zeros_like(tasks)
+    alternative = np.where(refusable[:, None, :], local, np.inf)
+    alternative = np.where(free_start[:, None, :], 0.0, alternative)
+    mask = present & np.isfinite(tasks)
+    d_idx = distance_index(tables, d)
+    lam0 = _initial_multipliers(params, tasks, mask, d) / V
+    lam = ascend_multipliers(params, tables, tasks, mask, d_idx, lam0, alternative=alternative, budget_copies=V)
+    g = dual_value(params, tables, tasks, mask, d_idx, lam, alternative=alternative, budget_copies=V)
+    return np.maximum(g, 0.0)
 
 
 @dataclass
@@ -596,19 +649,30 @@ def episode_data(params: Params, episodes: int, seed: int) -> EpisodeData:
 
 
 def episode_lower_bound_parts(params: Params, episodes: int, seed: int, positions_xy_m=None, **cells) -> dict:
-    """The bound's parts: ``flight_j`` [N] (per UAV), ``mu_cost`` [E, V, N] and ``cost`` [E, N] (network, with
-    :data:`FLOAT_MARGIN`). ``positions_xy_m`` [E, V, N, 2]: MU costs bounded at these UAV positions instead of
-    over the reachable set (a diagnostic, not a bound for other paths)."""
+    """The bound's parts: ``flight_j`` [N] (per UAV), ``mu_cost`` [E, V, N] (static network; [E, 1, N] for the
+    dynamic one, whose MUs are not tied to a UAV) and ``cost`` [E, N] (network, with :data:`FLOAT_MARGIN`).
+    ``positions_xy_m`` [E, V, N, 2]: MU costs bounded at these UAV positions instead of over the reachable set
+    (a diagnostic, not a bound for other paths; static network)."""
     params = check_supported(params)
-    data = episode_data(params, episodes, seed)
     tables = tables_for(params)
-    E, V = data.mask.shape[:2]
-    mu = np.empty(data.mask.shape[:3])
-    for e in range(E):
-        for v in range(V):
-            pos = None if positions_xy_m is None else positions_xy_m[e, v]
-            mu[e, v] = uav_mu_cost_lb(params, tables, data.start_xy_m[e, v], data.mu_xy_m[e, v], data.task_bits[e, v],
-                                      data.mask[e, v], positions_xy=pos, **cells)
+    V = params.scenario.num_uavs
+    if is_dynamic(params):
+        if positions_xy_m is not None:
+            raise ValueError("positions_xy_m: the fixed-path diagnostic covers static networks only")
+        from thz_uav.core import SimCore
+
+        core = SimCore(params, num_scenarios=episodes)
+        core.reset(seed=seed)
+        mu = dynamic_network_lb(params, tables, core)[:, None, :]
+    else:
+        data = episode_data(params, episodes, seed)
+        E = data.mask.shape[0]
+        mu = np.empty(data.mask.shape[:3])
+        for e in range(E):
+            for v in range(V):
+                pos = None if positions_xy_m is None else positions_xy_m[e, v]
+                mu[e, v] = uav_mu_cost_lb(params, tables, data.start_xy_m[e, v], data.mu_xy_m[e, v],
+                                          data.task_bits[e, v], data.mask[e, v], positions_xy=pos, **cells)
     flight = flight_energy_lb_j(params)
     eta = params.objective.eta
     cost = (eta * V * flight[None, :] + mu.sum(axis=1)) * (1.0 - FLOAT_MARGIN)

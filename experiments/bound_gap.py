@@ -24,7 +24,7 @@ import torch
 from agents.evaluation import BASELINES, baseline_agents, fixed_predict, run_episodes
 from thz_uav import bound, views
 from thz_uav.core import SimCore
-from thz_uav.params import load_params
+from thz_uav.params import is_dynamic, load_params
 
 
 class UniformActions:
@@ -94,19 +94,20 @@ def main(argv=None) -> int:
         if name == "fairness_all":  # the loop is run_episodes': same costs
             ref = run_episodes(params, baseline_agents(name, params), args.episodes, args.seed)["cost"]
             assert np.allclose(ref, cost, rtol=1e-12, atol=0.0), "run_traced drifted from run_episodes"
-        t1 = time.perf_counter()
-        fixed = bound.episode_lower_bound_parts(params, args.episodes, args.seed,
-                                                positions_xy_m=tr["uav_xy_m"].transpose(0, 2, 1, 3))
-        t_fixed = time.perf_counter() - t1
-        fixed_mu = fixed["mu_cost"].sum(axis=1)
         mu_cost = cost - eta * tr["e_fly_j"].sum(axis=-1)
         flight_gap = (eta * tr["e_fly_j"].sum(axis=-1) - eta * V * parts["flight_j"][None]).mean()
-        position_gap = (fixed_mu - lb_mu).mean()
-        dual_gap = (mu_cost - fixed_mu).mean()
         gap = (cost.mean() - lb.mean()) / lb.mean()
         slot_gap = ((cost - lb) / lb).min()
-        print(f"{name:>20} {cost.mean():10.4f} {gap:8.2%} {slot_gap:12.2%} | {flight_gap:8.4f} {position_gap:8.4f} "
-              f"{dual_gap:8.4f}   (fixed-path bound {t_fixed:.1f} s)")
+        line = f"{name:>20} {cost.mean():10.4f} {gap:8.2%} {slot_gap:12.2%} | {flight_gap:8.4f} "
+        if is_dynamic(params):  # no fixed-path diagnostic: the MU part's gap is association, position and dual together
+            print(line + f"{'-':>8} {(mu_cost - lb_mu).mean():8.4f}   (MU part: association + position + dual)")
+        else:
+            t1 = time.perf_counter()
+            fixed = bound.episode_lower_bound_parts(params, args.episodes, args.seed,
+                                                    positions_xy_m=tr["uav_xy_m"].transpose(0, 2, 1, 3))
+            fixed_mu = fixed["mu_cost"].sum(axis=1)
+            print(line + f"{(fixed_mu - lb_mu).mean():8.4f} {(mu_cost - fixed_mu).mean():8.4f}   "
+                  f"(fixed-path bound {time.perf_counter() - t1:.1f} s)")
         if (cost < lb).any():
             print(f"  BOUND VIOLATED by {name}: {(cost < lb).sum()} slots", file=sys.stderr)
             return 1

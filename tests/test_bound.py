@@ -238,3 +238,24 @@ def test_fixed_path_diagnostic_refused_in_a_dynamic_network():
     p = load_params("paper", SMALL_BOUND + ["network.arrival_rate_per_slot=1"])
     with pytest.raises(ValueError, match="static networks"):
         bound.episode_lower_bound_parts(p, 1, 0, positions_xy_m=np.zeros((1, 3, 4, 2)))
+
+
+def test_split_cells_tile_their_parent():
+    parent = np.array([[0.0, 0.3, 1.0 / 3.0, 7.0]])
+    sub = bound._split_cells(parent, 3)[0]  # [3, 3, 4]
+    assert sub[0, 0, 0] == 0.0 and sub[-1, 0, 1] == 0.3 and sub[0, 0, 2] == 1.0 / 3.0 and sub[0, -1, 3] == 7.0
+    np.testing.assert_array_equal(sub[1:, 0, 0], sub[:-1, 0, 1])  # shared edges, no gaps
+    np.testing.assert_array_equal(sub[0, 1:, 2], sub[0, :-1, 3])
+
+
+def test_term_columns_agree_with_dual_value():
+    p, t = _tables()
+    rng = np.random.default_rng(5)
+    N, M = 3, 4
+    D = rng.uniform(1e9, 3e9, (N, M))
+    mask = rng.random((N, M)) < 0.8
+    lam = np.abs(rng.normal(size=(N, 4))) * np.array([1.0, 0.1, 0.1, 1e-10])
+    m_col, budget = bound._term_columns(p, t, D, mask, lam)
+    d_idx = rng.integers(0, t.distance_m.size, (N, M))
+    via_columns = np.take_along_axis(m_col, d_idx[..., None], axis=-1)[..., 0].sum(axis=-1) - budget
+    np.testing.assert_allclose(via_columns, bound.dual_value(p, t, D, mask, d_idx, lam), rtol=1e-12)

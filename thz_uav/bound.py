@@ -473,6 +473,17 @@ def _cell_rectangles(area_m: float, cells: int) -> np.ndarray:
     return np.stack([x0.ravel(), x1.ravel(), y0.ravel(), y1.ravel()], axis=-1)
 
 
+def _split_cells(parent, split: int) -> np.ndarray:
+    """[..., 4] rectangles -> [..., split, split, 4] cells tiling each exactly (the outer edges are the parent's)."""
+    t = np.linspace(0.0, 1.0, split + 1)
+    xe = parent[..., 0, None] + (parent[..., 1] - parent[..., 0])[..., None] * t
+    ye = parent[..., 2, None] + (parent[..., 3] - parent[..., 2])[..., None] * t
+    xe[..., -1], ye[..., -1] = parent[..., 1], parent[..., 3]
+    x0, x1 = xe[..., :-1, None], xe[..., 1:, None]
+    y0, y1 = ye[..., None, :-1], ye[..., None, 1:]
+    return np.stack(np.broadcast_arrays(x0, x1, y0, y1), axis=-1)
+
+
 def _rect_distance_m(rect, xy):
     """Horizontal distance from points ``xy`` [..., 2] to rectangles ``rect`` [..., 4] (0 inside), broadcast."""
     dx = np.maximum(np.maximum(rect[..., 0] - xy[..., 0], xy[..., 0] - rect[..., 1]), 0.0)
@@ -548,14 +559,7 @@ def uav_mu_cost_lb(params: Params, tables: BoundTables, start_xy, mu_xy, task_bi
     g1 = _cells_bound(params, tables, rect, start_xy, radius, mu_xy, columns, static_mus)  # [N, C]
     r = min(refine, g1.shape[1])
     best = np.argpartition(g1, r - 1, axis=1)[:, :r]  # [N, r]
-    parent = rect[0][best]  # [N, r, 4]
-    t = (np.arange(split) / split)[:, None], (np.arange(1, split + 1) / split)[:, None]
-    fx0 = parent[..., None, 0] + (parent[..., None, 1] - parent[..., None, 0]) * t[0][:, 0]
-    fx1 = parent[..., None, 0] + (parent[..., None, 1] - parent[..., None, 0]) * t[1][:, 0]
-    fy0 = parent[..., None, 2] + (parent[..., None, 3] - parent[..., None, 2]) * t[0][:, 0]
-    fy1 = parent[..., None, 2] + (parent[..., None, 3] - parent[..., None, 2]) * t[1][:, 0]
-    sub = np.stack(np.broadcast_arrays(fx0[..., :, None], fx1[..., :, None], fy0[..., None, :], fy1[..., None, :]), axis=-1)
-    sub = sub.reshape(N, r * split * split, 4)
+    sub = _split_cells(rect[0][best], split).reshape(N, r * split * split, 4)
     g2 = _cells_bound(params, tables, sub, start_xy, radius, mu_xy, columns, static_mus)
     np.put_along_axis(g1, best, np.inf, axis=1)  # refined cells: their children's values instead
     out = np.minimum(g1.min(axis=1), g2.min(axis=1))

@@ -5,7 +5,7 @@
 Runs every non-learning method of agents.evaluation.BASELINES and a policy of uniformly random Box(-1, 1) actions
 on the same seeded episodes (the loop of agents.evaluation.run_episodes, recording each UAV's path, flight energy
 and cost), computes the bound on those episodes, and prints each method's mean cost per slot, its gap above the
-bound, (method - bound) / bound, and, for each method, the gap split into
+bound, (method - bound) / bound (over the episode, the approach slots 0-24 and the rest), and the gap split into
   flight    eta (E_fly - tau P_min) summed over the UAVs: the flight relaxation;
   position  the MU-cost bound at the method's own path minus the bound over the reachable set: the position
             relaxation (what the method's path gives away against the best reachable position, bounded);
@@ -87,7 +87,9 @@ def main(argv=None) -> int:
     print(f"preset {args.preset} {' '.join(args.overrides)}: {args.episodes} episodes, seed {args.seed}")
     print(f"bound: {lb.mean():.4f} per slot (flight {eta * V * parts['flight_j'].mean():.4f}, MUs {lb_mu.mean():.4f}); "
           f"computed in {t_bound:.1f} s (tables included)")
-    print(f"{'method':>20} {'cost/slot':>10} {'gap':>8} {'min slot gap':>12} | {'flight':>8} {'position':>8} {'dual':>8}")
+    approach = min(25, lb.shape[1])
+    print(f"{'method':>20} {'cost/slot':>10} {'gap':>8} {'gap 0-24':>8} {'gap 25-':>8} {'min slot gap':>12} | "
+          f"{'flight':>8} {'position':>8} {'dual':>8}")
     for name in args.methods:
         tr = run_traced(params, method_agents(name, params), args.episodes, args.seed)
         cost = tr["cost"].sum(axis=-1)  # [E, N]
@@ -98,7 +100,10 @@ def main(argv=None) -> int:
         flight_gap = (eta * tr["e_fly_j"].sum(axis=-1) - eta * V * parts["flight_j"][None]).mean()
         gap = (cost.mean() - lb.mean()) / lb.mean()
         slot_gap = ((cost - lb) / lb).min()
-        line = f"{name:>20} {cost.mean():10.4f} {gap:8.2%} {slot_gap:12.2%} | {flight_gap:8.4f} "
+        early = (cost[:, :approach].mean() - lb[:, :approach].mean()) / lb[:, :approach].mean()
+        late = (cost[:, approach:].mean() - lb[:, approach:].mean()) / lb[:, approach:].mean() if lb.shape[1] > approach else np.nan
+        line = (f"{name:>20} {cost.mean():10.4f} {gap:8.2%} {early:8.2%} {late:8.2%} {slot_gap:12.2%} | "
+                f"{flight_gap:8.4f} ")
         if is_dynamic(params):  # no fixed-path diagnostic: the MU part's gap is association, position and dual together
             print(line + f"{'-':>8} {(mu_cost - lb_mu).mean():8.4f}   (MU part: association + position + dual)")
         else:

@@ -613,6 +613,9 @@ def dynamic_network_lb(params: Params, tables: BoundTables, core) -> np.ndarray:
     alternative = np.where(refusable[:, None, :], local, np.inf)
     alternative = np.where(free_start[:, None, :], 0.0, alternative)
     mask = present & np.isfinite(tasks)
+    # only the present MUs, packed to the front (the others count nothing): [E, N, most present]
+    order = np.argsort(~mask, axis=-1, kind="stable")[..., :max(int(mask.sum(axis=-1).max()), 1)]
+    mask, tasks, d, alternative = (np.take_along_axis(a, order, axis=-1) for a in (mask, tasks, d, alternative))
     d_idx = distance_index(tables, d)
     lam0 = _initial_multipliers(params, tasks, mask, d) / V
     lam = ascend_multipliers(params, tables, tasks, mask, d_idx, lam0, alternative=alternative, budget_copies=V)

@@ -259,3 +259,23 @@ def test_term_columns_agree_with_dual_value():
     d_idx = rng.integers(0, t.distance_m.size, (N, M))
     via_columns = np.take_along_axis(m_col, d_idx[..., None], axis=-1)[..., 0].sum(axis=-1) - budget
     np.testing.assert_allclose(via_columns, bound.dual_value(p, t, D, mask, d_idx, lam), rtol=1e-12)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10**6), V=st.integers(1, 3), eta=st.sampled_from([0.01, 0.05, 0.3, 0.9]),
+       model=st.sampled_from(["rotary", "paper"]), accel=st.sampled_from([0.0, 4.0]), dynamic=st.booleans())
+def test_random_scenarios_bound_below_random_actions(seed, V, eta, model, accel, dynamic):
+    from agents.evaluation import baseline_agents, fixed_predict, run_episodes
+    from thz_uav import views
+
+    extra = [f"scenario.num_uavs={V}", f"objective.eta={eta}", f"uav.flight_model={model}", f"uav.accel_max_mps2={accel}",
+             "scenario.max_mus_per_uav=6"]
+    if dynamic:
+        extra += ["scenario.association=nearest", "network.handover=true", "network.arrival_rate_per_slot=2",
+                  "network.mean_lifetime_slots=3"]
+    p = load_params("paper", SMALL_BOUND + extra)
+    lb = bound.episode_lower_bound(p, 2, seed)
+    size = views.action_space(p, views.RESOURCES).shape[0]
+    for agents in ([(views.RESOURCES, fixed_predict(_UniformActions(size, seed)))], baseline_agents("fairness_all_orbit", p)):
+        cost = run_episodes(p, agents, 2, seed)["cost"]
+        assert np.all(lb <= cost), (lb - cost).max()

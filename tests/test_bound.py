@@ -171,9 +171,9 @@ METHOD_CONFIGS = [
      "scenario.mobility=random_walk", "scenario.max_mus_per_uav=6"),
     ("uav.flight_model=paper", "objective.eta=0.05", "scenario.num_uavs=2", "scenario.association=nearest",
      "scenario.placement=uniform", "scenario.max_mus_per_uav=6"),
-    # the dynamic network, busy (arrivals get blocked): its relaxed association
+    # the dynamic network, busy (arrivals get blocked; M = 3: slot-0 arrivals can find the UAVs full): its relaxed association
     ("scenario.num_uavs=2", "scenario.association=nearest", "scenario.mobility=gauss_markov", "network.handover=true",
-     "network.arrival_rate_per_slot=3", "network.mean_lifetime_slots=3", "scenario.max_mus_per_uav=4"),
+     "network.arrival_rate_per_slot=3", "network.mean_lifetime_slots=3", "scenario.max_mus_per_uav=3"),
     ("scenario.num_uavs=3", "uav.accel_max_mps2=3", "network.arrival_rate_per_slot=2", "network.mean_lifetime_slots=4",
      "network.unserved_cost=none"),
 ]

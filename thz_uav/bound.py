@@ -582,11 +582,13 @@ def dynamic_network_lb(params: Params, tables: BoundTables, core) -> np.ndarray:
     Who is in the network in slot n (arrived, not yet left), where and with which task does not depend on the
     actions; which UAV serves an MU (nearest with handover), whether an arrival is admitted and where the UAVs
     are, does. Relaxed: every present MU is served by any UAV at that UAV's reachable position nearest to it
-    (each MU on its own), or, if it can be refused (an arrival after slot 0; one arriving at slot 0 beyond
-    the initial U when the capacity could run out), costs its local cost D ℓ (``network.unserved_cost=local``)
-    or 0 (``none``); the V UAVs' budgets are pooled, with one λ: Σ_u min(m_u, alternative) − V λ·b. Loose by
-    the association (MUs split freely over the UAVs and their budgets), the per-MU positions, and, under
-    ``unserved_cost=none``, the free refusals."""
+    (each MU on its own), or, if it can be refused, pays what a refused MU pays: an arrival after slot 0 is
+    blocked and costs its local cost D ℓ (``network.unserved_cost=local``) or 0 (``none``); an MU present at
+    slot 0 that finds no free slot is neither served nor charged (0), which can happen only when the slot-0 MUs
+    outnumber the slots (V M under nearest association, any cluster's M under cluster association, where the
+    initial U are admitted first). The V UAVs' budgets are pooled, with one λ: Σ_u min(m_u, alternative) − V λ·b.
+    Loose by the association (MUs split freely over the UAVs and their budgets), the per-MU positions, and the
+    free refusals."""
     s, net = params.scenario, params.network
     N, V, M, U = s.num_slots, s.num_uavs, s.max_mus_per_uav, s.num_mus
     arrive, leave = core.mu_arrive_slot, core.mu_leave_slot  # [E, cap]
@@ -606,11 +608,13 @@ def dynamic_network_lb(params: Params, tables: BoundTables, core) -> np.ndarray:
         full_risk = (counts > M).any(axis=1)
     else:
         full_risk = at_start.sum(axis=1) > V * M
+    # at slot 0 an MU that finds no free slot is neither admitted nor charged: it may cost nothing where the slots
+    # can run out (cluster association admits the initial U first, into slots that hold them; nearest association
+    # fills the UAVs by rounds of preferences, so any of them may be left out)
     first = np.arange(arrive.shape[1])[None, :] < U
-    refusable = refusable | (at_start & ~first & full_risk[:, None])
-    free_start = at_start & ~first & full_risk[:, None]  # never admitted nor charged: may cost nothing
+    free_start = at_start & full_risk[:, None] & (~first if s.association == "cluster" else True)
     local = tasks * tables.local_per_bit if net.unserved_cost == "local" else np.zeros_like(tasks)
-    alternative = np.where(refusable[:, None, :], local, np.inf)
+    alternative = np.where(refusable[:, None, :], local, np.inf)  # refused after slot 0: blocked, charged
     alternative = np.where(free_start[:, None, :], 0.0, alternative)
     mask = present & np.isfinite(tasks)
     # only the present MUs, packed to the front (the others count nothing): [E, N, most present]

@@ -95,7 +95,13 @@ The delay model must be ``sequential`` (the parallel model's max(·) is not affi
 Floating point: every number above is computed in float64 with relative errors of order 1e-15; the final
 bound is multiplied by (1 − 1e-9) to cover them (:data:`FLOAT_MARGIN`).
 
-Tightness (paper preset): see ``experiments/bound_gap.py`` and experiments/EXPERIMENTS.md.
+Tightness (``experiments/bound_gap.py``, 10 episodes, seed 20000; experiments/EXPERIMENTS.md): on the paper
+preset the optimisation reference is 3.5 % above the bound over the episode, 0.44 % in slots 25-99 and 12.8 %
+in slots 0-24. Its gap is mostly flight (1.02 of 1.14 per slot: the approach at V_max, 178 W against the 126 W
+the bound allows in every slot, step 1's decoupling of flight and position); the position relaxation gives 0.03
+and the duality gap plus the reference's own slack 0.08 (0.6 % of the MU cost). Dynamic preset: 4.2 %, of
+which 0.57 per slot in the MU part (the relaxed association). Run time: about 5-10 s for 20 episodes of a
+static scenario and 10-12 s for a dynamic one, plus 1-2 s of tables per configuration (one core).
 """
 from __future__ import annotations
 

@@ -78,9 +78,10 @@ whose answer meets them is covered, so the bound does not rely on P1.1 being sol
    concave: a chord lies below; bilinear for W's (μ_w, μ_p), concave jointly), clamped above the last
    grid point (non-decreasing). λ is chosen per UAV and slot by coordinate ascent in λ on g at a
    representative position (the MUs' centroid pulled into the reachable disc); any λ gives a valid bound,
-   the ascent only makes it tight. Loose by the duality gap of the 0/1 offloading choice (the knapsack
-   of the CPU budget: about one MU's worth at most) and of the downlink's non-convexity, and by the grid
-   rounding (a few per mille).
+   the ascent only makes it tight. Loose by the duality gap of the 0/1 offloading choice and of the
+   downlink's non-convexity (small when the MUs are many: the Shapley–Folkman lemma bounds it by the
+   non-convexity of as many MUs as there are coupled budgets, four), by the grid rounding (paper preset:
+   finer tables raise the bound by 0.06 %, finer cells by 0.03 %) and by the ascent's stopping point.
 
 4. **Association and the MU set.** Static network (cluster or nearest association at reset): each UAV's
    MUs, their tasks and their positions (random walk included) do not depend on the actions; they are read
@@ -96,12 +97,12 @@ Floating point: every number above is computed in float64 with relative errors o
 bound is multiplied by (1 − 1e-9) to cover them (:data:`FLOAT_MARGIN`).
 
 Tightness (``experiments/bound_gap.py``, 10 episodes, seed 20000; experiments/EXPERIMENTS.md): on the paper
-preset the optimisation reference is 3.5 % above the bound over the episode, 0.44 % in slots 25-99 and 12.8 %
-in slots 0-24. Its gap is mostly flight (1.02 of 1.14 per slot: the approach at V_max, 178 W against the 126 W
-the bound allows in every slot, step 1's decoupling of flight and position); the position relaxation gives 0.03
-and the duality gap plus the reference's own slack 0.08 (0.6 % of the MU cost). Dynamic preset: 4.2 %, of
-which 0.57 per slot in the MU part (the relaxed association). Run time: about 5-10 s for 20 episodes of a
-static scenario and 10-12 s for a dynamic one, plus 1-2 s of tables per configuration (one core).
+preset the optimisation reference is 3.4 % above the bound over the episode, 0.36 % in slots 25-99 and 12.4 %
+in slots 0-24. Its gap is mostly flight (1.02 of 1.09 per slot: the approach at V_max, 178 W against the 126 W
+the bound allows in every slot, the decoupling of flight and position of steps 1-2; no per-slot bound can
+charge it to a slot); the position relaxation gives 0.035 and the duality gap plus the reference's own slack
+0.035 (0.26 % of the MU cost). Dynamic preset: 3.8 %, of which 0.45 per slot in the MU part (the relaxed
+association). Run time: about 6-9 s of CPU for 20 episodes of 100 slots, plus 1 s of tables per configuration.
 """
 from __future__ import annotations
 
@@ -452,23 +453,62 @@ _SWEEPS = ((30.0, 15), (4.0, 9), (1.5, 7), (1.15, 5)) * 2 + ((1.05, 5), (1.02, 5
 the bound rises by 0.14 % from one round of the first four to this, and by 0.005 % more with a third round)."""
 
 
-def ascend_multipliers(params: Params, tables: BoundTables, task_bits, mask, d_idx, lam0, **dual) -> np.ndarray:
-    """λ ``[..., 4]`` ≥ 0 that (approximately) maximises the concave g of :func:`dual_value` (``dual``: its
-    keywords), by coordinate ascent in ln λ from ``lam0`` (candidates include 0 and the current value, so g never
-    decreases)."""
+def _per_bit_term(tables: BoundTables, which: int, d_idx, mu_ul, mu_w, mu_p, mu_c):
+    """One of :func:`per_bit_terms`' three terms (0: uplink, 1: downlink, 2: CPU), the others not computed."""
+    if which == 0:
+        j, w = _chord(tables.mu_ul, mu_ul)
+        return (1.0 - w) * tables.ul[d_idx, j] + w * tables.ul[d_idx, j + 1]
+    if which == 1:
+        jw, ww = _chord(tables.mu_w, mu_w)
+        jp, wp = _chord(tables.mu_p, mu_p)
+        t = tables.dl
+        return ((1.0 - ww) * ((1.0 - wp) * t[d_idx, jw, jp] + wp * t[d_idx, jw, jp + 1])
+                + ww * ((1.0 - wp) * t[d_idx, jw + 1, jp] + wp * t[d_idx, jw + 1, jp + 1]))
+    jc, wc = _chord(tables.mu_c, mu_c)
+    return (1.0 - wc) * tables.cpu[jc] + wc * tables.cpu[jc + 1]
+
+
+_TERM_OF = (0, 1, 1, 2)
+"""Which per-bit term each multiplier (λ_ul, λ_dl, λ_p, λ_c) moves."""
+
+
+def ascend_multipliers(params: Params, tables: BoundTables, task_bits, mask, d_idx, lam0, alternative=None,
+                       budget_copies: float = 1.0) -> np.ndarray:
+    """λ ``[..., 4]`` ≥ 0 that (approximately) maximises the concave g of :func:`dual_value` (``alternative``,
+    ``budget_copies``: its keywords), by coordinate ascent in ln λ from ``lam0`` (candidates include 0 and the
+    current value, so g never decreases). Only the term a multiplier moves is recomputed per candidate; the
+    bound itself is evaluated afterwards with the λ returned, so the ascent affects its tightness only."""
+    c, ch = params.compute, params.channel
     lam = np.array(lam0, dtype=np.float64)
     scale = np.where(lam > 0, lam, 1e-300)
-    if dual.get("alternative") is not None:
-        dual["alternative"] = dual["alternative"][..., None, :]
+    D = np.where(mask, task_bits, 1.0)[..., None, :]  # [..., 1, M]
+    inv = 1.0 / D
+    d_idx = d_idx[..., None, :]
+    alt = None if alternative is None else alternative[..., None, :]
+    weights = np.array([1.0, 1.0, ch.power_dl_max_w, c.cpu_uav_max_hz])
+
+    def terms(lam_c):  # [..., C, 4] -> the three per-bit terms [..., C, M]
+        mu = [lam_c[..., i, None] * inv for i in range(4)]
+        return [_per_bit_term(tables, k, d_idx, *mu) for k in range(3)]
+
+    current = terms(lam[..., None, :])
     for top, count in _SWEEPS:
         factors = np.concatenate([[0.0], np.geomspace(1.0 / top, top, count)])
         for i in range(4):
             base = np.where(lam[..., i] > 0, lam[..., i], scale[..., i])
             cand = np.repeat(lam[..., None, :], factors.size + 1, axis=-2)  # [..., C, 4]
             cand[..., :-1, i] = base[..., None] * factors
-            g = dual_value(params, tables, task_bits[..., None, :], mask[..., None, :], d_idx[..., None, :], cand, **dual)
+            k = _TERM_OF[i]
+            mu = [cand[..., j, None] * inv for j in range(4)]
+            moved = _per_bit_term(tables, k, d_idx, *mu)
+            parts = [moved if j == k else current[j] for j in range(3)]
+            m = D * np.minimum(tables.local_per_bit + mu[3] * c.cpu_min_hz, parts[0] + parts[1] + parts[2])
+            if alt is not None:
+                m = np.minimum(m, alt)
+            g = np.where(mask[..., None, :], m, 0.0).sum(axis=-1) - budget_copies * (cand @ weights)
             best = np.argmax(g, axis=-1)
             lam = np.take_along_axis(cand, best[..., None, None], axis=-2)[..., 0, :]
+            current[k] = np.take_along_axis(moved, best[..., None, None], axis=-2)
     return lam
 
 

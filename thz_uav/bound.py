@@ -390,19 +390,29 @@ def _chord(grid: np.ndarray, price):
     return j, w
 
 
+def _per_bit_term(tables: BoundTables, which: int, d_idx, mu_ul, mu_w, mu_p, mu_c):
+    """One of :func:`per_bit_terms`' three terms (0: uplink, 1: downlink, 2: CPU), the others not computed."""
+    if which == 0:
+        j, w = _chord(tables.mu_ul, mu_ul)
+        return (1.0 - w) * tables.ul[d_idx, j] + w * tables.ul[d_idx, j + 1]
+    if which == 1:
+        jw, ww = _chord(tables.mu_w, mu_w)
+        jp, wp = _chord(tables.mu_p, mu_p)
+        t = tables.dl
+        return ((1.0 - ww) * ((1.0 - wp) * t[d_idx, jw, jp] + wp * t[d_idx, jw, jp + 1])
+                + ww * ((1.0 - wp) * t[d_idx, jw + 1, jp] + wp * t[d_idx, jw + 1, jp + 1]))
+    jc, wc = _chord(tables.mu_c, mu_c)
+    return (1.0 - wc) * tables.cpu[jc] + wc * tables.cpu[jc + 1]
+
+
+_TERM_OF = (0, 1, 1, 2)
+"""Which per-bit term each multiplier (λ_ul, λ_dl, λ_p, λ_c) moves."""
+
+
 def per_bit_terms(tables: BoundTables, d_idx, mu_ul, mu_w, mu_p, mu_c):
     """Lower bounds (U, W, C) of the uplink, downlink and CPU per-bit functions, broadcast ``[...]``
     (distance at its grid index below, prices interpolated: the functions are concave in the prices)."""
-    j, w = _chord(tables.mu_ul, mu_ul)
-    up = (1.0 - w) * tables.ul[d_idx, j] + w * tables.ul[d_idx, j + 1]
-    jw, ww = _chord(tables.mu_w, mu_w)
-    jp, wp = _chord(tables.mu_p, mu_p)
-    t = tables.dl
-    down = ((1.0 - ww) * ((1.0 - wp) * t[d_idx, jw, jp] + wp * t[d_idx, jw, jp + 1])
-            + ww * ((1.0 - wp) * t[d_idx, jw + 1, jp] + wp * t[d_idx, jw + 1, jp + 1]))
-    jc, wc = _chord(tables.mu_c, mu_c)
-    cpu = (1.0 - wc) * tables.cpu[jc] + wc * tables.cpu[jc + 1]
-    return up, down, cpu
+    return tuple(_per_bit_term(tables, k, d_idx, mu_ul, mu_w, mu_p, mu_c) for k in range(3))
 
 
 def dual_value(params: Params, tables: BoundTables, task_bits, mask, d_idx, lam, alternative=None,
@@ -451,25 +461,6 @@ def _initial_multipliers(params: Params, task_bits, mask, distance_m) -> np.ndar
 _SWEEPS = ((30.0, 15), (4.0, 9), (1.5, 7), (1.15, 5)) * 2 + ((1.05, 5), (1.02, 5))
 """Coordinate-ascent sweeps on ln λ: (largest factor, candidates) per sweep, each coordinate in turn (paper preset:
 the bound rises by 0.14 % from one round of the first four to this, and by 0.005 % more with a third round)."""
-
-
-def _per_bit_term(tables: BoundTables, which: int, d_idx, mu_ul, mu_w, mu_p, mu_c):
-    """One of :func:`per_bit_terms`' three terms (0: uplink, 1: downlink, 2: CPU), the others not computed."""
-    if which == 0:
-        j, w = _chord(tables.mu_ul, mu_ul)
-        return (1.0 - w) * tables.ul[d_idx, j] + w * tables.ul[d_idx, j + 1]
-    if which == 1:
-        jw, ww = _chord(tables.mu_w, mu_w)
-        jp, wp = _chord(tables.mu_p, mu_p)
-        t = tables.dl
-        return ((1.0 - ww) * ((1.0 - wp) * t[d_idx, jw, jp] + wp * t[d_idx, jw, jp + 1])
-                + ww * ((1.0 - wp) * t[d_idx, jw + 1, jp] + wp * t[d_idx, jw + 1, jp + 1]))
-    jc, wc = _chord(tables.mu_c, mu_c)
-    return (1.0 - wc) * tables.cpu[jc] + wc * tables.cpu[jc + 1]
-
-
-_TERM_OF = (0, 1, 1, 2)
-"""Which per-bit term each multiplier (λ_ul, λ_dl, λ_p, λ_c) moves."""
 
 
 def ascend_multipliers(params: Params, tables: BoundTables, task_bits, mask, d_idx, lam0, alternative=None,
@@ -544,15 +535,7 @@ def _term_columns(params: Params, tables: BoundTables, task_bits, mask, lam):
     c, ch = params.compute, params.channel
     D = np.where(mask, task_bits, 1.0)
     mu = [lam[:, i, None] / D for i in range(4)]  # [N, M]
-    j, w = _chord(tables.mu_ul, mu[0])
-    up = (1.0 - w) * tables.ul[:, j] + w * tables.ul[:, j + 1]  # [Nd, N, M]
-    jw, ww = _chord(tables.mu_w, mu[1])
-    jp, wp = _chord(tables.mu_p, mu[2])
-    t = tables.dl
-    down = ((1.0 - ww) * ((1.0 - wp) * t[:, jw, jp] + wp * t[:, jw, jp + 1])
-            + ww * ((1.0 - wp) * t[:, jw + 1, jp] + wp * t[:, jw + 1, jp + 1]))
-    jc, wc = _chord(tables.mu_c, mu[3])
-    cpu = (1.0 - wc) * tables.cpu[jc] + wc * tables.cpu[jc + 1]
+    up, down, cpu = per_bit_terms(tables, np.arange(tables.distance_m.size)[:, None, None], *mu)  # [Nd, N, M]
     m = D * np.minimum(tables.local_per_bit + mu[3] * c.cpu_min_hz, up + down + cpu)  # [Nd, N, M]
     m = np.where(mask, m, 0.0)
     budget = lam[:, 0] + lam[:, 1] + lam[:, 2] * ch.power_dl_max_w + lam[:, 3] * c.cpu_uav_max_hz

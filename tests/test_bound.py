@@ -279,3 +279,14 @@ def test_random_scenarios_bound_below_random_actions(seed, V, eta, model, accel,
     for agents in ([(views.RESOURCES, fixed_predict(_UniformActions(size, seed)))], baseline_agents("fairness_all_orbit", p)):
         cost = run_episodes(p, agents, 2, seed)["cost"]
         assert np.all(lb <= cost), (lb - cost).max()
+
+
+def test_slot_chunks_do_not_change_the_bound():
+    p, t = _tables(("scenario.mobility=random_walk",))
+    rng = np.random.default_rng(9)
+    N, M = 5, 4
+    mu_xy = rng.uniform(0, p.scenario.area_side_m, (N, M, 2))
+    D = rng.uniform(1e9, 3e9, (N, M))
+    mask = np.ones((N, M), dtype=bool)
+    whole = bound.uav_mu_cost_lb(p, t, np.array([10.0, 20.0]), mu_xy, D, mask)
+    np.testing.assert_array_equal(whole, bound.uav_mu_cost_lb(p, t, np.array([10.0, 20.0]), mu_xy, D, mask, slot_chunk=2))

@@ -558,13 +558,14 @@ def _cells_bound(params, tables, rect, start_xy, radius, mu_xy, columns, static_
 
 
 def uav_mu_cost_lb(params: Params, tables: BoundTables, start_xy, mu_xy, task_bits, mask,
-                   coarse_cells: int = 25, refine: int = 4, split: int = 4, positions_xy=None):
+                   coarse_cells: int = 25, refine: int = 4, split: int = 4, positions_xy=None, slot_chunk: int = 100):
     """Lower bound ``[N]`` of one UAV's MU cost Σ_u f_u in each slot of an episode (steps 2-3).
 
     start_xy [2] its start in m; mu_xy [N, M, 2], task_bits [N, M], mask [N, M] its MUs per slot.
     ``positions_xy`` [N, 2]: the bound at these positions instead of over the reachable set (the diagnostic
     "position fixed at a method's path"). Otherwise: branch and bound over ``coarse_cells``² cells, the
-    ``refine`` lowest per slot split into ``split``² cells."""
+    ``refine`` lowest per slot split into ``split``² cells, ``slot_chunk`` slots at a time (memory: slots × cells × M
+    floats per array; the result does not depend on it)."""
     s = params.scenario
     N = mask.shape[0]
     radius = reach_radius_m(params)[:N]
@@ -583,16 +584,21 @@ def uav_mu_cost_lb(params: Params, tables: BoundTables, start_xy, mu_xy, task_bi
     lam = ascend_multipliers(params, tables, task_bits, mask, distance_index(tables, d_rep), lam0)
     if positions_xy is not None:
         return np.maximum(dual_value(params, tables, task_bits, mask, distance_index(tables, d_rep), lam), 0.0)
-    columns = _term_columns(params, tables, task_bits, mask, lam)
+    m_col, budget = _term_columns(params, tables, task_bits, mask, lam)
     static_mus = bool(np.all(mu_xy == mu_xy[:1]))
     rect = _cell_rectangles(s.area_side_m, coarse_cells)[None]  # [1, C, 4]
-    g1 = _cells_bound(params, tables, rect, start_xy, radius, mu_xy, columns, static_mus)  # [N, C]
-    r = min(refine, g1.shape[1])
-    best = np.argpartition(g1, r - 1, axis=1)[:, :r]  # [N, r]
-    sub = _split_cells(rect[0][best], split).reshape(N, r * split * split, 4)
-    g2 = _cells_bound(params, tables, sub, start_xy, radius, mu_xy, columns, static_mus)
-    np.put_along_axis(g1, best, np.inf, axis=1)  # refined cells: their children's values instead
-    out = np.minimum(g1.min(axis=1), g2.min(axis=1))
+    out = np.empty(N)
+    for lo in range(0, N, slot_chunk):
+        sl = slice(lo, min(lo + slot_chunk, N))
+        n = sl.stop - sl.start
+        cols = (m_col[sl], budget[sl])
+        g1 = _cells_bound(params, tables, rect, start_xy, radius[sl], mu_xy[sl], cols, static_mus)  # [n, C]
+        r = min(refine, g1.shape[1])
+        best = np.argpartition(g1, r - 1, axis=1)[:, :r]  # [n, r]
+        sub = _split_cells(rect[0][best], split).reshape(n, r * split * split, 4)
+        g2 = _cells_bound(params, tables, sub, start_xy, radius[sl], mu_xy[sl], cols, static_mus)
+        np.put_along_axis(g1, best, np.inf, axis=1)  # refined cells: their children's values instead
+        out[sl] = np.minimum(g1.min(axis=1), g2.min(axis=1))
     return np.maximum(out, 0.0)
 
 

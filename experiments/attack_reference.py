@@ -1,7 +1,7 @@
 """Attack the optimisation reference's flight: the same per-slot allocation (the reference's BCD) under other flights.
 
     python experiments/attack_reference.py [--config paper] [--set KEY=VALUE ...] [--episodes 10] [--seed 30000]
-        [--learner RUN_DIR ...] [--out runs/attack/paper.json]
+        [--learner RUN_DIR ...] [--only PREFIX ...] [--out runs/attack/paper.json]
 
 Flights, each with the reference's own allocation, on the same episodes (common random numbers):
 - ``optimization`` (the searched flight), ``optimization_orbit`` (V_max approach, economical orbit), hovering;
@@ -108,11 +108,14 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, default=30000, help="evaluation seed (default 30000, unused elsewhere)")
     parser.add_argument("--learner", action="append", default=[], metavar="RUN_DIR")
     parser.add_argument("--out", default=None, help="write the table as JSON here")
+    parser.add_argument("--only", nargs="+", metavar="PREFIX", help="only the flights whose names start so")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     params = load_params(args.config, args.set)
     per_episode = {}
     for name, ref in flights(params, args.learner, args.episodes, args.seed).items():
+        if args.only and name != "optimization" and not name.startswith(tuple(args.only)):
+            continue
         t0 = time.perf_counter()
         out = run_episodes(params, [(views.RESOURCES, fixed_predict(ref))], args.episodes, args.seed)
         per_episode[name] = {"cost": out["cost"].mean(axis=1), "e_fly_j": out["e_fly_j"].mean(axis=1),

@@ -50,3 +50,17 @@ def test_the_checker_catches_broken_links(tmp_path):
                    "[up](#results) [nowhere](#no-such-heading) [missing](docs/nothing.md) [web](https://x.org/a)\n"
                    "```\n[in code](not/checked.md)\n```\n")
     assert broken_links(doc) == ["figures/fig.png.png", "#no-such-heading", "docs/nothing.md"]
+
+
+def test_committed_results_hold_no_machine_paths():
+    """Every file under results/ names folders relative to the repository (or the results folder), never a
+    machine's absolute path."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "results"
+    absolute = re.compile(r"(?<![\w.])(/(work|home|root|tmp|Users|mnt|scratch|data)/|[A-Z]:\\\\)")
+    offenders = [str(p.relative_to(root)) for p in root.rglob("*")
+                 if p.is_file() and p.suffix in (".md", ".json", ".csv", ".txt", ".yaml")
+                 and absolute.search(p.read_text(errors="ignore"))]
+    assert not offenders, f"absolute paths in {offenders[:5]}"

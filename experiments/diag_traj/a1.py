@@ -1,5 +1,5 @@
 import json, io, zipfile, os, numpy as np, pandas as pd, torch
-R='/work/main/runs/reproduce_paper'
+R=str(__import__('pathlib').Path(__file__).resolve().parents[2] / 'runs' / 'reproduce_paper')
 methods=['rmappo','fairness_p','rmappo_opt','fairness_w','gmappo','fixed_alpha_0.3','fixed_alpha_0.5','fixed_alpha_0.7']
 rows=[]
 for m in methods:

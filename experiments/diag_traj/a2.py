@@ -1,6 +1,6 @@
 import numpy as np, pandas as pd, sys
 from thz_uav.energy import rotary_power_w
-R='/work/main/runs/reproduce_paper'
+R=str(__import__('pathlib').Path(__file__).resolve().parents[2] / 'runs' / 'reproduce_paper')
 def load(d):
     u=pd.read_csv(f'{d}/trace_uav.csv'); m=pd.read_csv(f'{d}/trace_mu.csv', usecols=['episode','scenario','slot','uav','mu','mu_x_m','mu_y_m'])
     c=m.groupby(['episode','scenario','slot','uav'])[['mu_x_m','mu_y_m']].mean().rename(columns={'mu_x_m':'cx','mu_y_m':'cy'})

@@ -1,7 +1,7 @@
 """Probe the move policy on the evaluation episodes: actual (deterministic), stochastic move (mean + N(0, exp(log_std))),
 and counterfactual observations (slot feature frozen). No training, no writes except stdout/json under runs/diag_traj."""
 import sys, json, time, numpy as np, torch
-sys.path.insert(0, '/work/main')
+sys.path.insert(0, str(__import__('pathlib').Path(__file__).resolve().parents[2]))
 from agents.evaluation import load_run, run_episodes
 from agents.safe_io import read_policy_weights
 run, variants, episodes = sys.argv[1], sys.argv[2].split(','), int(sys.argv[3])
@@ -41,4 +41,4 @@ for var in variants:
     out[var] = dict(e_fly=float(e.mean()), e_fly_by_decile=[float(e[:, i:i+10].mean()) for i in range(0, e.shape[1], 10)],
                     cost=float(m['cost'].mean()), delay=float(m['delay_s'].mean()), secs=time.time() - t)
     print(run.split('/')[-1], var, json.dumps({k: (round(v, 2) if isinstance(v, float) else [round(x, 1) for x in v]) for k, v in out[var].items()}), flush=True)
-json.dump(out, open(f"/work/main/runs/diag_traj/probe_{run.rstrip('/').split('/')[-1]}.json", 'w'), indent=1)
+json.dump(out, open(f"{__import__('pathlib').Path(__file__).resolve().parents[2]}/runs/diag_traj/probe_{run.rstrip('/').split('/')[-1]}.json", 'w'), indent=1)

@@ -1,5 +1,5 @@
 import sys, numpy as np, torch
-sys.path.insert(0,'/work/main')
+sys.path.insert(0, str(__import__('pathlib').Path(__file__).resolve().parents[2]))
 from agents.evaluation import load_run, run_episodes
 run=sys.argv[1]
 cfg, agents = load_run(run)

@@ -163,6 +163,21 @@ def test_pettingzoo_infos_are_per_agent_with_the_same_keys_at_reset():
     assert reset_keys == set(infos[b]) and "utility" in reset_keys
 
 
+@pytest.mark.parametrize("preset", ["paper", "dynamic"])
+def test_pettingzoo_reset_and_step_infos_have_the_same_keys_under_every_preset(preset):
+    from thz_uav import envs
+    from thz_uav.params import load_params
+
+    small = dict(SMALL, **({"scenario.max_mus_per_uav": 24} if preset == "dynamic" else {}))
+    env = envs.parallel_env(params=load_params(preset, small))
+    _, infos = env.reset(seed=1)
+    reset_keys = {a: set(info) for a, info in infos.items()}
+    _, _, _, _, infos = env.step({a: env.action_space(a).sample() for a in env.agents})
+    assert all(reset_keys[a] == set(infos[a]) for a in env.agents)
+    if preset == "dynamic":
+        assert {"arrivals", "blocked", "served_mus", "cost_per_mu"} <= reset_keys[env.agents[0]]
+
+
 def test_pettingzoo_resource_naming_group_map_and_render():
     import re
 

@@ -12,7 +12,7 @@ from gymnasium.envs.registration import register, registry
 
 from thz_uav.params import ConfigError, Params, load_params
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = ["ConfigError", "Params", "load_params", "__version__"]
 

@@ -263,10 +263,12 @@ class MecUavParallelEnv(ParallelEnv):
 
 
 def slot_info_keys(params: Params) -> list[str]:
-    """The keys of :func:`slot_info` (the per-slot metrics)."""
-    from thz_uav.metrics import METRICS
+    """The keys of :func:`slot_info` (the per-slot metrics): :data:`~thz_uav.metrics.METRICS`, and under a dynamic
+    network also :data:`~thz_uav.metrics.NETWORK_METRICS`, as :func:`thz_uav.metrics.slot_metrics` gives them."""
+    from thz_uav.metrics import METRICS, NETWORK_METRICS
+    from thz_uav.params import is_dynamic
 
-    return list(METRICS)
+    return list(METRICS) + (list(NETWORK_METRICS) if is_dynamic(params) else [])
 
 
 def render_ansi(core: SimCore, k: int = 0) -> str:

@@ -9,6 +9,7 @@ from the run seed.
 """
 from __future__ import annotations
 
+import io
 import os
 import random
 import time
@@ -34,7 +35,7 @@ from agents import sb3_bridge as sb3
 from agents.algorithms import AgentSpec, agent_specs
 from agents.config import RunConfig, run_config_from_dict, validate_run
 from agents.normalize import ObsNormalizer, RewardScaler, save_normalizer
-from agents.safe_io import UnsafeFileError, read_file, write_file
+from agents.safe_io import UnsafeFileError, read_file, write_bytes, write_file
 
 CHECKPOINT_VERSION = 2
 """2: the verified data format of :mod:`agents.safe_io` (1 was a plain pickle, refused now)."""
@@ -351,9 +352,12 @@ class Coordinator:
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, run_dir: str | Path | None = None,
-                        specs: list[AgentSpec] | None = None, workers: int = 1) -> "Coordinator":
-        """Rebuild a coordinator from a checkpoint file (or the newest valid one in a folder)."""
-        state = read_checkpoint(latest_checkpoint(path) if Path(path).is_dir() else path)
+                        specs: list[AgentSpec] | None = None, workers: int = 1,
+                        max_bytes: int | None = None) -> "Coordinator":
+        """Rebuild a coordinator from a checkpoint file (or the newest valid one in a folder); a file over
+        ``max_bytes`` is refused unread."""
+        path = latest_checkpoint(path, max_bytes) if Path(path).is_dir() else path
+        state = read_checkpoint(path, max_bytes)
         cfg = run_config_from_dict(state["config"])
         # events up to the checkpoint's step were all written before it; drop only those after it
         coordinator = cls(cfg, specs=specs, run_dir=run_dir, _purge_step=state["num_timesteps"] + 1, workers=workers)
@@ -367,8 +371,9 @@ class Coordinator:
         folder.mkdir(parents=True, exist_ok=True)
         paths = []
         for name, model in self.models.items():
-            model.save(folder / f"{name}.zip")
-            paths.append(folder / f"{name}.zip")
+            buffer = io.BytesIO()
+            model.save(buffer)  # then written atomically: a full disk leaves the old zip or none, never half of one
+            paths.append(write_bytes(folder / f"{name}.zip", buffer.getvalue()))
         save_normalizer(self.normalizer, folder / "obs_normalizer.pt")
         return paths
 
@@ -380,10 +385,11 @@ class Coordinator:
             self._pool = None
 
 
-def read_checkpoint(path: str | Path) -> dict[str, Any]:
-    """Load a checkpoint written by :meth:`Coordinator.save_checkpoint`: digest verified, data only (raises
-    :class:`agents.safe_io.UnsafeFileError` naming the file and the reason otherwise)."""
-    state = read_file(path)
+def read_checkpoint(path: str | Path, max_bytes: int | None = None) -> dict[str, Any]:
+    """Load a checkpoint written by :meth:`Coordinator.save_checkpoint`: digest verified, data only, no larger
+    than ``max_bytes`` (:func:`agents.run_folder.checkpoint_bound_bytes`); raises
+    :class:`agents.safe_io.UnsafeFileError` naming the file and the reason otherwise."""
+    state = read_file(path, max_bytes)
     if not isinstance(state, dict) or "num_timesteps" not in state or "models" not in state:
         raise UnsafeFileError(f"{path} is not a thz-uav checkpoint")
     if state.get("version") != CHECKPOINT_VERSION:
@@ -391,16 +397,16 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     return state
 
 
-def latest_checkpoint(folder: str | Path) -> Path:
-    """The newest checkpoint in ``folder`` that verifies; each newer one skipped is reported with its reason
-    (a ``UserWarning``), so a damaged file never passes silently."""
+def latest_checkpoint(folder: str | Path, max_bytes: int | None = None) -> Path:
+    """The newest checkpoint in ``folder`` that verifies (and is no larger than ``max_bytes``); each newer one
+    skipped is reported with its reason (a ``UserWarning``), so a damaged file never passes silently."""
     import warnings
 
     candidates = sorted(Path(folder).glob("checkpoint_*.pt"), reverse=True)
     reasons = []
     for path in candidates:
         try:
-            read_checkpoint(path)
+            read_checkpoint(path, max_bytes)
         except (UnsafeFileError, OSError) as exc:
             reasons.append(f"{path.name}: {exc}")
             warnings.warn(f"skipping checkpoint {exc}", stacklevel=2)
@@ -410,7 +416,7 @@ def latest_checkpoint(folder: str | Path) -> Path:
     raise FileNotFoundError(f"no readable checkpoint in {folder} ({detail})")
 
 
-def newest_verified_checkpoint(folder: str | Path) -> Path | None:
+def newest_verified_checkpoint(folder: str | Path, max_bytes: int | None = None) -> Path | None:
     """:func:`latest_checkpoint` without its warnings, or None when the folder holds no verified checkpoint."""
     import warnings
 
@@ -419,7 +425,7 @@ def newest_verified_checkpoint(folder: str | Path) -> Path | None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            return latest_checkpoint(folder)
+            return latest_checkpoint(folder, max_bytes)
         except FileNotFoundError:
             return None
 

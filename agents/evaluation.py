@@ -129,12 +129,15 @@ def _check_config_is_what_ran(run_dir: Path, cfg) -> None:
     """Refuse a run folder whose ``config.yaml`` was edited after training (the newest checkpoint keeps
     the config it ran with); evaluating under other settings is what ``--set`` is for."""
     from agents.coordinator import newest_verified_checkpoint, read_checkpoint
-    from agents.run_folder import check_resume_config
+    from agents.run_folder import check_resume_config, checkpoint_bound_bytes
 
-    path = newest_verified_checkpoint(run_dir / "checkpoints")
+    if not any((run_dir / "checkpoints").glob("checkpoint_*.pt")):
+        return
+    bound = checkpoint_bound_bytes(cfg)
+    path = newest_verified_checkpoint(run_dir / "checkpoints", bound)
     if path is None:
         return
-    check_resume_config(run_dir, read_checkpoint(path)["config"],
+    check_resume_config(run_dir, read_checkpoint(path, bound)["config"],
                         hint="Its models were trained as the checkpoint says: undo the edit, and evaluate under "
                              "other settings with --set")
 
@@ -151,6 +154,7 @@ def load_run(run_dir: str | Path, overrides: Sequence[str] = ()):
     from agents.safe_io import read_policy_weights
     from agents.config import run_config_from_dict
     from agents.normalize import load_normalizer
+    from agents.run_folder import normaliser_bound_bytes, weights_bound_bytes
     from thz_uav.params import apply_overrides, parse_overrides, read_yaml
 
     run_dir = Path(run_dir)
@@ -179,7 +183,7 @@ def load_run(run_dir: str | Path, overrides: Sequence[str] = ()):
     agents = []
     specs = agent_specs(cfg)
     if any(spec.learnable for spec in specs):
-        normalizer = load_normalizer(run_dir / "models" / "obs_normalizer.pt")
+        normalizer = load_normalizer(run_dir / "models" / "obs_normalizer.pt", normaliser_bound_bytes(cfg))
     for spec in specs:
         if spec.learnable:
             path = run_dir / "models" / f"{spec.name}.zip"
@@ -187,7 +191,7 @@ def load_run(run_dir: str | Path, overrides: Sequence[str] = ()):
                 raise FileNotFoundError(f"{path} is missing: did the run finish? (python train.py --resume {run_dir})")
             model = build_model(cfg, spec)
             try:
-                model.policy.load_state_dict(read_policy_weights(path))
+                model.policy.load_state_dict(read_policy_weights(path, weights_bound_bytes(model.policy.state_dict())))
             except RuntimeError as exc:  # shapes or names differ from what the config builds
                 if m_changed:
                     raise ConfigError(f"{path}: agent {spec.name} ties its weights to the M = "

@@ -87,8 +87,9 @@ def save_normalizer(normalizer: ObsNormalizer, path) -> None:
     write_file(path, normalizer.state_dict())
 
 
-def load_normalizer(path) -> ObsNormalizer:
-    """Read ``models/obs_normalizer.pt`` written by :func:`save_normalizer` (verified, data only)."""
+def load_normalizer(path, max_bytes: int | None = None) -> ObsNormalizer:
+    """Read ``models/obs_normalizer.pt`` written by :func:`save_normalizer` (verified, data only, refused unread
+    when larger than ``max_bytes``)."""
     from pathlib import Path
 
     from agents.safe_io import MAGIC, UnsafeFileError, read_file, read_legacy_file
@@ -98,7 +99,7 @@ def load_normalizer(path) -> ObsNormalizer:
     with open(path, "rb") as fh:
         verified = fh.read(len(MAGIC)) == MAGIC
     # run folders of versions before the data format hold a plain torch.save of numpy arrays: read as data
-    state = read_file(path) if verified else read_legacy_file(path)
+    state = read_file(path, max_bytes) if verified else read_legacy_file(path, max_bytes)
     try:
         normalizer = ObsNormalizer(state["uav"][0].shape[0], state["mu"][0].shape[0])
         normalizer.load_state_dict(state)

@@ -11,10 +11,10 @@ DEFAULT_OUT = Path("plots/out")
 
 
 def read_yaml(path) -> dict:
-    import yaml
+    """A run folder's YAML file under the strict rules of :func:`thz_uav.config_io.read_yaml` (bounded data)."""
+    from thz_uav.config_io import read_yaml as strict
 
-    with open(path, encoding="utf-8") as fh:
-        return yaml.safe_load(fh) or {}
+    return strict(path)
 
 
 def run_method(run_dir) -> str:

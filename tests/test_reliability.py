@@ -191,7 +191,7 @@ def test_failed_checkpoint_write_leaves_no_temp_file(tmp_path, monkeypatch):
 def test_second_writer_is_refused_naming_the_holder(tmp_path, capsys):
     run = tmp_path / "run"
     with RunLock(run):
-        assert train.main(TINY + ["--run-dir", str(run)]) == 2
+        assert train.main(TINY + ["--run-dir", str(run)]) == 75  # EX_TEMPFAIL: in use, try later
         err = capsys.readouterr().err
         assert "is in use by train.py pid" in err and str(os.getpid()) in err
         assert not (run / "config.yaml").exists()
@@ -281,3 +281,110 @@ def test_legacy_normaliser_of_older_run_folders_still_loads(tmp_path):
     torch.save(n.state_dict(), tmp_path / "obs_normalizer.pt")  # how older versions wrote it
     back = load_normalizer(tmp_path / "obs_normalizer.pt")
     assert np.array_equal(back.uav_rms.mean, n.uav_rms.mean) and back.uav_rms.count == n.uav_rms.count
+
+
+# ------------------------------------------------------------------ bounded data: no YAML or zip bomb
+def _alias_bomb(levels: int = 9) -> str:
+    """A ``checks`` section whose ``unbounded`` list nests aliases ``levels`` levels deep, ten to a level: one
+    key, 10**levels strings when expanded (the audit's bomb)."""
+    lines = ["checks:", "  unbounded:", "  - &a0 channel.gain_ref_db"]
+    lines += [f"  - &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]" for i in range(1, levels + 1)]
+    return "\n".join(lines) + "\n"
+
+
+def _with_bomb(run: Path) -> None:
+    """The run's ``config.yaml`` with its ``checks`` section replaced by :func:`_alias_bomb`."""
+    text = (run / "config.yaml").read_text()
+    assert "checks:\n  unbounded: []\n" in text
+    (run / "config.yaml").write_text(text.replace("checks:\n  unbounded: []\n", _alias_bomb()))
+
+
+@pytest.mark.parametrize("text, message", [
+    (_alias_bomb(), "line 3, column 5: anchor '&a0'"),
+    ("scenario: {num_mus: 3}\ntrain: *nope\n", "line 2, column 8: alias '*nope'"),
+    ("checks:\n  unbounded: " + "[" * 100_000 + "]" * 100_000 + "\n", "nested more than 16 levels deep"),
+    ("# " + "x" * (1 << 20) + "\n", "larger than 1024 KiB"),
+])
+def test_config_files_refuse_aliases_depth_and_size_at_once(tmp_path, text, message):
+    import re
+    import time
+
+    from thz_uav.params import ConfigError, read_yaml
+
+    path = tmp_path / "config.yaml"
+    path.write_text(text)
+    start = time.perf_counter()
+    with pytest.raises(ConfigError, match=re.escape(message)) as info:
+        read_yaml(path)
+    assert str(path) in str(info.value) and time.perf_counter() - start < 2
+
+
+def test_presets_and_overrides_have_no_anchors():
+    from agents.config import load_run_config
+    from thz_uav.params import ConfigError
+
+    for preset in ("paper", "dynamic"):  # the presets load under the strict rules
+        load_run_config(preset, [])
+    with pytest.raises(ConfigError, match="checks.unbounded: cannot parse"):
+        load_run_config("paper", ["checks.unbounded=[&a x, *a]"])
+
+
+_BOMB_DRIVER = """
+import resource, sys, time, warnings
+sys.path.insert(0, {root!r})
+import torch; torch.set_num_threads(1)
+import evaluate, train
+vm = int(open("/proc/self/status").read().split("VmSize:")[1].split()[0]) * 1024
+resource.setrlimit(resource.RLIMIT_AS, (vm + (1 << 30), resource.RLIM_INFINITY))  # a regression: MemoryError
+warnings.simplefilter("ignore")
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+for argv in {cases!r}:
+    start = time.perf_counter()
+    try:
+        code = (evaluate.main if argv[0] == "evaluate" else train.main)(argv[1:])
+    except MemoryError:
+        code = "MemoryError"
+    print("CASE", code, round(time.perf_counter() - start, 2), flush=True)
+print("GREW_KB", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before)
+"""
+
+
+def test_alias_and_zip_bombs_in_a_run_folder_are_refused_at_once_in_bounded_memory(tmp_path, finished_run):
+    """The audit's bombs against ``evaluate.py RUN`` and ``train.py --resume RUN``, in a child process whose
+    address space is capped at 1 GiB over what its imports took: each is refused naming the file, within
+    seconds, and the child's peak resident memory grows by under 200 MB."""
+    runs = {name: _copy_run(finished_run, tmp_path / name) for name in ("yaml_ev", "yaml_re", "zip", "norm", "ckpt")}
+    for name in ("yaml_ev", "yaml_re"):
+        _with_bomb(runs[name])
+    with zipfile.ZipFile(runs["zip"] / "models" / "w_ul.zip") as archive:
+        entries = {n: archive.read(n) for n in archive.namelist() if n != "policy.pth"}
+    with zipfile.ZipFile(runs["zip"] / "models" / "w_ul.zip", "w", zipfile.ZIP_DEFLATED, compresslevel=1) as archive:
+        for name, raw in entries.items():
+            archive.writestr(name, raw)
+        with archive.open("policy.pth", "w", force_zip64=True) as entry:  # 512 MiB of zeros in 2 MB
+            chunk = bytes(1 << 20)
+            for _ in range(512):
+                entry.write(chunk)
+    for path in [runs["norm"] / "models" / "obs_normalizer.pt", runs["ckpt"] / "checkpoints" / "checkpoint_999999999.pt"]:
+        with open(path, "wb") as fh:  # 3 GiB, sparse: a data file's header, then zeros
+            fh.write(MAGIC)
+            fh.truncate(3 << 30)
+    for old in (runs["ckpt"] / "checkpoints").glob("checkpoint_0*.pt"):
+        old.unlink()
+    ev = ["--episodes", "1", "--out", str(tmp_path / "ev")]
+    cases = [["evaluate", str(runs["yaml_ev"]), *ev], ["train", "--resume", str(runs["yaml_re"]), "--no-progress"],
+             ["evaluate", str(runs["zip"]), *ev], ["evaluate", str(runs["norm"]), *ev],
+             ["train", "--resume", str(runs["ckpt"]), "--no-progress"]]
+    proc = subprocess.run([sys.executable, "-c", _BOMB_DRIVER.format(root=str(ROOT), cases=cases)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+    results = [line.split()[1:] for line in proc.stdout.splitlines() if line.startswith("CASE")]
+    assert len(results) == len(cases), proc.stdout + proc.stderr
+    for (code, seconds), case in zip(results, cases):
+        assert code == "2" and float(seconds) < 15, (case, code, seconds, proc.stderr)
+    grew_kb = int(proc.stdout.split("GREW_KB")[1])
+    assert grew_kb < 200_000, grew_kb
+    err = proc.stderr
+    assert err.count("anchor '&a0'") == 2 and str(runs["yaml_ev"] / "config.yaml") in err
+    assert f"{runs['zip'] / 'models' / 'w_ul.zip'}: its policy.pth entry is 512.0 MiB, over the" in err
+    assert f"{runs['norm'] / 'models' / 'obs_normalizer.pt'} is 3072.0 MiB, over the" in err
+    assert "checkpoint_999999999.pt is 3072.0 MiB, over the" in err

@@ -60,7 +60,7 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
         origin = typing.get_origin(tp)
     if isinstance(value, str) and tp is not str:
         try:
-            value = yaml.safe_load(value)
+            value = load_yaml_text(value)
         except yaml.YAMLError as exc:
             raise ConfigError(f"{key}: cannot parse '{value}': {exc}") from None
     try:
@@ -142,11 +142,36 @@ def apply_overrides(obj: Any, overrides: Mapping[str, Any], prefix: str = "", ro
     return dataclasses.replace(obj, **direct)
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that refuses a key given twice in one mapping (YAML's last-wins hides typos)."""
+MAX_CONFIG_BYTES = 1 << 20
+"""The largest config file read (1 MiB; the presets are a few kB): a file is data of bounded size."""
+
+MAX_CONFIG_DEPTH = 16
+"""The deepest nesting of sections and lists in a config file (the presets nest 3 deep)."""
 
 
-def _unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+class _StrictLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a key given twice in one mapping (YAML's last-wins hides typos), anchors
+    and aliases (``&a``/``*a``: a few lines of them expand to billions of entries, the "billion laughs"), and
+    nesting deeper than :data:`MAX_CONFIG_DEPTH`; each refusal carries the line it is on."""
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent) or event.anchor is not None:
+            kind = "alias '*" if isinstance(event, yaml.AliasEvent) else "anchor '&"
+            raise yaml.composer.ComposerError(None, None, f"{kind}{event.anchor}': anchors and aliases are refused "
+                                              "in config files (write the value out)", event.start_mark)
+        depth = getattr(self, "_depth", 0)
+        if depth >= MAX_CONFIG_DEPTH and isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+            raise yaml.composer.ComposerError(None, None, f"nested more than {MAX_CONFIG_DEPTH} levels deep",
+                                              event.start_mark)
+        self._depth = depth + 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth = depth
+
+
+def _unique_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
     seen = set()
     for key_node, _ in node.value:
         key = loader.construct_object(key_node, deep=deep)
@@ -156,14 +181,26 @@ def _unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool
     return loader.construct_mapping(node, deep)
 
 
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
+
+
+def load_yaml_text(text: str) -> Any:
+    """A YAML value from text, under the same rules as a config file (no tags, anchors or aliases, each key
+    once, bounded nesting); raises ``yaml.YAMLError``."""
+    return yaml.load(text, Loader=_StrictLoader)
 
 
 def read_yaml(path: str | Path) -> dict:
-    """A config file as a dict: plain YAML only (no tags), each key once; any problem is a ConfigError."""
+    """A config file as a dict: plain YAML only (no tags, no anchors or aliases, each key once, at most
+    :data:`MAX_CONFIG_BYTES` and :data:`MAX_CONFIG_DEPTH` levels); any problem is a ConfigError naming the
+    file (and the line)."""
     try:
-        with open(path, encoding="utf-8") as fh:
-            data = yaml.load(fh, Loader=_UniqueKeyLoader) or {}
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_CONFIG_BYTES + 1)  # never more, whatever the file (or device) is
+        if len(raw) > MAX_CONFIG_BYTES:
+            raise ConfigError(f"{path}: larger than {MAX_CONFIG_BYTES // 1024} KiB, the most a config file may "
+                              "be; a config is a short YAML text file")
+        data = load_yaml_text(raw.decode("utf-8")) or {}
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{path}: not a text file in UTF-8 (byte {exc.start}); a config is a YAML text file") from None
     except yaml.YAMLError as exc:
@@ -171,7 +208,7 @@ def read_yaml(path: str | Path) -> dict:
         line = f" at line {where.line + 1}, column {where.column + 1}" if where is not None else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise ConfigError(f"{path}: invalid YAML{line}: {problem} (indent with spaces, close every bracket; "
-                          "no !tags)") from None
+                          "no !tags, no &anchors or *aliases)") from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read it ({exc.strerror or exc})") from None
     if not isinstance(data, dict):

@@ -87,7 +87,7 @@ from typing import Any, Iterable
 import numpy as np
 import yaml
 
-from thz_uav.params import Params, from_dict
+from thz_uav.params import Params, from_dict, read_yaml
 
 MU_COLUMNS = (
     "episode", "scenario", "slot", "uav", "mu", "uav_x_m", "uav_y_m", "mu_x_m", "mu_y_m", "distance_m",
@@ -263,5 +263,4 @@ def read_trace(out_dir):
 
 def read_params(out_dir) -> Params:
     """The :class:`~thz_uav.params.Params` stored in ``out_dir/config.yaml``."""
-    with open(Path(out_dir) / CONFIG_FILE, encoding="utf-8") as fh:
-        return from_dict(Params, yaml.safe_load(fh))
+    return from_dict(Params, read_yaml(Path(out_dir) / CONFIG_FILE))  # bounded, strict YAML

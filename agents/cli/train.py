@@ -6,12 +6,20 @@
     python train.py --algo rmappo_opt                 # hybrid: α and trajectory learned, shares/powers solved
     python train.py --set train.total_steps=20000 --set reward.basis=delta
     python train.py --resume runs/rmappo__s0__20261214-170000  # continue an interrupted run
+    python train.py --seed 1 --resume-or-start runs/s1   # resume the run in runs/s1, or start it there
 
 The run folder (default ``runs/{algo}__s{seed}__{time}``) receives ``config.yaml`` (everything
 resolved), ``tb/`` (TensorBoard: ``tensorboard --logdir runs``), ``checkpoints/``, ``models/<agent>.zip``,
 ``history.csv`` (one row per training episode: each agent's reward and penalty, the network's utility,
 energy, delay, QoS and violation rates) and ``eval/`` (``summary.json`` and per-slot traces of the final
 policies). Ctrl-C writes a checkpoint and exits; ``--resume`` continues the same run to its budget.
+``--resume-or-start DIR`` decides when the process starts: it resumes the run in DIR from its newest
+checkpoint if DIR holds one (refusing it if the run has other settings than the arguments give), and
+starts the run there otherwise, so a job retried after a crash (a batch scheduler's, Ray's) continues.
+
+A full disk, a read-only folder or a permission error ends the run with a message naming the file, the
+free space and the size needed (exit code 1); the newest complete checkpoint stays intact, so free space
+and ``--resume``. A folder in use by another ``train.py`` is refused with exit code 75 (EX_TEMPFAIL).
 """
 from __future__ import annotations
 
@@ -25,12 +33,14 @@ from pathlib import Path
 import torch
 import yaml
 
-from agents.config import ALGOS, load_run_config
-from agents.coordinator import Coordinator, latest_checkpoint, read_checkpoint, remove_stale_temp_files
+from agents.config import ALGOS, RunConfig, effective_config, load_run_config, run_config_from_dict
+from agents.coordinator import (Coordinator, latest_checkpoint, newest_verified_checkpoint, read_checkpoint,
+                                remove_stale_temp_files)
 from agents.evaluation import evaluate_coordinator
-from agents.run_folder import RunLock, check_resume_config, prepare_fresh
-from agents.safe_io import UnsafeFileError
-from thz_uav.params import ConfigError
+from agents.run_folder import (IN_USE_EXIT, FolderInUse, RunLock, check_resume_config, checkpoint_bound_bytes,
+                               prepare_fresh, run_checkpoint_bound_bytes)
+from agents.safe_io import WRITE_ERRNOS, UnsafeFileError, WriteFailed, writing
+from thz_uav.params import ConfigError, read_yaml
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -42,6 +52,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--total-steps", type=int, help="training budget in transitions (default 200000)")
     parser.add_argument("--run-dir", type=Path, help="output folder (default runs/{algo}__s{seed}__{time})")
     parser.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its newest checkpoint")
+    parser.add_argument("--resume-or-start", type=Path, metavar="DIR",
+                        help="resume the run in DIR if it holds a checkpoint (of a run with these settings), else "
+                             "start it there: what a job that may be retried runs")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config key, e.g. --set channel.absorption_per_m=0.01 (repeatable)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar (one line per update instead)")
@@ -82,40 +95,88 @@ def build(args: argparse.Namespace) -> tuple[Coordinator, Path, RunLock]:
     if args.resume is not None:
         if args.algo or args.alpha is not None or args.seed is not None or args.set or args.config != "paper":
             raise ConfigError("--resume continues a run with its own config.yaml; only --total-steps may be given with it")
+        if args.resume_or_start is not None or args.run_dir is not None:
+            raise ConfigError("give one of --resume, --resume-or-start and --run-dir")
         run_dir = args.resume
         if not (run_dir / "checkpoints").is_dir():
             raise ConfigError(f"--resume {run_dir}: no checkpoints/ folder there; is it a run folder of train.py?")
         lock = RunLock(run_dir).acquire()
-        try:
-            remove_stale_temp_files(run_dir / "checkpoints")
-            with warnings.catch_warnings(record=True) as skipped:
-                warnings.simplefilter("always")
-                path = latest_checkpoint(run_dir / "checkpoints")
-            for w in skipped:
-                print(f"warning: {w.message}", file=sys.stderr)
-            check_resume_config(run_dir, read_checkpoint(path)["config"])
-            coordinator = Coordinator.from_checkpoint(path, run_dir=run_dir, workers=args.workers)
-        except BaseException:
-            lock.release()
-            raise
-        print(f"resuming {run_dir} from {path.name} at {coordinator.num_timesteps} steps")
-        return coordinator, run_dir, lock
+        return _locked(lock, lambda: _resume(args, run_dir)), run_dir, lock
     cfg = config_from_args(args)
-    run_dir = args.run_dir or Path("runs") / f"{cfg.train.algo}__s{cfg.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
+    if args.resume_or_start is not None:
+        if args.run_dir is not None:
+            raise ConfigError("--resume-or-start DIR is the run folder; give it without --run-dir")
+        run_dir = args.resume_or_start
+    else:
+        run_dir = args.run_dir or Path("runs") / f"{cfg.train.algo}__s{cfg.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
         lock = RunLock(run_dir).acquire()
     except OSError as exc:
         raise ConfigError(f"--run-dir {run_dir}: cannot write a run folder there ({exc.strerror or exc})") from None
+    if args.resume_or_start is not None:  # decided now, under the lock, not when the job was submitted
+        def resume_or_start() -> Coordinator:
+            remove_stale_temp_files(run_dir / "checkpoints")
+            if newest_verified_checkpoint(run_dir / "checkpoints", _bound_if_any(run_dir, cfg, args)) is None:
+                return _fresh(args, cfg, run_dir)
+            _check_same_settings(run_dir, cfg)
+            return _resume(args, run_dir)
+
+        return _locked(lock, resume_or_start), run_dir, lock
+    return _locked(lock, lambda: _fresh(args, cfg, run_dir)), run_dir, lock
+
+
+def _locked(lock: RunLock, make):
+    """``make()``, releasing ``lock`` if it fails."""
     try:
-        purge_old_events = prepare_fresh(run_dir)
-        (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-        coordinator = Coordinator(cfg, run_dir=run_dir, workers=args.workers,
-                                  _purge_step=0 if purge_old_events else None)
+        return make()
     except BaseException:
         lock.release()
         raise
-    return coordinator, run_dir, lock
+
+
+def _check_same_settings(run_dir: Path, cfg: RunConfig) -> None:
+    """Refuse to resume (for ``--resume-or-start``) a run whose ``config.yaml`` is not what the arguments give."""
+    from agents.run_folder import _flatten
+
+    ran = effective_config(run_config_from_dict(read_yaml(run_dir / "config.yaml")))
+    if ran == effective_config(cfg):
+        return
+    a, b = _flatten(ran.to_dict()), _flatten(effective_config(cfg).to_dict())
+    differ = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+    shown = ", ".join(f"{k} ({a.get(k)!r} there, {b.get(k)!r} given)" for k in differ[:6])
+    raise ConfigError(f"--resume-or-start {run_dir}: it holds a run with other settings: {shown}; give the "
+                      "settings it ran with, or another folder")
+
+
+def _resume(args: argparse.Namespace, run_dir: Path) -> Coordinator:
+    """The coordinator of the run in ``run_dir`` at its newest checkpoint that verifies (files over the size
+    its config allows refused unread)."""
+    remove_stale_temp_files(run_dir / "checkpoints")
+    bound = run_checkpoint_bound_bytes(run_dir, args.total_steps)
+    with warnings.catch_warnings(record=True) as skipped:
+        warnings.simplefilter("always")
+        path = latest_checkpoint(run_dir / "checkpoints", bound)
+    for w in skipped:
+        print(f"warning: {w.message}", file=sys.stderr)
+    check_resume_config(run_dir, read_checkpoint(path, bound)["config"])
+    coordinator = Coordinator.from_checkpoint(path, run_dir=run_dir, workers=args.workers, max_bytes=bound)
+    print(f"resuming {run_dir} from {path.name} at {coordinator.num_timesteps} steps")
+    return coordinator
+
+
+def _bound_if_any(run_dir: Path, cfg: RunConfig, args: argparse.Namespace) -> int | None:
+    """The size bound of ``cfg``'s checkpoints where ``run_dir`` holds any (else None: nothing to bound)."""
+    if not any((run_dir / "checkpoints").glob("checkpoint_*.pt")):
+        return None
+    return checkpoint_bound_bytes(cfg, args.total_steps)
+
+
+def _fresh(args: argparse.Namespace, cfg: RunConfig, run_dir: Path) -> Coordinator:
+    purge_old_events = prepare_fresh(run_dir, _bound_if_any(run_dir, cfg, args))
+    with writing(run_dir / "config.yaml"):
+        (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    return Coordinator(cfg, run_dir=run_dir, workers=args.workers, _purge_step=0 if purge_old_events else None)
 
 
 class Progress:
@@ -159,13 +220,37 @@ def main(argv=None) -> int:
         return 2
     try:
         coordinator, run_dir, lock = build(args)
+    except FolderInUse as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return IN_USE_EXIT
     except (ConfigError, FileNotFoundError, UnsafeFileError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        if exc.errno not in WRITE_ERRNOS:
+            raise
+        print(f"error: {exc if isinstance(exc, WriteFailed) else WriteFailed(exc.filename or '.', exc)}", file=sys.stderr)
+        return 1
     try:
         return run(args, coordinator, run_dir)
+    except OSError as exc:
+        if exc.errno not in WRITE_ERRNOS:
+            raise
+        coordinator.close()
+        print(f"error: {_continue_after(exc, run_dir)}", file=sys.stderr)
+        return 1
     finally:
         lock.release()
+
+
+def _continue_after(exc: OSError, run_dir: Path) -> str:
+    """A failed write's message and how to continue: the newest complete checkpoint, then ``--resume``."""
+    failure = exc if isinstance(exc, WriteFailed) else WriteFailed(exc.filename or run_dir, exc)
+    newest = newest_verified_checkpoint(run_dir / "checkpoints")
+    kept = (f"the newest complete checkpoint, {newest.name}, is intact" if newest is not None
+            else "no checkpoint was completed yet")
+    return (f"{failure}; {kept}. Then continue with: python train.py --resume {run_dir}" if newest is not None
+            else f"{failure}; {kept}. Then start again with the same command")
 
 
 def run(args: argparse.Namespace, coordinator: Coordinator, run_dir: Path) -> int:
@@ -193,7 +278,8 @@ def run(args: argparse.Namespace, coordinator: Coordinator, run_dir: Path) -> in
     if coordinator.history:
         import pandas as pd
 
-        pd.DataFrame(coordinator.history).to_csv(run_dir / "history.csv", index=False)
+        with writing(run_dir / "history.csv"):
+            pd.DataFrame(coordinator.history).to_csv(run_dir / "history.csv", index=False)
     if not finished:
         coordinator.close()
         print(f"stopped at {coordinator.num_timesteps} steps; continue with: python train.py --resume {run_dir}")
@@ -201,8 +287,9 @@ def run(args: argparse.Namespace, coordinator: Coordinator, run_dir: Path) -> in
     if coordinator.models:
         coordinator.save_checkpoint(run_dir / "checkpoints")
         coordinator.save_models(run_dir / "models")
-    summary = evaluate_coordinator(coordinator, cfg.eval.episodes, cfg.eval.seed, out_dir=run_dir / "eval",
-                                   trace_episodes=cfg.eval.trace_episodes)
+    with writing(run_dir / "eval"):
+        summary = evaluate_coordinator(coordinator, cfg.eval.episodes, cfg.eval.seed, out_dir=run_dir / "eval",
+                                       trace_episodes=cfg.eval.trace_episodes)
     coordinator.close()
     ours, fair = summary["policy"], summary["fairness_all"]
     print(f"evaluation over {cfg.eval.episodes} episodes (seed {cfg.eval.seed}), per slot:")

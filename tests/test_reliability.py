@@ -388,3 +388,62 @@ def test_alias_and_zip_bombs_in_a_run_folder_are_refused_at_once_in_bounded_memo
     assert f"{runs['zip'] / 'models' / 'w_ul.zip'}: its policy.pth entry is 512.0 MiB, over the" in err
     assert f"{runs['norm'] / 'models' / 'obs_normalizer.pt'} is 3072.0 MiB, over the" in err
     assert "checkpoint_999999999.pt is 3072.0 MiB, over the" in err
+
+
+# ------------------------------------------------------------------ faults get messages: a full or read-only disk
+@pytest.mark.parametrize("target, err", [("checkpoints/checkpoint_000000024.pt", "ENOSPC"),
+                                         ("models/w_dl.zip", "ENOSPC"),
+                                         ("checkpoints/checkpoint_000000024.pt", "EROFS"),
+                                         ("models/obs_normalizer.pt", "EACCES")])
+def test_a_full_or_read_only_disk_is_named_and_the_run_resumes(tmp_path, finished_run, monkeypatch, capsys,
+                                                                 target, err):
+    """A write refused by the file system (patched: the fsync of that file fails as a full, read-only or
+    forbidden one would) ends train.py with a message naming the file, the free space and the size needed and
+    how to continue; the newest complete checkpoint is intact, and after the fix --resume ends with the
+    parameters of an uninterrupted run."""
+    import errno
+
+    from agents import safe_io
+
+    real_fsync, code = os.fsync, getattr(errno, err)
+
+    def refuse(fd):
+        if os.readlink(f"/proc/self/fd/{fd}").endswith(target + ".tmp"):
+            raise OSError(code, os.strerror(code))
+        return real_fsync(fd)
+
+    monkeypatch.setattr(safe_io.os, "fsync", refuse)
+    run = tmp_path / "run"
+    assert train.main(TINY + ["--run-dir", str(run)]) == 1
+    msg = capsys.readouterr().err
+    assert f"error: cannot write {run / target}: {os.strerror(code)} (" in msg, msg
+    assert " MiB free on its file system, " in msg and " MiB needed); " in msg
+    assert ("free space there" if err == "ENOSPC" else f"make {(run / target).parent} writable") in msg
+    newest = "checkpoint_000000012.pt" if "checkpoint" in target else "checkpoint_000000036.pt"
+    assert f"the newest complete checkpoint, {newest}, is intact. Then continue with: python train.py --resume {run}" in msg
+    assert "Traceback" not in msg and not list(run.rglob("*.tmp"))
+    assert read_checkpoint(run / "checkpoints" / newest)["num_timesteps"] == int(newest[11:20])
+    monkeypatch.undo()  # space freed, folder writable again
+    assert train.main(["--resume", str(run), "--no-progress"]) == 0
+    ours, straight = (read_checkpoint(latest_checkpoint(r / "checkpoints"))["models"] for r in (run, finished_run))
+    for name in straight:
+        for key, value in straight[name]["policy"].items():
+            assert torch.equal(ours[name]["policy"][key], value), (name, key)
+
+
+def test_write_failures_name_the_folder_when_the_file_is_unknown(tmp_path):
+    import errno
+
+    from agents.safe_io import WriteFailed, writing
+
+    with pytest.raises(WriteFailed, match=f"cannot write {tmp_path / 'eval' / 'summary.json'}: No space left"):
+        with writing(tmp_path / "eval"):
+            (tmp_path / "eval").mkdir()
+            raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "eval" / "summary.json"))
+    with pytest.raises(WriteFailed, match=f"cannot write {tmp_path}: Read-only file system .* make {tmp_path} writable"):
+        with writing(tmp_path):
+            raise OSError(errno.EROFS, "Read-only file system")
+    with pytest.raises(OSError, match="Bad file descriptor") as info:  # other errors pass unchanged
+        with writing(tmp_path):
+            raise OSError(errno.EBADF, "Bad file descriptor")
+    assert not isinstance(info.value, WriteFailed)

@@ -65,6 +65,19 @@ class RunLock:
         self._fh = fh
         return self
 
+    def holder(self) -> str | None:
+        """Who holds the lock now (program, pid, host and start time), or None when it is free: checked, not
+        taken, and no lock file created."""
+        if fcntl is None or not self.path.exists():
+            return None
+        with open(self.path) as fh:
+            try:
+                fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                return fh.read().strip() or "another process"
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+        return None
+
     def release(self) -> None:
         if self._fh is not None:
             self._fh.close()  # closing the descriptor releases the lock

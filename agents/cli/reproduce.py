@@ -27,15 +27,27 @@ and a failed job is reported (its log kept) without stopping the others. Then:
 
 The Ray backend (``pip install -e ".[ray]"``) submits the same job commands as Ray tasks; every node must
 see this repository at the same path (a shared file system), and ``RAY_ADDRESS`` selects the cluster
-(unset: a local Ray instance is started).
+(unset: a local Ray instance is started). Each job is ``train.py --resume-or-start <its folder>``, so a task
+Ray retries after its worker died resumes the run from its newest checkpoint.
+
+One grid per folder: the command holds an advisory lock on ``--runs-root`` and ``--out`` for its life; a
+second one is refused at once, naming the holder. A job whose folder another live process holds is reported
+as running elsewhere. SIGTERM (or Ctrl-C) stops the grid: each running job writes a checkpoint and stops,
+and the same command resumes them. A full disk or a read-only folder is named with the free space; free
+space and repeat the command. The exit code is 0 only if every job of the grid finished and the report was
+written (1 otherwise, 75 when a folder is in use, 130 when stopped).
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
 from pathlib import Path
+
+from agents.run_folder import IN_USE_EXIT, FolderInUse, RunLock
+from agents.safe_io import WriteFailed, writing
 
 from agents.reproduce.grid import BASELINES, BUDGETS, GRID  # noqa: F401 - part of this module's interface
 from agents.reproduce.jobs import Job, make_jobs, run_jobs  # noqa: F401
@@ -60,17 +72,48 @@ def main(argv=None) -> int:
     seeds = args.seeds or budget["seeds"]
     out = args.out or Path("results") / args.budget
     runs_root = args.runs_root or Path("runs") / f"reproduce_{args.budget}"
-    out.mkdir(parents=True, exist_ok=True)
     try:
         jobs = make_jobs(args.budget, seeds, runs_root, runs_root / "logs", args.methods)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    command = "python reproduce.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    with contextlib.ExitStack() as held:
+        try:
+            folders = {runs_root.resolve(): (runs_root, "--runs-root"), out.resolve(): (out, "--out")}
+            for folder, flag in folders.values():  # one lock where both are the same folder
+                with writing(folder):
+                    folder.mkdir(parents=True, exist_ok=True)
+                    held.enter_context(RunLock(folder, owner="reproduce.py", name=GRID_LOCK,
+                                               hint=f"wait for it to finish, or give another {flag}"))
+            with writing(out):
+                return _grid(args, budget, seeds, out, jobs, command.strip(), start)
+        except FolderInUse as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return IN_USE_EXIT
+        except WriteFailed as exc:
+            print(f"error: {exc}; then repeat the command: {command.strip()} (finished jobs are kept, "
+                  "interrupted ones resume)", file=sys.stderr)
+            return 1
+
+
+GRID_LOCK = ".reproduce.lock"
+"""The lock file reproduce.py holds in its ``--runs-root`` and its ``--out``."""
+
+
+def _grid(args, budget: dict, seeds: int, out: Path, jobs: list[Job], command: str, start: float) -> int:
+    """Train the jobs, run the studies, draw the figures and write the report; the exit code."""
     run_jobs(jobs, args.jobs, args.backend)
     done = [j for j in jobs if j.finished]
     failed = [j for j in jobs if not j.finished]
+    stopped = [j for j in failed if j.status.startswith(("stopped", "not started"))]
+    if stopped:
+        print(f"stopped: {len(stopped)} job(s) not finished; the same command resumes them: {command}",
+              file=sys.stderr)
+        return 130
     if failed:
-        print(f"{len(failed)} job(s) failed: " + ", ".join(f"{j.name} (log {j.log})" for j in failed), file=sys.stderr)
+        print(f"{len(failed)} job(s) did not finish: " + ", ".join(f"{j.name} ({j.status})" for j in failed),
+              file=sys.stderr)
     sim_overrides = [o for o in budget["overrides"] if not o.startswith(("train.", "eval."))]
     paper_methods = [label for label, preset in PRESETS.items()
                      if preset == "paper" and label not in POOLED and label not in RETRAINED]
@@ -82,14 +125,15 @@ def main(argv=None) -> int:
         churn(jobs, out / "churn", budget["eval_episodes"], budget["arrival_rates"], budget["mu_speeds_mps"], sim_overrides)
     from plots import all as all_plots
 
-    figures = all_plots.make_all([j.run_dir for j in done], out / "eval", out / "figures",
-                                 generalisation_csv=out / "generalisation" / "generalisation.csv",
-                                 tradeoff_csv=out / "tradeoff" / "tradeoff.csv", churn_csv=out / "churn" / "churn.csv")
-    command = "python reproduce.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    path = write_results(out, args.budget, seeds, json.loads((out / "eval" / "summary.json").read_text()), jobs,
-                         [Path(f) for f in figures], command.strip(), (time.perf_counter() - start) / 60)
+    with writing(out / "figures"):
+        figures = all_plots.make_all([j.run_dir for j in done], out / "eval", out / "figures",
+                                     generalisation_csv=out / "generalisation" / "generalisation.csv",
+                                     tradeoff_csv=out / "tradeoff" / "tradeoff.csv", churn_csv=out / "churn" / "churn.csv")
+    with writing(out / "RESULTS.md"):
+        path = write_results(out, args.budget, seeds, json.loads((out / "eval" / "summary.json").read_text()), jobs,
+                             [Path(f) for f in figures], command, (time.perf_counter() - start) / 60)
     print(f"wrote {path}")
-    return 1 if failed else 0
+    return 0 if not failed and path.exists() else 1
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ and ``--resume``. A folder in use by another ``train.py`` is refused with exit c
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import time
@@ -212,8 +213,22 @@ class Progress:
             self.bar.close()
 
 
+def _die_with_parent() -> None:
+    """Under reproduce.py's Ray backend (``THZ_UAV_DIE_WITH_PARENT`` = the worker's pid): be killed with the
+    worker that started this process (Linux), so that a retry finds the run folder free to resume."""
+    parent = os.environ.pop("THZ_UAV_DIE_WITH_PARENT", None)
+    if parent is None or not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    if os.getppid() != int(parent):  # the worker died before the line above
+        os._exit(1)
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
+    _die_with_parent()
     torch.set_num_threads(1)
     if args.workers < 1:
         print(f"error: --workers must be ≥ 1, got {args.workers}", file=sys.stderr)

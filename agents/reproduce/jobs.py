@@ -1,17 +1,32 @@
 """The training jobs of the grid: one ``train.py`` process each, run locally or as Ray tasks, cached when
-finished, resumed when interrupted, never deleted."""
+finished, resumed when interrupted, never deleted.
+
+Each job runs ``train.py --resume-or-start <its folder>``: whether it resumes is decided when the process
+starts, so a Ray task retried after its worker died (``max_retries``) continues the run from its newest
+checkpoint. A job whose folder another live process holds is reported as running elsewhere, never run twice.
+SIGTERM or SIGINT to the grid forwards SIGTERM to its running jobs (each checkpoints and stops) and starts no
+more; the same command resumes them."""
 from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from agents.reproduce.grid import BUDGETS, GRID, PRESETS, RETRAINED, SEEDS
+from agents.run_folder import IN_USE_EXIT, RunLock
+
+RAY_MAX_RETRIES = 3
+"""Ray retries of a job whose worker died (or whose train.py was killed by a signal); each resumes."""
+
+STOPPED_EXIT = 130
+"""train.py's exit code when a signal stopped it after a checkpoint."""
 
 
 @dataclass
@@ -25,11 +40,15 @@ class Job:
     extra: dict = field(default_factory=dict)
 
     resume: bool = False
+    """Whether its folder held a checkpoint when the grid started (the job then resumes it)."""
 
     def command(self, threads: int) -> list[str]:
-        """train.py's arguments: the job's own, or ``--resume`` of its folder; ``threads`` for its PPO updates
-        (the results do not depend on it, so it is not part of the job's identity)."""
-        args = ["--resume", str(self.run_dir), "--no-progress"] if self.resume else list(self.args)
+        """train.py's arguments: the job's own with ``--resume-or-start <folder>`` for ``--run-dir``, so that
+        every attempt, a retry too, resumes the run if it has a checkpoint by then; ``threads`` for its PPO
+        updates (the results do not depend on it, so it is not part of the job's identity)."""
+        args = list(self.args)
+        i = args.index("--run-dir")
+        args[i] = "--resume-or-start"
         return args + ["--workers", str(threads)]
 
     @property
@@ -80,26 +99,90 @@ def make_jobs(budget: str, seeds: int, runs_root: Path, logs: Path, methods: lis
     return jobs
 
 
-def _run_command(args: list[str], log: str, cwd: str) -> int:
-    """One ``train.py`` process; its output goes to ``log``. Also the body of the Ray task."""
+class _Stop:
+    """Set by SIGTERM or SIGINT while :func:`run_jobs` runs: no more jobs start, the running ones get SIGTERM."""
+
+    event = threading.Event()
+    running: set[subprocess.Popen] = set()
+    lock = threading.Lock()
+
+    @classmethod
+    def request(cls, signum=None, frame=None) -> None:
+        if not cls.event.is_set() and signum is not None:
+            print(f"\n{signal.Signals(signum).name}: stopping the grid; each running job writes a checkpoint and "
+                  "stops (the same command resumes them)", file=sys.stderr, flush=True)
+        cls.event.set()
+        with cls.lock:
+            for proc in cls.running:
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGTERM)
+
+
+def _run_command(args: list[str], log: str, cwd: str, die_with_parent: bool = False) -> int:
+    """One ``train.py`` process; its output is appended to ``log`` (one header per attempt). A stop request
+    or an exception in the caller (a cancelled Ray task) sends it SIGTERM: it checkpoints and exits.
+    ``die_with_parent``: it is killed with the process that started it (a Ray worker killed -9 leaves no
+    orphan holding the run folder's lock for the retry)."""
     env = dict(os.environ, PYTHONHASHSEED="0")
-    with open(log, "w") as fh:
-        return subprocess.call([sys.executable, "-m", "agents.cli.train", *args], cwd=cwd, stdout=fh,
-                               stderr=subprocess.STDOUT, env=env)
+    if die_with_parent:
+        env["THZ_UAV_DIE_WITH_PARENT"] = str(os.getpid())
+    with open(log, "a") as fh:
+        fh.write(f"=== attempt on {os.uname().nodename}, pid {os.getpid()}, {time.strftime('%Y-%m-%d %H:%M:%S')}: "
+                 f"train.py {' '.join(args)}\n")
+        fh.flush()
+        proc = subprocess.Popen([sys.executable, "-m", "agents.cli.train", *args], cwd=cwd, stdout=fh,
+                                stderr=subprocess.STDOUT, env=env)
+        with _Stop.lock:
+            _Stop.running.add(proc)
+        try:
+            return proc.wait()
+        except BaseException:
+            proc.send_signal(signal.SIGTERM)
+            proc.wait()
+            raise
+        finally:
+            with _Stop.lock:
+                _Stop.running.discard(proc)
 
 
-def _has_checkpoint(run_dir: Path) -> bool:
-    """Whether ``run_dir`` holds a checkpoint that verifies (an interrupted job to resume)."""
+class TrainKilled(RuntimeError):
+    """train.py ended by a signal it did not handle (e.g. SIGKILL from the OOM killer): Ray retries it."""
+
+
+def _ray_job(args: list[str], log: str, cwd: str) -> int:
+    """The body of a Ray task: one attempt of a job, raising :class:`TrainKilled` for Ray to retry."""
+    code = _run_command(args, log, cwd, die_with_parent=True)
+    if code < 0:
+        raise TrainKilled(f"train.py was killed by {signal.Signals(-code).name}")
+    return code
+
+
+def _has_checkpoint(job: "Job") -> bool:
+    """Whether the job's folder holds a checkpoint that verifies (an interrupted job to resume), files over
+    the size its config allows refused unread."""
+    from agents.cli.train import config_from_args, parse_args
     from agents.coordinator import newest_verified_checkpoint
+    from agents.run_folder import checkpoint_bound_bytes
 
-    return newest_verified_checkpoint(run_dir / "checkpoints") is not None
+    if not any((job.run_dir / "checkpoints").glob("checkpoint_*.pt")):
+        return False
+    bound = checkpoint_bound_bytes(config_from_args(parse_args(job.args)))
+    return newest_verified_checkpoint(job.run_dir / "checkpoints", bound) is not None
 
 
 def run_jobs(jobs: list[Job], workers: int, backend: str) -> None:
-    pending = [j for j in jobs if not j.finished]
+    """Run the jobs not finished yet, ``workers`` at a time (local backend) or as Ray tasks; each job's
+    ``status`` says how it ended: done, done (cached), running elsewhere, stopped, not started or FAILED."""
+    pending = []
     for j in jobs:
+        holder = RunLock(j.run_dir).holder() if j.run_dir.is_dir() else None
         if j.finished:
             j.status = "done (cached)"
+        elif holder is not None:
+            j.status = f"running elsewhere ({holder})"
+            print(f"  {j.name:<22} {j.status}", flush=True)
+        else:
+            pending.append(j)
     if not pending:
         return
     for j in pending:
@@ -111,39 +194,84 @@ def run_jobs(jobs: list[Job], workers: int, backend: str) -> None:
             aside = j.run_dir.with_name(f"{j.run_dir.name}.outdated-{time.strftime('%Y%m%d-%H%M%S')}")
             j.run_dir.rename(aside)
             print(f"  {j.name}: its folder held other settings; moved to {aside.name}")
-        j.resume = _has_checkpoint(j.run_dir)  # an interrupted attempt: continue it
+        j.resume = _has_checkpoint(j)  # an interrupted attempt: train.py will continue it
         j.run_dir.mkdir(parents=True, exist_ok=True)
         spec.write_text(json.dumps(j.args))
     from agents.coordinator import available_cpus
 
     threads = max(1, available_cpus() // max(1, workers))
-    print(f"running {len(pending)} job(s) ({len(jobs) - len(pending)} already finished) on {backend} with {workers} worker(s)")
-    if backend == "ray":
-        import ray
+    print(f"running {len(pending)} job(s) ({len(jobs) - len(pending)} already finished or elsewhere) on {backend} "
+          f"with {workers} worker(s)")
+    with _stop_on_signals():
+        if backend == "ray":
+            _run_ray(pending)
+        else:
+            _run_local(pending, workers, threads)
 
-        ray.init(address=os.environ.get("RAY_ADDRESS") or None, ignore_reinit_error=True, log_to_driver=False)
-        task = ray.remote(num_cpus=1)(_run_command)
-        refs = {task.remote(j.command(1), str(j.log), str(Path.cwd())): j for j in pending}
-        start = time.perf_counter()
-        while refs:
-            ready, _ = ray.wait(list(refs), num_returns=1)
-            job = refs.pop(ready[0])
-            try:
-                code = ray.get(ready[0])
-            except Exception as exc:  # noqa: BLE001 - a failed task must not lose the others
-                code = f"ray error: {exc}"
-            _finish(job, code, time.perf_counter() - start)
-        return
 
+class _stop_on_signals:
+    """SIGTERM and SIGINT call :meth:`_Stop.request` while the jobs run (main thread only: signals are
+    delivered there)."""
+
+    def __enter__(self):
+        _Stop.event.clear()
+        self.previous = {}
+        if threading.current_thread() is threading.main_thread():
+            self.previous = {sig: signal.signal(sig, _Stop.request) for sig in (signal.SIGTERM, signal.SIGINT)}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+
+
+def _run_local(pending: list[Job], workers: int, threads: int) -> None:
     def one(job: Job) -> None:
+        if _Stop.event.is_set():
+            job.status = "not started (the grid was stopped)"
+            return
         start = time.perf_counter()
         _finish(job, _run_command(job.command(threads), str(job.log), str(Path.cwd())), time.perf_counter() - start)
 
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        list(pool.map(one, pending))
+        futures = [pool.submit(one, job) for job in pending]
+        while not all(f.done() for f in futures):
+            time.sleep(0.2)  # the main thread stays free to take a signal
+        for f in futures:
+            f.result()
+
+
+def _run_ray(pending: list[Job]) -> None:
+    import ray
+
+    ray.init(address=os.environ.get("RAY_ADDRESS") or None, ignore_reinit_error=True, log_to_driver=False)
+    task = ray.remote(num_cpus=1, max_retries=RAY_MAX_RETRIES, retry_exceptions=[TrainKilled])(_ray_job)
+    refs = {task.remote(j.command(1), str(j.log), str(Path.cwd())): j for j in pending}
+    start, cancelled = time.perf_counter(), False
+    while refs:
+        if _Stop.event.is_set() and not cancelled:
+            for ref in refs:
+                ray.cancel(ref)  # KeyboardInterrupt in the task: its train.py gets SIGTERM and checkpoints
+            cancelled = True
+        ready, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
+        if not ready:
+            continue
+        job = refs.pop(ready[0])
+        try:
+            code = ray.get(ready[0])
+        except Exception as exc:  # noqa: BLE001 - a failed task must not lose the others
+            code = STOPPED_EXIT if cancelled else f"ray error: {str(exc).splitlines()[0][:300]}"
+        _finish(job, code, time.perf_counter() - start)
 
 
 def _finish(job: Job, code, seconds: float) -> None:
     job.seconds = seconds
-    job.status = "done" if code == 0 and job.finished else f"FAILED ({code}; log {job.log})"
+    if code == 0 and job.finished:
+        job.status = "done"
+    elif code == IN_USE_EXIT:
+        job.status = f"running elsewhere (its folder is locked by another process; log {job.log})"
+    elif code == STOPPED_EXIT and _Stop.event.is_set():
+        job.status = "stopped at a checkpoint (the same command resumes it)"
+    else:
+        job.status = f"FAILED ({code}; log {job.log})"
     print(f"  {job.name:<22} {job.status} in {seconds:.0f} s", flush=True)

@@ -447,3 +447,127 @@ def test_write_failures_name_the_folder_when_the_file_is_unknown(tmp_path):
         with writing(tmp_path):
             raise OSError(errno.EBADF, "Bad file descriptor")
     assert not isinstance(info.value, WriteFailed)
+
+
+# ------------------------------------------------------------------ a job decides at its start whether it resumes
+def test_resume_or_start_starts_resumes_and_refuses_other_settings(tmp_path, finished_run, capsys):
+    """``--resume-or-start DIR`` starts in an empty folder, refuses one whose run has other settings, and
+    resumes a killed one (here: SIGKILL while writing its second checkpoint) to the parameters of an
+    uninterrupted run."""
+    run = tmp_path / "run"
+    driver = (f"import os, sys; sys.path.insert(0, {str(ROOT)!r}); from agents import safe_io\n"
+              "calls = []\n"
+              "def fsync(fd):\n    calls.append(fd)\n    if len(calls) == 2: os.kill(os.getpid(), 9)\n"
+              "    os.fdatasync(fd)\n"
+              "safe_io.os.fsync = fsync\n"
+              f"import train; train.main({TINY + ['--resume-or-start', str(run)]!r})\n")
+    proc = subprocess.run([sys.executable, "-c", driver], cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == -signal.SIGKILL and "resuming" not in proc.stdout  # it started fresh
+    assert [p.name for p in (run / "checkpoints").glob("*.pt")] == ["checkpoint_000000012.pt"]
+    assert train.main(TINY + ["--set", "seed=1", "--resume-or-start", str(run)]) == 2
+    assert "holds a run with other settings: seed (0 there, 1 given)" in capsys.readouterr().err
+    assert train.main(TINY + ["--resume-or-start", str(run)]) == 0
+    assert f"resuming {run} from checkpoint_000000012.pt at 12 steps" in capsys.readouterr().out
+    ours, straight = (read_checkpoint(latest_checkpoint(r / "checkpoints")) for r in (run, finished_run))
+    assert ours["num_timesteps"] == straight["num_timesteps"] == 36
+    for name, model in straight["models"].items():
+        assert all(torch.equal(ours["models"][name]["policy"][k], v) for k, v in model["policy"].items()), name
+
+
+# ------------------------------------------------------------------ one grid per folder
+_HOLD = ("import sys, time; sys.path.insert(0, {root!r}); from agents.run_folder import RunLock\n"
+         "held = RunLock({folder!r}, owner={owner!r}, name={name!r}).acquire(); print('held', flush=True); time.sleep(120)")
+
+
+def _hold(folder: Path, owner: str, name: str) -> subprocess.Popen:
+    """Another live process holding a lock on ``folder`` (until killed)."""
+    proc = subprocess.Popen([sys.executable, "-c", _HOLD.format(root=str(ROOT), folder=str(folder), owner=owner,
+                                                               name=name)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "held"
+    return proc
+
+
+@pytest.mark.parametrize("which", ["runs", "out"])
+def test_a_second_grid_on_one_folder_is_refused_naming_the_holder(tmp_path, capsys, which):
+    import time
+
+    from agents.cli.reproduce import GRID_LOCK
+
+    runs, out = tmp_path / "runs", tmp_path / "out"
+    holder = _hold(runs if which == "runs" else out, "reproduce.py", GRID_LOCK)
+    try:
+        start = time.perf_counter()
+        assert reproduce.main(["--budget", "smoke", "--runs-root", str(runs), "--out", str(out)]) == 75
+        assert time.perf_counter() - start < 10
+    finally:
+        holder.kill()
+        holder.wait()
+    err = capsys.readouterr().err
+    flag = "--runs-root" if which == "runs" else "--out"
+    assert f"is in use by reproduce.py pid {holder.pid} on " in err and " since " in err
+    assert f"give another {flag}" in err
+    assert not (runs / "logs").exists()  # refused before any job
+
+
+def test_a_job_locked_by_another_process_is_running_elsewhere_not_failed(tmp_path):
+    from test_reproduce import _tiny_jobs
+
+    jobs = _tiny_jobs(tmp_path, [("mine", []), ("theirs", ["--set", "seed=1"])])
+    holder = _hold(jobs[1].run_dir, "train.py", ".lock")
+    try:
+        reproduce.run_jobs(jobs, 2, "local")
+    finally:
+        holder.kill()
+        holder.wait()
+    assert jobs[0].status == "done"
+    assert jobs[1].status == f"running elsewhere (train.py pid {holder.pid} on {os.uname().nodename} since " \
+                             f"{jobs[1].status.split(' since ')[1]}" and not jobs[1].finished
+
+
+# ------------------------------------------------------------------ SIGTERM to the grid
+_GRID_DRIVER = """
+import sys
+sys.path[:0] = [{root!r}, {tests!r}]
+import reproduce
+from pathlib import Path
+from test_reproduce import _tiny_jobs
+jobs = _tiny_jobs(Path({folder!r}), [("a", {extra!r}), ("b", {extra!r} + ["--set", "seed=1"])])
+reproduce.run_jobs(jobs, 2, "local")
+for j in jobs:
+    print("STATUS", j.name, j.status, flush=True)
+"""
+
+
+def test_sigterm_to_the_grid_checkpoints_its_jobs_and_the_rerun_resumes_them(tmp_path):
+    """SIGTERM to the process running the grid's jobs (reproduce.py's ``run_jobs``, local backend): it is
+    forwarded to each running train.py, which writes a checkpoint and stops, no job is reported FAILED; the
+    same grid run again resumes each job from its checkpoint to the end."""
+    import time
+
+    from test_reproduce import _tiny_jobs
+
+    extra = ["--set", "train.total_steps=60", "--set", "train.checkpoint_steps=12"]
+    driver = _GRID_DRIVER.format(root=str(ROOT), tests=str(ROOT / "tests"), folder=str(tmp_path), extra=extra)
+    proc = subprocess.Popen([sys.executable, "-c", driver], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None and not all(
+            list((tmp_path / j / "checkpoints").glob("checkpoint_*.pt")) for j in "ab"):
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert "SIGTERM: stopping the grid" in err
+    status = dict(line.split(" ", 2)[1:] for line in out.splitlines() if line.startswith("STATUS"))
+    assert set(status.values()) == {"stopped at a checkpoint (the same command resumes it)"}, out
+    stopped_at = {}
+    for j in "ab":
+        assert "SIGTERM: writing a checkpoint" in (tmp_path / f"{j}.log").read_text()
+        stopped_at[j] = read_file(sorted((tmp_path / j / "checkpoints").glob("checkpoint_*.pt"))[-1])["num_timesteps"]
+        assert 0 < stopped_at[j] < 60
+    jobs = _tiny_jobs(tmp_path, [("a", extra), ("b", extra + ["--set", "seed=1"])])
+    reproduce.run_jobs(jobs, 2, "local")  # the same grid again
+    assert [j.status for j in jobs] == ["done", "done"]
+    for j in jobs:
+        assert f"resuming {j.run_dir} from checkpoint_{stopped_at[j.name]:09d}.pt" in j.log.read_text()
+        assert read_checkpoint(latest_checkpoint(j.run_dir / "checkpoints"))["num_timesteps"] == 60

@@ -149,3 +149,54 @@ def test_ray_backend_two_job_grid(tmp_path):
 
     ray.shutdown()
     assert [j.status for j in jobs] == ["done", "done"]
+
+
+def test_ray_retry_resumes_a_job_whose_worker_was_killed(tmp_path):
+    """kill -9 of the Ray worker running a job, after the job's first checkpoint: Ray retries the task, the
+    retry's ``train.py --resume-or-start`` resumes from that checkpoint, and the job ends with the parameters
+    of an uninterrupted run."""
+    ray = pytest.importorskip("ray")
+    import os
+    import signal
+    import threading
+    import time
+
+    import torch
+
+    import train
+    from agents.coordinator import latest_checkpoint, read_checkpoint
+
+    extra = ["--set", "train.total_steps=96", "--set", "train.checkpoint_steps=24"]
+    (job,) = _tiny_jobs(tmp_path, [("killed", extra)])
+    killed = {}
+
+    def kill_the_worker() -> None:
+        deadline = time.time() + 180
+        while time.time() < deadline and not list((job.run_dir / "checkpoints").glob("checkpoint_*.pt")):
+            time.sleep(0.02)
+        pid = int((job.run_dir / ".lock").read_text().split()[2])  # "train.py pid N on HOST since ..."
+        worker = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+        killed["cmdline"] = Path(f"/proc/{worker}/cmdline").read_bytes().decode(errors="replace")
+        os.kill(worker, signal.SIGKILL)
+
+    killer = threading.Thread(target=kill_the_worker)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        killer.start()
+        reproduce.run_jobs([job], 1, "ray")
+        killer.join()
+    finally:
+        ray.shutdown()
+    assert killed["cmdline"].startswith("ray::"), killed  # it was the Ray worker that died
+    assert job.status == "done", job.status
+    log = job.log.read_text()
+    assert log.count("=== attempt on ") == 2 and "resuming" not in log.split("=== attempt on ")[1]
+    assert f"resuming {job.run_dir} from checkpoint_000000024.pt at 24 steps" in log.split("=== attempt on ")[2]
+    straight = tmp_path / "straight"
+    args = list(job.args)
+    args[args.index("--run-dir") + 1] = str(straight)
+    assert train.main(args) == 0
+    ours, theirs = (read_checkpoint(latest_checkpoint(r / "checkpoints")) for r in (job.run_dir, straight))
+    assert ours["num_timesteps"] == theirs["num_timesteps"] == 96
+    for name, model in theirs["models"].items():
+        assert all(torch.equal(ours["models"][name]["policy"][k], v) for k, v in model["policy"].items()), name

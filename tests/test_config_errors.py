@@ -58,6 +58,7 @@ def test_explicit_opt_in_allows_an_extreme_value():
     (b"\xff\xfe\x00\x01binary", "not a text file in UTF-8"),
     ("scenario: !!python/object/apply:os.system ['touch {marker}']\n", "could not determine a constructor"),
     ("scenario:\n  num_mus: 3\n  num_mus: 4\n", "key 'num_mus' is given twice"),
+    ("scenario: &s {num_mus: 3}\nchannel: *s\n", "line 1, column 11: anchor '&s': anchors and aliases are refused"),
 ])
 def test_bad_yaml_files_are_refused_cleanly(text, message, capsys, tmp_path):
     path = tmp_path / "bad.yaml"

@@ -329,6 +329,30 @@ def test_presets_and_overrides_have_no_anchors():
         load_run_config("paper", ["checks.unbounded=[&a x, *a]"])
 
 
+def test_size_bounds_hold_a_paper_run_and_are_tight_enough(finished_run):
+    """The bounds exceed what a run of the paper preset writes (its checkpoint with Adam's moments after an
+    update, its normaliser, its policy.pth) and stay within a small multiple of it (a padded file is caught)."""
+    from agents.config import load_run_config
+    from agents.coordinator import Coordinator
+    from agents.run_folder import checkpoint_bound_bytes, normaliser_bound_bytes, weights_bound_bytes
+
+    cfg = load_run_config("paper", [])
+    coordinator = Coordinator(cfg)
+    state = coordinator.state_dict()
+    adam = sum(2 * v.numel() * v.element_size() for m in coordinator.models.values() for v in m.policy.parameters())
+    written = len(to_bytes(state)) + adam  # the moments appear after the first update
+    assert written < checkpoint_bound_bytes(cfg) < 8 * written
+    assert len(to_bytes(coordinator.normalizer.state_dict())) < normaliser_bound_bytes(cfg)
+    for name, model in coordinator.models.items():
+        buffer = io.BytesIO()
+        torch.save(model.policy.state_dict(), buffer)
+        assert len(buffer.getvalue()) < weights_bound_bytes(model.policy.state_dict()) < 4 * len(buffer.getvalue()), name
+    coordinator.close()
+    # a real run's files are read under its own bounds (evaluate and --resume already do so in the tests above)
+    with zipfile.ZipFile(finished_run / "models" / "w_ul.zip") as archive:
+        assert archive.getinfo("policy.pth").file_size < 1 << 20
+
+
 _BOMB_DRIVER = """
 import resource, sys, time, warnings
 sys.path.insert(0, {root!r})

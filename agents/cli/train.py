@@ -191,7 +191,7 @@ class Progress:
             from tqdm import tqdm
 
             self.bar = tqdm(total=total, initial=initial, unit="step", dynamic_ncols=True, smoothing=0.05)
-        self.done = initial
+        self.done = self.initial = initial
         self.start = time.perf_counter()
 
     def __call__(self, coordinator: Coordinator) -> None:
@@ -205,7 +205,7 @@ class Progress:
             if self.bar is not None:
                 self.bar.set_postfix_str(text)
             else:
-                rate = self.done / max(time.perf_counter() - self.start, 1e-9)
+                rate = (self.done - self.initial) / max(time.perf_counter() - self.start, 1e-9)  # this process's
                 print(f"{self.done} steps ({rate:.0f}/s): {text}", flush=True)
 
     def close(self) -> None:

@@ -164,9 +164,14 @@ def _has_checkpoint(job: "Job") -> bool:
     from agents.coordinator import newest_verified_checkpoint
     from agents.run_folder import checkpoint_bound_bytes
 
+    from thz_uav.params import ConfigError
+
     if not any((job.run_dir / "checkpoints").glob("checkpoint_*.pt")):
         return False
-    bound = checkpoint_bound_bytes(config_from_args(parse_args(job.args)))
+    try:
+        bound = checkpoint_bound_bytes(config_from_args(parse_args(job.args)))
+    except ConfigError:
+        return False  # its train.py will say what is wrong
     return newest_verified_checkpoint(job.run_dir / "checkpoints", bound) is not None
 
 

@@ -152,8 +152,8 @@ def write_bytes(path: str | Path, data: bytes, verify: Callable[[Path], Any] | N
     forbidden file system is a :class:`WriteFailed` naming ``path``."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    try:
-        with writing(path, len(data)):
+    with writing(path, len(data)):  # outside the clean-up: the free space it names is without the temp file
+        try:
             with open(tmp, "wb") as fh:
                 fh.write(data)
                 fh.flush()
@@ -161,11 +161,11 @@ def write_bytes(path: str | Path, data: bytes, verify: Callable[[Path], Any] | N
             if verify is not None:
                 verify(tmp)
             os.replace(tmp, path)
-    finally:
-        try:
-            tmp.unlink(missing_ok=True)
-        except OSError:
-            pass  # a read-only folder: nothing was written there either
+        finally:
+            try:
+                tmp.unlink(missing_ok=True)
+            except OSError:
+                pass  # a read-only folder: nothing was written there either
     return path
 
 

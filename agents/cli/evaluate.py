@@ -154,11 +154,19 @@ def paired_differences(frame, reference: str):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    from agents.safe_io import WRITE_ERRNOS, WriteFailed
+
     try:
         evaluate(args)
     except (ConfigError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a full disk, a read-only folder, a permission error: named, not a traceback
+        if exc.errno not in WRITE_ERRNOS:
+            raise
+        failure = exc if isinstance(exc, WriteFailed) else WriteFailed(exc.filename or args.out or ".", exc)
+        print(f"error: {failure}; then repeat the command", file=sys.stderr)
+        return 1
     return 0
 
 

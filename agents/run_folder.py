@@ -4,7 +4,8 @@
   writer into the same folder is refused with the holder's pid, host and start time (the lock dies with its
   process, also on kill -9, so a crashed run never blocks its own resume).
 - :func:`prepare_fresh` lets a folder start over unless it holds a complete checkpoint (then ``--resume``).
-- :func:`check_resume_config` refuses a resume whose ``config.yaml`` was edited after the run began.
+- :func:`check_resume_config` refuses a resume whose ``config.yaml`` was edited after the run began, and
+  :func:`check_same_settings` a ``--resume-or-start`` whose arguments give another run.
 - :func:`file_bounds` gives the largest checkpoint, normaliser and ``policy.pth`` a run's config can write, so
   that a reader refuses a larger file unread (a zip bomb or a padded file cannot exhaust memory).
 """
@@ -137,6 +138,21 @@ def check_resume_config(run_dir: Path, checkpoint_config: Mapping[str, Any], hin
         shown = ", ".join(f"{k} ({ran.get(k)!r} in the checkpoint, {on_disk.get(k)!r} in config.yaml)" for k in differ[:6])
         more = f" and {len(differ) - 6} more" if len(differ) > 6 else ""
         raise ConfigError(f"{path} was edited after the run started: {shown}{more}. {hint}")
+
+
+def check_same_settings(run_dir: Path, cfg) -> None:
+    """Refuse (naming the keys) to resume, for ``train.py --resume-or-start``, a run whose ``config.yaml`` is not
+    what the arguments give (``cfg``), keys that cannot act aside (:func:`agents.config.effective_config`)."""
+    from agents.config import effective_config, run_config_from_dict
+
+    ran, given = effective_config(run_config_from_dict(read_yaml(run_dir / "config.yaml"))), effective_config(cfg)
+    if ran == given:
+        return
+    a, b = _flatten(ran.to_dict()), _flatten(given.to_dict())
+    differ = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+    shown = ", ".join(f"{k} ({a.get(k)!r} there, {b.get(k)!r} given)" for k in differ[:6])
+    raise ConfigError(f"--resume-or-start {run_dir}: it holds a run with other settings: {shown}; give the "
+                      "settings it ran with, or another folder")
 
 
 _FLOOR_BYTES = 16 << 20

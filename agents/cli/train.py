@@ -34,14 +34,14 @@ from pathlib import Path
 import torch
 import yaml
 
-from agents.config import ALGOS, RunConfig, effective_config, load_run_config, run_config_from_dict
+from agents.config import ALGOS, RunConfig, load_run_config
 from agents.coordinator import (Coordinator, latest_checkpoint, newest_verified_checkpoint, read_checkpoint,
                                 remove_stale_temp_files)
 from agents.evaluation import evaluate_coordinator
-from agents.run_folder import (IN_USE_EXIT, FolderInUse, RunLock, check_resume_config, checkpoint_bound_bytes,
-                               prepare_fresh, run_checkpoint_bound_bytes)
+from agents.run_folder import (IN_USE_EXIT, FolderInUse, RunLock, check_resume_config, check_same_settings,
+                               checkpoint_bound_bytes, prepare_fresh, run_checkpoint_bound_bytes)
 from agents.safe_io import WRITE_ERRNOS, UnsafeFileError, WriteFailed, writing
-from thz_uav.params import ConfigError, read_yaml
+from thz_uav.params import ConfigError
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -120,7 +120,7 @@ def build(args: argparse.Namespace) -> tuple[Coordinator, Path, RunLock]:
             remove_stale_temp_files(run_dir / "checkpoints")
             if newest_verified_checkpoint(run_dir / "checkpoints", _bound_if_any(run_dir, cfg, args)) is None:
                 return _fresh(args, cfg, run_dir)
-            _check_same_settings(run_dir, cfg)
+            check_same_settings(run_dir, cfg)
             return _resume(args, run_dir)
 
         return _locked(lock, resume_or_start), run_dir, lock
@@ -134,20 +134,6 @@ def _locked(lock: RunLock, make):
     except BaseException:
         lock.release()
         raise
-
-
-def _check_same_settings(run_dir: Path, cfg: RunConfig) -> None:
-    """Refuse to resume (for ``--resume-or-start``) a run whose ``config.yaml`` is not what the arguments give."""
-    from agents.run_folder import _flatten
-
-    ran = effective_config(run_config_from_dict(read_yaml(run_dir / "config.yaml")))
-    if ran == effective_config(cfg):
-        return
-    a, b = _flatten(ran.to_dict()), _flatten(effective_config(cfg).to_dict())
-    differ = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
-    shown = ", ".join(f"{k} ({a.get(k)!r} there, {b.get(k)!r} given)" for k in differ[:6])
-    raise ConfigError(f"--resume-or-start {run_dir}: it holds a run with other settings: {shown}; give the "
-                      "settings it ran with, or another folder")
 
 
 def _resume(args: argparse.Namespace, run_dir: Path) -> Coordinator:

@@ -87,6 +87,12 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     command = "python reproduce.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    return _locked(runs_root, out, command.strip(), lambda: _grid(args, budget, seeds, out, jobs, command.strip(), start))
+
+
+def _locked(runs_root: Path, out: Path, command: str, body) -> int:
+    """``body()`` while holding the grid's lock on ``runs_root`` and ``out``; a held lock or a failed write as a
+    message and an exit code."""
     with contextlib.ExitStack() as held:
         try:
             folders = {runs_root.resolve(): (runs_root, "--runs-root"), out.resolve(): (out, "--out")}
@@ -96,12 +102,12 @@ def main(argv=None) -> int:
                     held.enter_context(RunLock(folder, owner="reproduce.py", name=GRID_LOCK,
                                                hint=f"wait for it to finish, or give another {flag}"))
             with writing(out):
-                return _grid(args, budget, seeds, out, jobs, command.strip(), start)
+                return body()
         except FolderInUse as exc:
             print(f"error: {exc}", file=sys.stderr)
             return IN_USE_EXIT
         except WriteFailed as exc:
-            print(f"error: {exc}; then repeat the command: {command.strip()} (finished jobs are kept, "
+            print(f"error: {exc}; then repeat the command: {command} (finished jobs are kept, "
                   "interrupted ones resume)", file=sys.stderr)
             return 1
 
@@ -160,15 +166,21 @@ def suite_main(args, argv) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    if not args.evaluate_only:
-        run_jobs(jobs, args.jobs, args.backend)
-    summaries = suite.summaries_for(out, args.budget, jobs, scenarios)
-    command = "python reproduce.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    path = suite.write_suite_results(out, summaries, args.budget, command.strip(), (time.perf_counter() - start) / 60,
-                                     jobs)
-    print(f"wrote {path}")
-    unfinished = [j for j in jobs if not j.finished]
-    return 1 if unfinished and not args.evaluate_only else 0
+    command = ("python reproduce.py " + " ".join(argv if argv is not None else sys.argv[1:])).strip()
+
+    def body() -> int:
+        if not args.evaluate_only:
+            run_jobs(jobs, args.jobs, args.backend)
+            if any(j.status.startswith(("stopped", "not started")) for j in jobs):
+                print(f"stopped: the same command resumes the suite: {command}", file=sys.stderr)
+                return 130
+        summaries = suite.summaries_for(out, args.budget, jobs, scenarios)
+        path = suite.write_suite_results(out, summaries, args.budget, command, (time.perf_counter() - start) / 60, jobs)
+        print(f"wrote {path}")
+        unfinished = [j for j in jobs if not j.finished]
+        return 1 if unfinished and not args.evaluate_only else 0
+
+    return _locked(runs_root, out, command, body)
 
 
 if __name__ == "__main__":

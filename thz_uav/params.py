@@ -241,6 +241,9 @@ class ActionParams:
     or ``flight``: the same residual on the economical flight (:func:`thz_uav.trajectory.economical_step_m`: the
     flight model's least-power speed all the way, no V_max approach, then the tightest circle the chord and the
     acceleration limit allow), the flight the trajectory-optimising reference converges to."""
+    move_residual_scale: float = 1.0
+    """Under the ``orbit`` and ``flight`` frames, the residual's largest displacement as a fraction of V_max τ
+    (1: a residual can reach any move; smaller: the frame's step carries the path and the residual trims it)."""
     allocation: str = "agents"
     """``agents``: the shares and powers are the agents' actions; ``optimal`` (the hybrid ``rmappo_opt``):
     the core solves them each slot for the slot's α and geometry (:func:`thz_uav.allocation.allocate_given_alpha`),
@@ -372,7 +375,7 @@ PLAUSIBLE: dict[str, tuple[float, float]] = {
     "uav.rotor_area_m2": (1e-3, 1e3), "uav.fixed_wing_c1": (0.0, 1e3), "uav.fixed_wing_c2": (0.0, 1e8),
     "uav.speed_floor_mps": (1e-3, 100.0), "uav.accel_max_mps2": (0.0, 1e3),
     "reward.cost_scale": (1e-6, 1e9), "reward.zeta_ul": (0.0, 1e9), "reward.zeta_dl": (0.0, 1e9),
-    "reward.nu_per_w": (0.0, 1e9), "reward.xi": (0.0, 1e9), "actions.softmax_scale": (1e-3, 100.0),
+    "reward.nu_per_w": (0.0, 1e9), "reward.xi": (0.0, 1e9), "actions.softmax_scale": (1e-3, 100.0), "actions.move_residual_scale": (1e-3, 1.0),
     "network.arrival_rate_per_slot": (0.0, 1e3), "network.mean_lifetime_slots": (0.0, 1e6),
     "network.handover_margin_m": (0.0, 1e5),
 }

@@ -271,6 +271,8 @@ def block_to_physical(resource: str, block: np.ndarray, enc: str, params: Params
             return a
         if frame is None or (enc in ("move_orbit", "move_flight") and (centroid_m is None or mask is None)):
             raise ValueError(f"the '{enc}' map of 'move' needs the MUs' centroid (and, for the orbit, the MU mask)")
+        if enc in ("move_orbit", "move_flight") and params.actions.move_residual_scale != 1.0:
+            a = a * params.actions.move_residual_scale  # the residual's range around the frame's own step
         ux, uy = frame[..., 0], frame[..., 1]  # radial axis (ux, uy), tangential (−uy, ux)
         move = np.stack([a[..., 0] * ux - a[..., 1] * uy, a[..., 0] * uy + a[..., 1] * ux], axis=-1)
         if enc == "move_centroid":

@@ -22,6 +22,10 @@ ALGOS = ("rmappo", "rmappo_opt", "gmappo", "fairness_w", "fairness_p", "fixed_al
 """Algorithms as agent lists (see :mod:`agents.algorithms`); the last two learn nothing."""
 
 
+KERNELS = ("fast", "stacked", "reference")
+"""Values of ``train.kernels``."""
+
+
 @dataclass(frozen=True)
 class TrainParams:
     """PPO and lockstep-coordinator hyperparameters (one transition = one UAV row in one slot)."""
@@ -81,8 +85,10 @@ class TrainParams:
     kernels: str = "fast"
     """How the networks compute (the function, parameters and initialisation are the same): ``fast`` (attention
     from one QKV projection and two batched products, the per-MU head's UAV part computed once per row, fused
-    Adam) or ``reference`` (``nn.MultiheadAttention``, SB3's default Adam). They agree to float32 rounding, so
-    runs differ bit-wise but not in distribution (see benchmarks/train_speed.py and the README)."""
+    Adam), ``stacked`` (``fast``, and the agents of one per-MU architecture computed and trained as one network
+    with a model axis, :mod:`agents.stacked`) or ``reference`` (``nn.MultiheadAttention``, SB3's default Adam).
+    They agree to float32 rounding, so runs differ bit-wise but not in distribution (see
+    benchmarks/train_speed.py and the README)."""
     normalize_obs: bool = True
     """Running mean/std normalisation of observations (per feature; MU features over present MUs only)."""
     normalize_reward: bool = True
@@ -185,7 +191,7 @@ def validate_run(cfg: RunConfig) -> RunConfig:
     require(t.lr_schedule in ("linear", "constant"), "train.lr_schedule", f"'{t.lr_schedule}' is not 'linear' or 'constant'")
     require(t.pooling in ("concat", "mean"), "train.pooling", f"'{t.pooling}' is not 'concat' or 'mean'")
     require(t.head in ("mlp", "per_mu"), "train.head", f"'{t.head}' is not 'mlp' or 'per_mu'")
-    require(t.kernels in ("fast", "reference"), "train.kernels", f"'{t.kernels}' is not 'fast' or 'reference'")
+    require(t.kernels in KERNELS, "train.kernels", f"'{t.kernels}' is not one of {', '.join(KERNELS)}")
 
     require(t.embed_dim % t.num_heads == 0, "train.embed_dim",
             f"{t.embed_dim} is not divisible by train.num_heads = {t.num_heads}; e.g. set train.embed_dim={t.num_heads * max(1, round(t.embed_dim / t.num_heads))}")

@@ -35,6 +35,7 @@ from agents.algorithms import AgentSpec, agent_specs
 from agents.config import RunConfig, run_config_from_dict, validate_run
 from agents.normalize import ObsNormalizer, RewardScaler, save_normalizer
 from agents.safe_io import UnsafeFileError, read_file, write_file
+from agents.stacked import StackedGroup, stackable_groups
 
 CHECKPOINT_VERSION = 2
 """2: the verified data format of :mod:`agents.safe_io` (1 was a plain pickle, refused now)."""
@@ -108,6 +109,11 @@ class Coordinator:
             elif callable(getattr(spec.policy, "seed", None)):  # a baseline's own RNG (an SB3 model's .seed is an int)
                 spec.policy.seed(seed)
         set_random_seed(seeds[-1])  # global torch/numpy/random state of the run, after the models' own seeding
+        # train.kernels=stacked: the models of one per-MU architecture computed and trained as one network
+        self.groups: list[tuple[list[str], StackedGroup]] = []
+        if cfg.train.kernels == "stacked":
+            self.groups = [(names, StackedGroup([self.models[n] for n in names])) for names in stackable_groups(self.models)]
+        self._stacked = {name for names, _ in self.groups for name in names}
         self._rng_state = _global_rng_state()  # swapped in while learning, so two coordinators never share it
         self._learning = False
 
@@ -153,11 +159,15 @@ class Coordinator:
             norm_obs = self.normalizer(raw_obs)
         blocks, rollout = {}, {}
         obs_t = obs_as_tensor(norm_obs, "cpu") if self.models else None  # one tensor view for every model
+        stacked = {name: sampler for names, group in self.groups for name, sampler in zip(names, group.rollout(obs_t))}
         for spec in self.specs:
             if spec.learnable:
                 model = self.models[spec.name]
-                with torch.no_grad():
-                    actions, values, log_probs = model.policy(obs_t, deterministic=deterministic)
+                if spec.name in stacked:  # sampled here, in the agents' order, as policy(obs) would
+                    actions, values, log_probs = stacked[spec.name](deterministic)
+                else:
+                    with torch.no_grad():
+                        actions, values, log_probs = model.policy(obs_t, deterministic=deterministic)
                 actions = actions.cpu().numpy()
                 rollout[spec.name] = (actions, values, log_probs)
                 applied = np.clip(actions, -1.0, 1.0)
@@ -189,8 +199,10 @@ class Coordinator:
 
         if truncated:
             terminal_obs = self.normalizer(views.rows(views.observe(self.core)))
+            terminal_values = self._stacked_values(terminal_obs)
             for name, model in self.models.items():
-                rewards[name] = rewards[name] + model.gamma * sb3.predict_values(model, terminal_obs)
+                values = terminal_values[name].numpy() if name in terminal_values else sb3.predict_values(model, terminal_obs)
+                rewards[name] = rewards[name] + model.gamma * values
             self._end_episode()
             self.core.reset()
             self.rewards.reset()
@@ -227,19 +239,28 @@ class Coordinator:
             logger.dump(step=row["step"])
 
     # ------------------------------------------------------------------ learning
+    def _stacked_values(self, obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
+        """V(obs) per row of every stacked model (one forward per group)."""
+        if not self.groups:
+            return {}
+        obs_t = obs_as_tensor(obs, "cpu")
+        return {name: v for names, group in self.groups for name, v in zip(names, group.predict_values(obs_t))}
+
     def _update(self, total_steps: int) -> None:
         # on this thread, model after model: values, advantages and each epoch's minibatch order (the global
         # numpy RNG draws of sequential SB3 updates, in their order); then the PPO updates, side by side
-        for model in self.models.values():
-            sb3.prepare_update(model, total_steps)
-        models = list(self.models.values())
-        if self.workers > 1 and len(models) > 1:
+        last_values = self._stacked_values(sb3.last_obs(next(iter(self.models.values())))) if self.groups else {}
+        orders = {name: sb3.prepare_update(model, total_steps, last_values.get(name), orders=name in self._stacked)
+                  for name, model in self.models.items()}
+        tasks = [(lambda g=group, ns=names: g.train([orders[n] for n in ns])) for names, group in self.groups]
+        tasks += [model.train for name, model in self.models.items() if name not in self._stacked]
+        if self.workers > 1 and len(tasks) > 1:
             if self._pool is None:
-                self._pool = ThreadPoolExecutor(min(self.workers, len(models)), thread_name_prefix="ppo-update")
-            list(self._pool.map(PPO.train, models))  # re-raises a worker's exception here
+                self._pool = ThreadPoolExecutor(min(self.workers, len(tasks)), thread_name_prefix="ppo-update")
+            list(self._pool.map(lambda task: task(), tasks))  # re-raises a worker's exception here
         else:
-            for model in models:
-                model.train()
+            for task in tasks:
+                task()
         for name, model in self.models.items():
             if name in self.loggers:
                 for key in ("ep_rew_mean", "ep_penalty_mean"):
@@ -292,9 +313,17 @@ class Coordinator:
         finally:
             self._learning = False
             self._rng_state = _global_rng_state()
+            self.sync_models()
+
+    def sync_models(self) -> None:
+        """Write the stacked groups' weights and Adam states back into their SB3 models (``train.kernels=stacked``;
+        done after :meth:`learn` and before every save and checkpoint; nothing to do otherwise)."""
+        for _, group in self.groups:
+            group.sync_to_models()
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
+        self.sync_models()
         models = {name: sb3.model_state(model) for name, model in self.models.items()}
         fixed = {s.name: s.policy.rng.bit_generator.state for s in self.specs
                  if not s.learnable and hasattr(s.policy, "rng")}
@@ -331,6 +360,8 @@ class Coordinator:
             self.reward_scalers[name].load_state_dict(scaler_state)
         for name, saved in state["models"].items():
             sb3.load_model_state(self.models[name], saved)
+        for _, group in self.groups:
+            group.load_from_models()
         for spec in self.specs:
             if spec.name in state["fixed"]:
                 spec.policy.rng.bit_generator.state = state["fixed"][spec.name]
@@ -366,6 +397,7 @@ class Coordinator:
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         paths = []
+        self.sync_models()
         for name, model in self.models.items():
             model.save(folder / f"{name}.zip")
             paths.append(folder / f"{name}.zip")

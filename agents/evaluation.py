@@ -261,6 +261,7 @@ def evaluate_coordinator(coordinator, episodes: int, seed: int, out_dir: str | P
     ``out_dir``. Returns the summary.
     """
     params = coordinator.params
+    coordinator.sync_models()
     agents = []
     for spec in coordinator.specs:
         if spec.learnable:

@@ -77,6 +77,20 @@ class PredrawnRolloutBuffer(DictRolloutBuffer):
             first = next(epoch)  # SB3 draws the permutation (and flattens the buffer once) on the first batch
             self._drawn.append(itertools.chain([first], epoch))
 
+    def draw_orders(self, epochs: int) -> np.ndarray:
+        """The epochs' minibatch orders ``[epochs, N]`` as :meth:`draw` draws them (the same global numpy RNG
+        calls), and the buffer flattened as SB3's ``get`` flattens it, for a loop that reads the rows itself."""
+        orders = []
+        for _ in range(epochs):
+            orders.append(np.random.permutation(self.buffer_size * self.n_envs))
+            if not self.generator_ready:
+                for key, obs in self.observations.items():
+                    self.observations[key] = self.swap_and_flatten(obs)
+                for name in ("actions", "values", "log_probs", "advantages", "returns"):
+                    self.__dict__[name] = self.swap_and_flatten(self.__dict__[name])
+                self.generator_ready = True
+        return np.stack(orders)
+
     def get(self, batch_size: int | None = None):
         if self._drawn:
             yield from self._drawn.pop(0)
@@ -100,10 +114,12 @@ def build_model(cfg: RunConfig, spec: AgentSpec, seed: int | None = None) -> PPO
         net_arch=dict(pi=[t.per_mu_hidden] * 2 if per_mu else hidden, vf=hidden), log_std_init=t.log_std_init,
         features_extractor_class=MuAttentionExtractor,
         features_extractor_kwargs=dict(embed_dim=t.embed_dim, num_heads=t.num_heads, pooling=t.pooling,
-                                       kernels=t.kernels))
+                                       kernels="fast" if t.kernels == "stacked" else t.kernels))
     if per_mu and t.pooling == "mean":  # the set version of the per-MU head
         policy_kwargs["features_extractor_kwargs"]["keep_slots"] = True
-    if t.kernels == "fast":  # SB3's own Adam default is eps=1e-5, single-tensor; fused is the same update
+    # SB3's own Adam default is eps=1e-5, single-tensor; fused is the same update. Under ``stacked`` each model is
+    # built as under ``fast`` (the stacked group computes the per-MU ones, agents.stacked)
+    if t.kernels in ("fast", "stacked"):
         policy_kwargs["optimizer_kwargs"] = dict(eps=1e-5, fused=True)
     model = PPO(policy, env, learning_rate=schedule, n_steps=cfg.n_steps, batch_size=t.batch_size,
                 n_epochs=t.n_epochs, gamma=t.gamma, gae_lambda=t.gae_lambda, clip_range=t.clip_range,
@@ -143,14 +159,21 @@ def store_transition(model: PPO, rollout, rewards: np.ndarray, new_obs: dict[str
     model.num_timesteps += len(rewards)
 
 
-def prepare_update(model: PPO, total_steps: int) -> None:
+def prepare_update(model: PPO, total_steps: int, last_values: torch.Tensor | None = None,
+                   orders: bool = False) -> np.ndarray | None:
     """GAE on the finished rollout, the learning-rate progress, and the epochs' minibatch orders (drawn here,
-    on the caller's thread: see :class:`PredrawnRolloutBuffer`)."""
-    with torch.no_grad():
-        last_values = model.policy.predict_values(obs_as_tensor(model._last_obs, model.device))
+    on the caller's thread: see :class:`PredrawnRolloutBuffer`). ``last_values``: V of the last observation
+    where the caller computed it (default: the model's policy); ``orders``: return the orders ``[epochs, N]``
+    (for :meth:`agents.stacked.StackedGroup.train`) instead of preparing ``PPO.train``'s minibatches."""
+    if last_values is None:
+        with torch.no_grad():
+            last_values = model.policy.predict_values(obs_as_tensor(model._last_obs, model.device))
     model.rollout_buffer.compute_returns_and_advantage(last_values=last_values, dones=model._last_episode_starts)
     model._update_current_progress_remaining(model.num_timesteps, total_steps)
+    if orders:
+        return model.rollout_buffer.draw_orders(model.n_epochs)
     model.rollout_buffer.draw(model.batch_size, model.n_epochs)
+    return None
 
 
 def finish_update(model: PPO) -> None:

@@ -1,20 +1,26 @@
-"""Training-speed benchmark: the fast training path against the old one, and against independent SB3 learners.
+"""Training-speed benchmark: the stacked training path against the fast one, and against independent SB3 learners.
 
-    python benchmarks/train_speed.py [--rollouts 3] [--rounds 3] [--skip-independent]
+    python benchmarks/train_speed.py [--rollouts 3] [--rounds 3] [--skip-independent] [--with-reference]
 
 Measured side by side in one run on the paper preset (RMAPPO, default hyperparameters, K = 8), the setups
 interleaved round by round so that a busy machine slows them alike (the median round is reported):
 
-- **old**: ``train.kernels=reference`` (``nn.MultiheadAttention``, SB3's single-tensor Adam) and the models
-  updated one after another: the training path before issue 9, bit-identical history;
-- **fast kernels**: ``train.kernels=fast`` (the default), updates one after another;
-- **fast, 2 workers**: the default of ``python train.py`` on a machine with two free cores: the five PPO
-  updates on two threads (``--workers 2``; the result is the same bit for bit as with one).
+- **fast**: ``train.kernels=fast``, the five models updated one after another (the baseline of the ratios),
+  and on two threads (``--workers 2``; the result is the same bit for bit as with one);
+- **stacked**: ``train.kernels=stacked``: the four per-MU agents computed and trained as one network with a
+  model axis (:mod:`agents.stacked`), the move agent beside it; on one thread and on two (the stacked update
+  on one, the move agent's on the other);
+- with ``--with-reference`` also ``train.kernels=reference`` (``nn.MultiheadAttention``, SB3's single-tensor
+  Adam): the training path before the speed work, bit-identical history.
 
-For each: transitions/s and the per-phase breakdown of one round (rollout = acting, simulating and rewards;
-in the updates, forward = ``evaluate_actions``, optimiser = ``optimizer.step``, backward = the rest of
-``PPO.train``: loss, backward, gradient clipping; with two workers the phases overlap and only the update's
-wall time is shown). Then, as before, the coordinator against the same five models trained as five
+Each round starts with a calibration: the GFLOP/s of a 256×647×256 float32 matmul on one thread, so that
+transitions/s can be compared across machines as transitions/s per matmul GFLOP/s.
+
+For each setup: transitions/s and the per-phase breakdown of one round (rollout = act (the policies' forward
+and sampling), sim (the simulator core) and the rest (rewards, normalisation, buffer writes); in the
+updates, forward = ``evaluate_actions``, optimiser = ``optimizer.step``, backward = the rest of the update:
+minibatch gathers, loss, backward, gradient clipping; with two workers the phases overlap and only the
+update's wall time is shown). Then, as before, the coordinator against the same five models trained as five
 independent SB3 learners (``model.learn`` on real VecEnvs), and the projected wall time of the default run.
 """
 from __future__ import annotations
@@ -96,10 +102,28 @@ class OneAgentVecEnv(VecEnv):
         return [False] * self.num_envs
 
 
-SETUPS = [("old (reference kernels, 1 worker)", ["train.kernels=reference"], 1),
-          ("fast kernels, 1 worker", ["train.kernels=fast"], 1),
-          ("fast kernels, 2 workers", ["train.kernels=fast"], 2)]
+SETUPS = [("fast kernels, 1 worker", ["train.kernels=fast"], 1),
+          ("fast kernels, 2 workers", ["train.kernels=fast"], 2),
+          ("stacked, 1 worker", ["train.kernels=stacked"], 1),
+          ("stacked, 2 workers", ["train.kernels=stacked"], 2)]
 """(label, overrides, workers) of the training paths compared; the first is the baseline of the ratios."""
+REFERENCE = ("reference kernels, 1 worker", ["train.kernels=reference"], 1)
+"""The training path before the speed work (``--with-reference``)."""
+
+
+def matmul_gflops(repeats: int = 200) -> float:
+    """GFLOP/s of a 256×647×256 float32 matmul on this thread (the best of 5 timings of ``repeats`` products)."""
+    a, b = torch.randn(256, 647), torch.randn(647, 256)
+    out = torch.empty(256, 256)
+    for _ in range(10):
+        torch.mm(a, b, out=out)
+    best = float("inf")
+    for _ in range(5):
+        start = time.perf_counter()
+        for _ in range(repeats):
+            torch.mm(a, b, out=out)
+        best = min(best, (time.perf_counter() - start) / repeats)
+    return 2 * 256 * 647 * 256 / best / 1e9
 
 
 class PhaseTimer:
@@ -107,12 +131,17 @@ class PhaseTimer:
     ``optimizer.step`` (instance-level wrappers on the coordinator's models; nothing else changes)."""
 
     def __init__(self, coordinator: Coordinator):
-        self.seconds = {"rollout": 0.0, "update": 0.0, "forward": 0.0, "optimiser": 0.0}
+        self.seconds = {"rollout": 0.0, "act": 0.0, "update": 0.0, "forward": 0.0, "optimiser": 0.0}
+        self.coordinator = coordinator
         for model in coordinator.models.values():
             policy = model.policy
             policy.evaluate_actions = self._timed("forward", policy.evaluate_actions)
             policy.optimizer.step = self._timed("optimiser", policy.optimizer.step)
+        for _, group in coordinator.groups:
+            group.evaluate_actions = self._timed("forward", group.evaluate_actions)
+            group.optimizer.step = self._timed("optimiser", group.optimizer.step)
         coordinator.tick = self._timed("rollout", coordinator.tick)
+        coordinator.act = self._timed("act", coordinator.act)
         coordinator._update = self._timed("update", coordinator._update)
 
     def _timed(self, phase: str, fn):
@@ -127,6 +156,8 @@ class PhaseTimer:
     def breakdown(self) -> dict[str, float]:
         s = dict(self.seconds)
         s["backward"] = s["update"] - s["forward"] - s["optimiser"]
+        s["sim"] = self.coordinator.sim_seconds
+        s["rollout_rest"] = s["rollout"] - s["act"] - s["sim"]
         return s
 
 
@@ -148,13 +179,16 @@ def bench_coordinator(num_scenarios: int, rollouts: int, overrides=(), workers: 
     return result
 
 
-def bench_paths(rollouts: int, rounds: int) -> dict[str, list[dict]]:
-    """Every setup of :data:`SETUPS` once per round, in turn; the per-phase breakdown in every round."""
-    results: dict[str, list[dict]] = {label: [] for label, _, _ in SETUPS}
+def bench_paths(rollouts: int, rounds: int, setups=SETUPS) -> tuple[dict[str, list[dict]], list[float]]:
+    """Every setup once per round, in turn, after the round's matmul calibration; the per-phase breakdown in
+    every round. Returns the runs per setup and the calibrations (GFLOP/s)."""
+    results: dict[str, list[dict]] = {label: [] for label, _, _ in setups}
+    gflops = []
     for _ in range(rounds):
-        for label, overrides, workers in SETUPS:
+        gflops.append(matmul_gflops())
+        for label, overrides, workers in setups:
             results[label].append(bench_coordinator(8, rollouts, overrides, workers, phases=True))
-    return results
+    return results, gflops
 
 
 def median_round(runs: list[dict]) -> dict:
@@ -181,28 +215,33 @@ def main(argv=None) -> None:
     parser.add_argument("--rollouts", type=int, default=3, help="PPO updates timed per measurement")
     parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the training paths")
     parser.add_argument("--skip-independent", action="store_true", help="skip the independent-learner comparison")
+    parser.add_argument("--with-reference", action="store_true", help="also time train.kernels=reference")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
+    setups = SETUPS + [REFERENCE] * args.with_reference
     print(f"RMAPPO on the paper preset, K = 8, {args.rollouts} rollouts per measurement, {args.rounds} interleaved "
           "rounds (torch threads = 1 per worker)")
-    paths = bench_paths(args.rollouts, args.rounds)
-    base = median_round(paths[SETUPS[0][0]])
-    print(f"\n{'training path':<36} {'transitions/s':>14} {'× old':>6} {'rollout':>8} {'update':>8} "
-          f"{'forward':>8} {'backward':>9} {'optimiser':>9}   (seconds of the median round)")
-    for label, _, workers in SETUPS:
+    paths, gflops = bench_paths(args.rollouts, args.rounds, setups)
+    calibration = float(np.median(gflops))
+    print(f"matmul 256x647x256 float32, 1 thread: {calibration:.1f} GFLOP/s (median; rounds: "
+          + ", ".join(f"{g:.1f}" for g in gflops) + ")")
+    base = median_round(paths[setups[0][0]])
+    print(f"\n{'training path':<28} {'trans/s':>8} {'/GFLOP/s':>8} {'x fast':>6} | {'rollout':>7} {'act':>6} {'sim':>6} "
+          f"{'rest':>6} | {'update':>7} {'forward':>7} {'backward':>8} {'optim':>6}   (seconds of the median round)")
+    for label, _, workers in setups:
         r = median_round(paths[label])
         ph = r["phases"]
-        inner = (f"{ph['forward']:>8.2f} {ph['backward']:>9.2f} {ph['optimiser']:>9.2f}" if workers == 1
-                 else f"{'(overlapping threads)':>28}")
-        print(f"{label:<36} {r['transitions_per_s']:>14.0f} {r['transitions_per_s'] / base['transitions_per_s']:>6.2f} "
-              f"{ph['rollout']:>8.2f} {ph['update']:>8.2f} {inner}")
-        print(f"{'':<36} rounds: " + ", ".join(f"{x['transitions_per_s']:.0f}" for x in paths[label]) + " transitions/s")
-    fast = median_round(paths[SETUPS[-1][0]])
+        inner = (f"{ph['forward']:>7.2f} {ph['backward']:>8.2f} {ph['optimiser']:>6.2f}" if workers == 1
+                 else f"{'(overlapping threads)':>23}")
+        print(f"{label:<28} {r['transitions_per_s']:>8.0f} {r['transitions_per_s'] / calibration:>8.2f} "
+              f"{r['transitions_per_s'] / base['transitions_per_s']:>6.2f} | {ph['rollout']:>7.2f} {ph['act']:>6.2f} "
+              f"{ph['sim']:>6.2f} {ph['rollout_rest']:>6.2f} | {ph['update']:>7.2f} {inner}")
+        print(f"{'':<28} rounds: " + ", ".join(f"{x['transitions_per_s']:.0f}" for x in paths[label]) + " transitions/s")
     cfg = load_run_config("paper")
-    for label, r in (("old", base), ("fast, 2 workers", fast)):
-        per_step = r["seconds"] / r["steps"]
+    for label, _, _ in setups:
+        r = median_round(paths[label])
         print(f"projected wall time of the default {cfg.train.total_steps}-step run, {label}: "
-              f"{per_step * cfg.train.total_steps / 60:.1f} min (+ evaluation)")
+              f"{r['seconds'] / r['steps'] * cfg.train.total_steps / 60:.1f} min (+ evaluation)")
     if args.skip_independent:
         return
     print(f"\n{'setup (fast kernels, 1 worker)':<34} {'seconds':>8} {'ticks/s':>8} {'transitions/s':>14} {'sim share':>10}")

@@ -37,15 +37,18 @@ def test_p11_bench_compares_the_exact_solver_with_cvxpy(delay_model):
 
 
 def test_train_speed_reports_every_path_and_its_phases():
-    from train_speed import SETUPS, bench_coordinator, median_round
+    from train_speed import REFERENCE, SETUPS, bench_coordinator, matmul_gflops, median_round
 
     small = ["scenario.num_slots=3", "scenario.num_mus=6", "scenario.max_mus_per_uav=2", "train.rollout_transitions=12",
              "train.batch_size=6", "train.hidden_units=16", "train.embed_dim=8", "train.num_heads=2"]
-    assert SETUPS[0][1] == ["train.kernels=reference"] and SETUPS[0][2] == 1  # the old path is the baseline
-    runs = [bench_coordinator(2, 2, small + overrides, workers, phases=True) for _, overrides, workers in SETUPS]
+    assert SETUPS[0][1] == ["train.kernels=fast"] and SETUPS[0][2] == 1  # the fast path is the baseline
+    assert ["train.kernels=stacked"] in [overrides for _, overrides, _ in SETUPS]
+    runs = [bench_coordinator(2, 2, small + overrides, workers, phases=True) for _, overrides, workers in SETUPS + [REFERENCE]]
     for r in runs:
         ph = r["phases"]
         assert r["steps"] == 2 * 12 and r["transitions_per_s"] > 0
         assert ph["rollout"] > 0 and ph["update"] > 0 and ph["forward"] > 0 and ph["optimiser"] > 0
         assert ph["rollout"] + ph["update"] <= r["seconds"] * 1.01
+        assert 0 < ph["act"] < ph["rollout"] and 0 < ph["sim"] < ph["rollout"]
+    assert matmul_gflops(repeats=2) > 0
     assert median_round(runs) in runs

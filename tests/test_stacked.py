@@ -214,3 +214,25 @@ def test_only_per_mu_agents_of_one_architecture_are_stacked():
     assert Coordinator(tiny("train.kernels=fast")).groups == []
     with pytest.raises(ValueError, match="two or more"):
         StackedGroup([Coordinator(tiny()).models["w_ul"]])
+
+
+def test_train_cli_logs_the_same_scalars_and_the_run_evaluates(tmp_path):
+    """A stacked run writes every TensorBoard scalar a fast run writes; its folder loads with the safe loader."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from agents.evaluation import load_run
+    from test_train_cli import TINY, train
+
+    tags = {}
+    for kernels in ("fast", "stacked"):
+        run = tmp_path / kernels
+        assert train.main(TINY + ["--set", f"train.kernels={kernels}", "--run-dir", str(run)]) == 0
+        for agent in ("w_ul", "alpha", "move"):
+            events = EventAccumulator(str(run / "tb" / agent))
+            events.Reload()
+            tags[kernels, agent] = set(events.Tags()["scalars"])
+    for agent in ("w_ul", "alpha", "move"):
+        assert tags["stacked", agent] == tags["fast", agent]
+    assert {"train/approx_kl", "train/clip_fraction", "train/loss", "train/std", "train/learning_rate"} <= tags["stacked", "w_ul"]
+    cfg, agents = load_run(tmp_path / "stacked")
+    assert cfg.train.kernels == "stacked" and len(agents) == 5

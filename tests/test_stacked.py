@@ -86,10 +86,9 @@ def test_gradients_equal_fast(variant):
         v, lp, ent = policy.evaluate_actions(obs, actions[i])
         loss(v.flatten(), lp, ent if ent is not None else -lp, weights[i]).backward()
         for pname, param in policy.named_parameters():
-            grad = param.grad if pname == "log_std" else group.params[pname].grad[i]
-            if pname == "log_std":
-                continue  # the models' own log std: its gradient summed both times, compared below
-            torch.testing.assert_close(grad, param.grad, rtol=1e-4, atol=1e-6, msg=f"{name}.{pname}")
+            if pname == "log_std":  # the models' own parameter, in both computations: test_log_std_gradients_equal_fast
+                continue
+            torch.testing.assert_close(group.params[pname].grad[i], param.grad, rtol=1e-4, atol=1e-6, msg=f"{name}.{pname}")
     assert any(group.params[p].grad.abs().max() > 0 for p in group.names)
 
 

@@ -176,6 +176,17 @@ def prepare_update(model: PPO, total_steps: int, last_values: torch.Tensor | Non
     return None
 
 
+def progress_remaining(model: PPO) -> float:
+    """The training progress left (1 → 0) that SB3's learning-rate and clip-range schedules read."""
+    return model._current_progress_remaining
+
+
+def count_updates(model: PPO, epochs: int) -> int:
+    """Add ``epochs`` to the model's update counter (``PPO.train`` adds one per epoch); the new count."""
+    model._n_updates += epochs
+    return model._n_updates
+
+
 def finish_update(model: PPO) -> None:
     model.rollout_buffer.reset()
     model.policy.set_training_mode(False)

@@ -32,6 +32,7 @@ from stable_baselines3.common.utils import explained_variance
 from torch import nn
 from torch.nn import functional as F
 
+from agents import sb3_bridge as sb3
 from agents.attention import MuAttentionExtractor, PerMuLinear, PerMuMlpExtractor
 
 __all__ = ["StackedGroup", "stackable_groups"]
@@ -287,7 +288,7 @@ class StackedGroup:
         buffer, model i's minibatches in the order ``orders[i]`` (``[epochs, N]`` row indices)."""
         models, n = self.models, self.n
         m0 = models[0]
-        progress = m0._current_progress_remaining
+        progress = sb3.progress_remaining(m0)
         lr = m0.lr_schedule(progress)
         for group in self.optimizer.param_groups:
             group["lr"] = lr
@@ -356,10 +357,10 @@ class StackedGroup:
         means, kl, last_loss = means.tolist(), kl.tolist(), last_loss.tolist()
         stds = iter(torch.exp(ls).mean().item() for ls in self.log_stds) if self.log_stds else iter(())
         for i, model in enumerate(self.models):
-            model._n_updates += model.n_epochs
+            n_updates = sb3.count_updates(model, model.n_epochs)
             buf = model.rollout_buffer
             record = model.logger.record
-            record("train/learning_rate", model.lr_schedule(model._current_progress_remaining))
+            record("train/learning_rate", model.lr_schedule(sb3.progress_remaining(model)))
             record("train/entropy_loss", means[2][i])
             record("train/policy_gradient_loss", means[0][i])
             record("train/value_loss", means[1][i])
@@ -369,7 +370,7 @@ class StackedGroup:
             record("train/explained_variance", explained_variance(buf.values.flatten(), buf.returns.flatten()))
             if self.gaussian[i]:
                 record("train/std", next(stds))
-            record("train/n_updates", model._n_updates, exclude="tensorboard")
+            record("train/n_updates", n_updates, exclude="tensorboard")
             record("train/clip_range", clip)
 
 

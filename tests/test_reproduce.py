@@ -1,6 +1,7 @@
 """reproduce.py: the smoke budget end to end, a repeated grid skipping finished jobs, failures reported,
 and the Ray backend on a local Ray instance."""
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -166,13 +167,16 @@ def test_ray_retry_resumes_a_job_whose_worker_was_killed(tmp_path):
     import train
     from agents.coordinator import latest_checkpoint, read_checkpoint
 
-    extra = ["--set", "train.total_steps=96", "--set", "train.checkpoint_steps=24"]
+    # long enough after the first checkpoint that a loaded machine still kills the worker mid-run
+    extra = ["--set", "train.total_steps=480", "--set", "train.checkpoint_steps=24"]
     (job,) = _tiny_jobs(tmp_path, [("killed", extra)])
     killed = {}
 
     def kill_the_worker() -> None:
         deadline = time.time() + 180
         while time.time() < deadline and not list((job.run_dir / "checkpoints").glob("checkpoint_*.pt")):
+            time.sleep(0.02)
+        while time.time() < deadline and not (job.run_dir / ".lock").exists():
             time.sleep(0.02)
         pid = int((job.run_dir / ".lock").read_text().split()[2])  # "train.py pid N on HOST since ..."
         worker = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
@@ -191,12 +195,14 @@ def test_ray_retry_resumes_a_job_whose_worker_was_killed(tmp_path):
     assert job.status == "done", job.status
     log = job.log.read_text()
     assert log.count("=== attempt on ") == 2 and "resuming" not in log.split("=== attempt on ")[1]
-    assert f"resuming {job.run_dir} from checkpoint_000000024.pt at 24 steps" in log.split("=== attempt on ")[2]
+    resumed = re.search(rf"resuming {re.escape(str(job.run_dir))} from checkpoint_(\d+)\.pt at (\d+) steps",
+                        log.split("=== attempt on ")[2])
+    assert resumed and 24 <= int(resumed.group(2)) < 480 and int(resumed.group(1)) == int(resumed.group(2)), log
     straight = tmp_path / "straight"
     args = list(job.args)
     args[args.index("--run-dir") + 1] = str(straight)
     assert train.main(args) == 0
     ours, theirs = (read_checkpoint(latest_checkpoint(r / "checkpoints")) for r in (job.run_dir, straight))
-    assert ours["num_timesteps"] == theirs["num_timesteps"] == 96
+    assert ours["num_timesteps"] == theirs["num_timesteps"] == 480
     for name, model in theirs["models"].items():
         assert all(torch.equal(ours["models"][name]["policy"][k], v) for k, v in model["policy"].items()), name

@@ -570,7 +570,8 @@ def test_sigterm_to_the_grid_checkpoints_its_jobs_and_the_rerun_resumes_them(tmp
 
     from test_reproduce import _tiny_jobs
 
-    extra = ["--set", "train.total_steps=72", "--set", "train.checkpoint_steps=12"]  # 3 rollouts
+    # 20 rollouts: SIGTERM lands mid-run even when a loaded machine slows the jobs down
+    extra = ["--set", "train.total_steps=480", "--set", "train.checkpoint_steps=12"]
     driver = _GRID_DRIVER.format(root=str(ROOT), tests=str(ROOT / "tests"), folder=str(tmp_path), extra=extra)
     proc = subprocess.Popen([sys.executable, "-c", driver], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
@@ -588,10 +589,10 @@ def test_sigterm_to_the_grid_checkpoints_its_jobs_and_the_rerun_resumes_them(tmp
     for j in "ab":
         assert "SIGTERM: writing a checkpoint" in (tmp_path / f"{j}.log").read_text()
         stopped_at[j] = read_file(sorted((tmp_path / j / "checkpoints").glob("checkpoint_*.pt"))[-1])["num_timesteps"]
-        assert 0 < stopped_at[j] < 72
+        assert 0 < stopped_at[j] < 480
     jobs = _tiny_jobs(tmp_path, [("a", extra), ("b", extra + ["--set", "seed=1"])])
     reproduce.run_jobs(jobs, 2, "local")  # the same grid again
     assert [j.status for j in jobs] == ["done", "done"]
     for j in jobs:
         assert f"resuming {j.run_dir} from checkpoint_{stopped_at[j.name]:09d}.pt" in j.log.read_text()
-        assert read_checkpoint(latest_checkpoint(j.run_dir / "checkpoints"))["num_timesteps"] == 72
+        assert read_checkpoint(latest_checkpoint(j.run_dir / "checkpoints"))["num_timesteps"] == 480

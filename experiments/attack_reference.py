@@ -32,7 +32,7 @@ from thz_uav.energy import economical_speed_mps  # noqa: E402
 from thz_uav.metrics import ci95  # noqa: E402
 from thz_uav.params import load_params  # noqa: E402
 from thz_uav.reference import OptimizationReference  # noqa: E402
-from thz_uav.trajectory import FixedFlight, fly_m, min_radius_m  # noqa: E402
+from thz_uav.trajectory import FixedFlight, MoveTracker, centroid_m, fly_m, min_radius_m  # noqa: E402
 
 
 class SegmentFlight:
@@ -40,16 +40,13 @@ class SegmentFlight:
 
     def __init__(self, params, speed_mps: float, half_length_m: float):
         self.params, self.v, self.half = params, float(speed_mps), float(half_length_m)
-        self.sign, self.last_xy, self.last_slot = None, None, -1
+        self.sign, self.tracker = None, MoveTracker()
 
     def move_m(self, slot, xy_m, mu_xy_m, mask):
-        fresh = slot == 0 or self.last_xy is None or slot != self.last_slot + 1
-        prev = np.zeros_like(xy_m) if fresh else xy_m - self.last_xy
-        if fresh or self.sign is None:
+        prev = self.tracker.prev_move_m(slot, xy_m)
+        if slot == 0 or self.sign is None:
             self.sign = np.ones(xy_m.shape[0])
-        count = mask.sum(axis=-1)
-        centroid = np.where(mask[..., None], mu_xy_m, 0.0).sum(axis=1) / np.maximum(count, 1)[:, None]
-        centroid = np.where(count[:, None] > 0, centroid, xy_m)
+        centroid = centroid_m(mu_xy_m, mask, xy_m)
         step = self.v * self.params.scenario.slot_s
         target = centroid + self.sign[:, None] * np.array([self.half, 0.0])
         rel = target - xy_m
@@ -58,7 +55,6 @@ class SegmentFlight:
         self.sign = np.where(arrive, -self.sign, self.sign)
         request = np.where(arrive[:, None], rel, rel / np.maximum(dist, 1e-12)[:, None] * step)
         new_xy, _, _ = fly_m(xy_m, request, prev, self.params)
-        self.last_xy, self.last_slot = xy_m, slot
         return new_xy - xy_m, new_xy
 
 
@@ -67,13 +63,11 @@ class ReplayFlight:
 
     def __init__(self, params, positions_m: np.ndarray):
         self.params, self.positions = params, positions_m
-        self.last_xy, self.last_slot = None, -1
+        self.tracker = MoveTracker()
 
     def move_m(self, slot, xy_m, mu_xy_m, mask):
-        fresh = slot == 0 or self.last_xy is None or slot != self.last_slot + 1
-        prev = np.zeros_like(xy_m) if fresh else xy_m - self.last_xy
+        prev = self.tracker.prev_move_m(slot, xy_m)
         new_xy, _, _ = fly_m(xy_m, self.positions[slot] - xy_m, prev, self.params)
-        self.last_xy, self.last_slot = xy_m, slot
         return new_xy - xy_m, new_xy
 
 

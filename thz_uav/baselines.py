@@ -138,14 +138,10 @@ class FlightPolicy:
         self.resources = ("move",)
 
     def predict(self, obs: Mapping[str, np.ndarray], state=None, episode_start=None, deterministic: bool = True):
-        from thz_uav.views import UAV_OWN_XY, uav_slot_column
+        from thz_uav.views import row_geometry
 
         s = self.params.scenario
-        area, step_m = s.area_side_m, self.params.uav.speed_max_mps * s.slot_s
-        mask = np.asarray(obs["mu_mask"]) > 0.5
-        uav = np.asarray(obs["uav"], dtype=np.float64)
-        own = (uav[:, UAV_OWN_XY] + 1.0) / 2.0 * area
-        slot = int(round(float(uav[0, uav_slot_column(self.params)]) * s.num_slots))
-        mu_xy = own[:, None, :] + np.asarray(obs["mus"], dtype=np.float64)[..., MU_REL_XY] * area
+        step_m = self.params.uav.speed_max_mps * s.slot_s
+        own, slot, mu_xy, mask = row_geometry(obs, self.params)
         moved, _ = self.planner.move_m(slot, own, mu_xy, mask)
         return np.clip(moved / step_m, -1.0, 1.0).astype(np.float32), None

@@ -423,8 +423,7 @@ class OptimizationReference:
         own = (np.asarray(obs["uav"], dtype=np.float64)[:, views.UAV_OWN_XY] + 1.0) / 2.0 * area
         step_m = u.speed_max_mps * s.slot_s
         if self.planner is not None:
-            slot = int(round(float(np.asarray(obs["uav"])[0, views.uav_slot_column(self.params)]) * s.num_slots))
-            mu_xy = own[:, None, :] + mus[..., views.MU_REL_XY] * area
+            _, slot, mu_xy, _ = views.row_geometry(obs, self.params)
             moved, _ = self.planner.move_m(slot, own, mu_xy, mask)
             move_action = np.clip(moved / step_m, -1.0, 1.0).astype(np.float32)
         else:

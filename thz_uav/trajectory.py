@@ -117,6 +117,30 @@ def _economical_flight(u, slot_s: float) -> tuple[float, float]:
     return v, max(chord, v**2 / u.accel_max_mps2) if u.accel_max_mps2 > 0 else chord
 
 
+def centroid_m(mu_xy_m, mask, xy_m) -> np.ndarray:
+    """Centroid ``[B, 2]`` of each row's present MUs (``mu_xy_m`` ``[B, M, 2]``, mask ``[B, M]``); a row without MUs:
+    its UAV's own position ``xy_m`` (so it flies around where it is)."""
+    count = mask.sum(axis=-1)
+    centre = np.where(mask[..., None], mu_xy_m, 0.0).sum(axis=1) / np.maximum(count, 1)[:, None]
+    return np.where(count[:, None] > 0, centre, xy_m)
+
+
+class MoveTracker:
+    """Each UAV's displacement over the last slot, from the positions a policy sees slot by slot (0 at an episode's
+    start, or whenever the slots it sees are not consecutive): what the core's acceleration limit compares with."""
+
+    def __init__(self):
+        self.last_xy: np.ndarray | None = None
+        self.last_slot = -1
+
+    def prev_move_m(self, slot: int, xy_m: np.ndarray) -> np.ndarray:
+        fresh = (slot == 0 or self.last_xy is None or slot != self.last_slot + 1
+                 or self.last_xy.shape != xy_m.shape)
+        prev = np.zeros_like(xy_m) if fresh else xy_m - self.last_xy
+        self.last_xy, self.last_slot = xy_m, slot
+        return prev
+
+
 @dataclass
 class Flight:
     """Family members, one per UAV row (arrays ``[B]``, centre ``[B, 2]`` in m)."""
@@ -357,16 +381,14 @@ class FlightPlanner:
         self.replan_slots = int(replan_slots) if moving else 0
         self.flight: Flight | None = None
         self.planned_at = -1
-        self.last_xy: np.ndarray | None = None
-        self.last_slot = -1
+        self.tracker = MoveTracker()
         self.last_cost: np.ndarray | None = None
 
     def plan(self, slot: int, xy_m, prev_move_m, mu_xy_m, mask) -> None:
         p, s = self.params, self.params.scenario
         mean_bits = 0.5 * (s.task_bits_min + s.task_bits_max)
         count = mask.sum(axis=-1)
-        centroid = np.where(mask[..., None], mu_xy_m, 0.0).sum(axis=1) / np.maximum(count, 1)[:, None]
-        centroid = np.where(count[:, None] > 0, centroid, xy_m)  # a UAV without MUs: around where it is
+        centroid = centroid_m(mu_xy_m, mask, xy_m)
         cost_map = MuCostMap(self.solve_cost, mu_xy_m, mask, np.full(mask.shape, mean_bits), centroid, p)
         best = np.where(count[:, None] > 0, cost_map.best_point_m(), xy_m)
         centres = np.stack([centroid, np.clip(best, 0.0, s.area_side_m)], axis=1)
@@ -377,10 +399,7 @@ class FlightPlanner:
         """(requested move ``[B, 2]`` in m, the position after the core's limits ``[B, 2]``) for slot ``slot`` with
         the UAVs at ``xy_m`` and their MUs at ``mu_xy_m`` ``[B, M, 2]`` (mask ``[B, M]``)."""
         xy_m = np.asarray(xy_m, dtype=np.float64)
-        if slot == 0 or self.last_xy is None or slot != self.last_slot + 1 or self.last_xy.shape != xy_m.shape:
-            prev = np.zeros_like(xy_m)  # the UAVs start at rest
-        else:
-            prev = xy_m - self.last_xy
+        prev = self.tracker.prev_move_m(slot, xy_m)
         due = (self.flight is None or slot == 0 or self.planned_at < 0 or self.flight.centre_m.shape[0] != xy_m.shape[0]
                or (self.replan_slots > 0 and slot - self.planned_at >= self.replan_slots) or slot < self.planned_at)
         if due:
@@ -388,7 +407,6 @@ class FlightPlanner:
         f = self.flight
         request = family_step_m(f.centre_m - xy_m, f.approach_mps, f.circle_mps, f.radius_m, f.direction, self.params)
         new_xy, _, _ = fly_m(xy_m, request, prev, self.params)
-        self.last_xy, self.last_slot = xy_m, slot
         return new_xy - xy_m, new_xy
 
 
@@ -405,16 +423,12 @@ class FixedFlight:
         self.radius = float(min_radius_m(circle_mps, params)) if radius_m is None else float(radius_m)
         if self.radius < float(min_radius_m(circle_mps, params)) - 1e-9:
             raise ValueError(f"radius {self.radius} m is below the smallest feasible radius for {circle_mps} m/s")
-        self.last_xy, self.last_slot = None, -1
+        self.tracker = MoveTracker()
 
     def move_m(self, slot: int, xy_m, mu_xy_m, mask):
         xy_m = np.asarray(xy_m, dtype=np.float64)
-        fresh = slot == 0 or self.last_xy is None or slot != self.last_slot + 1 or self.last_xy.shape != xy_m.shape
-        prev = np.zeros_like(xy_m) if fresh else xy_m - self.last_xy
-        count = mask.sum(axis=-1)
-        centroid = np.where(mask[..., None], mu_xy_m, 0.0).sum(axis=1) / np.maximum(count, 1)[:, None]
-        centroid = np.where(count[:, None] > 0, centroid, xy_m)
-        request = family_step_m(centroid - xy_m, self.approach, self.circle, self.radius, self.direction, self.params)
+        prev = self.tracker.prev_move_m(slot, xy_m)
+        request = family_step_m(centroid_m(mu_xy_m, mask, xy_m) - xy_m, self.approach, self.circle, self.radius,
+                                self.direction, self.params)
         new_xy, _, _ = fly_m(xy_m, request, prev, self.params)
-        self.last_xy, self.last_slot = xy_m, slot
         return new_xy - xy_m, new_xy

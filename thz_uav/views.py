@@ -111,6 +111,18 @@ def uav_slot_column(params: Params) -> int:
     return 2 + 2 * (params.scenario.num_uavs - 1)
 
 
+def row_geometry(obs: Mapping[str, np.ndarray], params: Params):
+    """From raw observation rows: (each UAV's position ``[B, 2]`` in m, the slot index, its MUs' positions
+    ``[B, M, 2]`` in m, the MU mask ``[B, M]``), for fixed policies that fly by geometry."""
+    s = params.scenario
+    area = s.area_side_m
+    uav = np.asarray(obs["uav"], dtype=np.float64)
+    own = (uav[:, UAV_OWN_XY] + 1.0) / 2.0 * area
+    slot = int(round(float(uav[0, uav_slot_column(params)]) * s.num_slots))
+    mu_xy = own[:, None, :] + np.asarray(obs["mus"], dtype=np.float64)[..., MU_REL_XY] * area
+    return own, slot, mu_xy, np.asarray(obs["mu_mask"]) > 0.5
+
+
 def resource_size(resource: str, params: Params) -> int:
     """Action entries of ``resource`` per UAV: M for per-MU resources, 2 for ``move``."""
     return get_resource(resource).size(params)

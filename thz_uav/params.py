@@ -231,19 +231,20 @@ class ActionParams:
     """``equal``: the softmax is taken over the present MUs; ``offload``: each MU's weight is also
     multiplied by its α of the slot, so the zero action splits the budget equally among the offloaders
     (all MUs alike when none offloads)."""
-    move_frame: str = "orbit"
+    move_frame: str = "flight"
     """The learned move's axes: ``world`` (Δx, Δy) = a · V_max τ (the paper's), or ``centroid`` (ours): a = (radial,
     tangential) components along and across the direction from the UAV to its MUs' centroid, so flying to the
-    MUs and circling them are constant actions (a UAV at the centroid uses the x axis); or ``orbit`` (ours, the
-    default): the centroid frame's displacement added to the economical orbit's step
+    MUs and circling them are constant actions (a UAV at the centroid uses the x axis); or ``orbit`` (ours): the
+    centroid frame's displacement added to the economical orbit's step
     (:func:`thz_uav.mobility.orbit_step_m`), so the zero action flies the orbit Fairness_All-on-the-orbit and the
     optimisation reference fly, and the move agent starts where the flight power is lowest instead of at hover;
-    or ``flight``: the same residual on the economical flight (:func:`thz_uav.trajectory.economical_step_m`: the
+    or ``flight`` (ours, the default): the same residual on the economical flight (:func:`thz_uav.trajectory.economical_step_m`: the
     flight model's least-power speed all the way, no V_max approach, then the tightest circle the chord and the
     acceleration limit allow), the flight the trajectory-optimising reference converges to."""
-    move_residual_scale: float = 1.0
+    move_residual_scale: float = 0.25
     """Under the ``orbit`` and ``flight`` frames, the residual's largest displacement as a fraction of V_max τ
-    (1: a residual can reach any move; smaller: the frame's step carries the path and the residual trims it)."""
+    (1: a residual can reach any move; smaller: the frame's step carries the path and the residual trims it; the
+    default 0.25 lets the residual move a UAV at most V_max τ / 4 off the frame's step)."""
     allocation: str = "agents"
     """``agents``: the shares and powers are the agents' actions; ``optimal`` (the hybrid ``rmappo_opt``):
     the core solves them each slot for the slot's α and geometry (:func:`thz_uav.allocation.allocate_given_alpha`),

@@ -1,12 +1,14 @@
-"""Every relative link and image in README.md and the committed results/*/RESULTS.md resolves to a file, and
-every in-page anchor to a heading."""
+"""Every relative link and image in the user documents (README.md, docs/, benchmarks/README.md, the committed
+results/*/RESULTS.md, the lab notebook) resolves to a file, and every anchor to a heading; the README stays a short
+user's document whose moved sections are all linked."""
 import re
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCS = [ROOT / "README.md", *sorted(ROOT.glob("results/*/RESULTS.md")), ROOT / "experiments" / "EXPERIMENTS.md"]
+DOCS = [ROOT / "README.md", *sorted(ROOT.glob("docs/*.md")), ROOT / "benchmarks" / "README.md",
+        *sorted(ROOT.glob("results/*/RESULTS.md")), ROOT / "experiments" / "EXPERIMENTS.md"]
 LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)(?:\s+\"[^\"]*\")?\)")
 
 
@@ -33,6 +35,8 @@ def broken_links(doc: Path) -> list[str]:
                 broken.append(target)
             continue
         if not (doc.parent / path).exists():
+            broken.append(target)
+        elif anchor and path.endswith(".md") and anchor not in _anchors((doc.parent / path).read_text(encoding="utf-8")):
             broken.append(target)
     return broken
 
@@ -64,3 +68,22 @@ def test_committed_results_hold_no_machine_paths():
                  if p.is_file() and p.suffix in (".md", ".json", ".csv", ".txt", ".yaml")
                  and absolute.search(p.read_text(errors="ignore"))]
     assert not offenders, f"absolute paths in {offenders[:5]}"
+
+
+def _readme_sections() -> str:
+    return (ROOT / "README.md").read_text(encoding="utf-8")
+
+
+def test_readme_is_a_short_users_document():
+    """At most 350 lines, no session or issue numbers or commit hashes, and every document that holds what moved
+    out of it is linked from it."""
+    text = _readme_sections()
+    assert len(text.splitlines()) <= 350
+    assert not re.search(r"\b(session|issue)s? \d+|\bcommit [0-9a-f]{7,}", text, flags=re.I)
+    linked = {target.partition("#")[0] for target in LINK.findall(text)}
+    for moved in ("docs/envs.md", "docs/reliability.md", "docs/configuration.md", "docs/results.md",
+                  "docs/deviations.md", "docs/architecture.md", "benchmarks/README.md", "experiments/EXPERIMENTS.md",
+                  "results/suite/RESULTS.md", "results/paper/RESULTS.md"):
+        assert moved in linked, f"README.md does not link {moved}"
+    every_doc = {p.relative_to(ROOT).as_posix() for p in ROOT.glob("docs/*.md")}
+    assert every_doc <= linked, f"docs not linked from the README: {sorted(every_doc - linked)}"

@@ -8,7 +8,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md", *sorted(ROOT.glob("docs/*.md")), ROOT / "benchmarks" / "README.md",
-        *sorted(ROOT.glob("results/*/RESULTS.md")), ROOT / "experiments" / "EXPERIMENTS.md"]
+        *sorted(ROOT.glob("results/*/RESULTS.md")), ROOT / "experiments" / "EXPERIMENTS.md",
+        ROOT / "experiments" / "README.md", ROOT / "experiments" / "diag_trajectory_variance.md"]
 LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)(?:\s+\"[^\"]*\")?\)")
 
 
@@ -83,7 +84,7 @@ def test_readme_is_a_short_users_document():
     linked = {target.partition("#")[0] for target in LINK.findall(text)}
     for moved in ("docs/envs.md", "docs/reliability.md", "docs/configuration.md", "docs/results.md",
                   "docs/deviations.md", "docs/architecture.md", "benchmarks/README.md", "experiments/EXPERIMENTS.md",
-                  "results/suite/RESULTS.md", "results/paper/RESULTS.md"):
+                  "results/suite/RESULTS.md", "results/paper/RESULTS.md", "experiments/README.md"):
         assert moved in linked, f"README.md does not link {moved}"
     every_doc = {p.relative_to(ROOT).as_posix() for p in ROOT.glob("docs/*.md")}
     assert every_doc <= linked, f"docs not linked from the README: {sorted(every_doc - linked)}"

@@ -63,7 +63,7 @@ class Job:
     def same_config(self) -> bool:
         """Whether the run folder's ``config.yaml`` (keys it predates as they ran) is what the arguments give
         now, keys that cannot act aside (:func:`agents.config.effective_config`)."""
-        from agents.cli.train import config_from_args, parse_args
+        from agents.train_args import config_from_args, parse_args
         from agents.config import effective_config, run_config_from_dict
         from thz_uav.params import ConfigError, read_yaml
 
@@ -160,7 +160,7 @@ def _ray_job(args: list[str], log: str, cwd: str) -> int:
 def _has_checkpoint(job: "Job") -> bool:
     """Whether the job's folder holds a checkpoint that verifies (an interrupted job to resume), files over
     the size its config allows refused unread."""
-    from agents.cli.train import config_from_args, parse_args
+    from agents.train_args import config_from_args, parse_args
     from agents.coordinator import newest_verified_checkpoint
     from agents.run_folder import checkpoint_bound_bytes
 

@@ -52,23 +52,21 @@ def fixed_predict(policy) -> Predict:
     return predict
 
 
-def run_episodes(params: Params, agents: Sequence[tuple[tuple[str, ...], Predict]], episodes: int, seed: int,
-                 trace_dir: str | Path | None = None, trace_episodes: int = 1) -> dict[str, np.ndarray]:
-    """Run ``episodes`` seeded episodes side by side (K = episodes) under the given agents.
+def _agent_triples(agents) -> list[tuple[tuple[str, ...], Predict, bool]]:
+    return [tuple(a) if len(a) == 3 else (a[0], a[1], False) for a in agents]
+
+
+def episode_slots(params: Params, agents: Sequence[tuple], episodes: int, seed: int, core: SimCore | None = None):
+    """The act→step loop of every evaluation: ``episodes`` seeded episodes side by side (K = episodes) under fixed
+    ``agents``, yielding each slot's :class:`~thz_uav.core.SlotResult` (the core is left at the episodes' end).
 
     ``agents``: (resources, predict) pairs of fixed policies (their actions in the ``linear`` encoding of
     :mod:`thz_uav.views`) or (resources, predict, learned) triples, covering every resource once; a learned
-    agent's actions are read with the configured maps (``actions`` section). Returns per-slot metrics
-    ``{name: [episodes, N]}`` (see :data:`thz_uav.metrics.METRICS`) plus ``rate_ul_bps`` / ``rate_dl_bps``
-    ``[episodes, N, V, M]`` (NaN in padded slots) for the rate figures.
-    """
-    core = SimCore(params, num_scenarios=episodes)
+    agent's actions are read with the configured maps (``actions`` section)."""
+    core = core if core is not None else SimCore(params, num_scenarios=episodes)
     core.reset(seed=seed)
     K, V = core.num_scenarios, params.scenario.num_uavs
-    writer = TraceWriter(trace_dir, params, scenarios=list(range(min(trace_episodes, K)))) if trace_dir and trace_episodes > 0 else None
-    per_slot: dict[str, list[np.ndarray]] = {k: [] for k in METRICS}
-    rates_ul, rates_dl = [], []
-    agents = [tuple(a) if len(a) == 3 else (a[0], a[1], False) for a in agents]
+    agents = _agent_triples(agents)
     encoding_of = {r: views.encoding(r, params, learned) for resources, _, learned in agents for r in resources}
     with torch.no_grad():
         while not core.truncated:
@@ -77,13 +75,26 @@ def run_episodes(params: Params, agents: Sequence[tuple[tuple[str, ...], Predict
             for resources, predict, _ in agents:
                 action = np.asarray(predict(obs)).reshape(K, V, -1)
                 blocks.update(views.split_action(action, resources, params))
-            result = core.step(views.physical_actions(core, blocks, encoding_of))
-            for key, value in slot_metrics(result, params).items():
-                per_slot.setdefault(key, []).append(value)  # METRICS, and NETWORK_METRICS under churn
-            rates_ul.append(np.where(result.mu_mask, result.rate_ul_bps, np.nan))
-            rates_dl.append(np.where(result.mu_mask, result.rate_dl_bps, np.nan))
-            if writer is not None:
-                writer.record(result, episode=0)
+            yield core.step(views.physical_actions(core, blocks, encoding_of))
+
+
+def run_episodes(params: Params, agents: Sequence[tuple[tuple[str, ...], Predict]], episodes: int, seed: int,
+                 trace_dir: str | Path | None = None, trace_episodes: int = 1) -> dict[str, np.ndarray]:
+    """Run ``episodes`` seeded episodes side by side (K = episodes) under the given agents (see
+    :func:`episode_slots`). Returns per-slot metrics ``{name: [episodes, N]}`` (see :data:`thz_uav.metrics.METRICS`)
+    plus ``rate_ul_bps`` / ``rate_dl_bps`` ``[episodes, N, V, M]`` (NaN in padded slots) for the rate figures.
+    """
+    writer = (TraceWriter(trace_dir, params, scenarios=list(range(min(trace_episodes, episodes))))
+              if trace_dir and trace_episodes > 0 else None)
+    per_slot: dict[str, list[np.ndarray]] = {k: [] for k in METRICS}
+    rates_ul, rates_dl = [], []
+    for result in episode_slots(params, agents, episodes, seed):
+        for key, value in slot_metrics(result, params).items():
+            per_slot.setdefault(key, []).append(value)  # METRICS, and NETWORK_METRICS under churn
+        rates_ul.append(np.where(result.mu_mask, result.rate_ul_bps, np.nan))
+        rates_dl.append(np.where(result.mu_mask, result.rate_dl_bps, np.nan))
+        if writer is not None:
+            writer.record(result, episode=0)
     if writer is not None:
         writer.close()
     out = {k: np.stack(v, axis=1) for k, v in per_slot.items()}
@@ -103,19 +114,8 @@ def run_slots(run_dir: str | Path, episodes: int, seed: int):
     """Step a trained run's agents (deterministic) on ``episodes`` seeded episodes side by side; yield
     ``(params, result)`` after every slot (for diagnostics that look at each slot)."""
     cfg, agents = load_run(run_dir)
-    p = cfg.params
-    agents = [tuple(a) if len(a) == 3 else (a[0], a[1], False) for a in agents]
-    encoding_of = {r: views.encoding(r, p, learned) for res, _, learned in agents for r in res}
-    core = SimCore(p, episodes)
-    core.reset(seed=seed)
-    K, V, _ = core.shape
-    with torch.no_grad():
-        while not core.truncated:
-            obs = views.rows(views.observe(core))
-            blocks = {}
-            for res, predict, _ in agents:
-                blocks.update(views.split_action(np.asarray(predict(obs)).reshape(K, V, -1), res, p))
-            yield p, core.step(views.physical_actions(core, blocks, encoding_of))
+    for result in episode_slots(cfg.params, agents, episodes, seed):
+        yield cfg.params, result
 
 
 def method_label(cfg) -> str:
@@ -293,3 +293,134 @@ def evaluate_coordinator(coordinator, episodes: int, seed: int, out_dir: str | P
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+# ---------------------------------------------------------------------------------------------
+# Evaluating run folders and baselines into a folder (what ``evaluate.py`` does)
+# ---------------------------------------------------------------------------------------------
+
+def collect_methods(runs: Sequence[str], overrides: Sequence[str] = (), baselines: Sequence[str] = (),
+                    config: str = "paper"):
+    """``({method: [(run name, params, agents)]}, the simulator parameters)`` for run folders (``NAME=DIR,DIR``
+    pools runs under NAME; otherwise runs of one algorithm are pooled under its label) and baselines; every run
+    must have the first run's physics."""
+    from agents.config import load_run_config
+    from thz_uav.params import apply_overrides, parse_overrides, validate
+
+    methods: dict[str, list[tuple[str, Params, Any]]] = {}
+    params = None
+    for arg in runs:
+        name, _, dirs = arg.rpartition("=") if "=" in arg else ("", "", arg)
+        for run in dirs.split(","):
+            cfg, agents = load_run(Path(run), overrides)
+            params = params or cfg.params
+            if physics(cfg.params) != physics(params):
+                raise ConfigError(f"{run} was trained with other simulator parameters than the first run; "
+                                  "evaluate runs of one preset together (or align them with --set)")
+            methods.setdefault(name or method_label(cfg), []).append((str(run), cfg.params, agents))
+    if params is None:
+        base = load_run_config(config)
+        params = validate(apply_overrides(base.params, parse_overrides(list(overrides))))
+    for name in baselines:
+        methods[name] = [(name, params, baseline_agents(name, params))]
+    if not methods:
+        raise ConfigError("nothing to evaluate: give run folders and/or --baselines")
+    return methods, params
+
+
+def evaluate_runs(runs: Sequence[str], out: str | Path, episodes: int = 20, seeds: Sequence[int] | None = None,
+                  baselines: Sequence[str] = ("fairness_all", "random"), paired_with: str | None = None,
+                  overrides: Sequence[str] = (), config: str = "paper", trace_episodes: int = 1) -> dict:
+    """Evaluate run folders and baselines on the same seeded episodes into ``out`` (``evaluate.py``'s outputs:
+    ``summary.csv``/``summary.json``, ``per_slot.csv``, ``traces/``, and with ``paired_with`` ``paired.csv``).
+    ``seeds``: evaluation seeds (default the preset's ``eval.seed``). Returns the ``summary.json`` content."""
+    from agents.config import load_run_config
+
+    torch.set_num_threads(1)
+    if episodes < 1:
+        raise ConfigError(f"--episodes must be ≥ 1, got {episodes}")
+    if trace_episodes < 0 or trace_episodes > episodes:
+        raise ConfigError(f"--trace-episodes must lie in [0, --episodes = {episodes}], got {trace_episodes}")
+    methods, _ = collect_methods(runs, overrides, baselines, config)
+    seeds = list(seeds) if seeds else [load_run_config(config).eval.seed]
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows, summary = [], {}
+    for label, method_runs in methods.items():
+        summary[label] = _evaluate_method(label, method_runs, seeds, episodes, out, trace_episodes, rows)
+        s = summary[label]
+        print(f"{label:<18} utility {s['utility']['mean']:9.3f} ± {s['utility']['ci95']:.3f}"
+              f"  energy {s['energy_j']['mean']:8.2f} J  delay {s['delay_s']['mean']:7.3f} s"
+              f"  QoS ul/dl {s['qos_ul']['mean']:.2f}/{s['qos_dl']['mean']:.2f}")
+    return _write_evaluation(out, rows, summary, seeds, episodes, overrides, paired_with)
+
+
+def _evaluate_method(label, method_runs, seeds, episodes, out: Path, trace_episodes: int, rows: list) -> dict:
+    """One method's summary (means and CIs over episodes and over runs); its per-slot rows are appended to ``rows``."""
+    from collections import defaultdict
+
+    per_run_means: dict[str, list[float]] = defaultdict(list)
+    pooled: dict[str, list[np.ndarray]] = defaultdict(list)
+    for i, (run_name, run_params, agents) in enumerate(method_runs):
+        run_values: dict[str, list[np.ndarray]] = defaultdict(list)
+        for j, seed in enumerate(seeds):
+            trace_dir = out / "traces" / label if (i == 0 and j == 0 and trace_episodes) else None
+            per_slot = run_episodes(run_params, agents, episodes, seed, trace_dir=trace_dir,
+                                    trace_episodes=trace_episodes)
+            names = metric_names(per_slot)
+            for key in names:
+                episode_means = per_slot[key].mean(axis=1)
+                run_values[key].append(episode_means)
+                pooled[key].append(episode_means)
+            n_episodes, n_slots = per_slot["utility"].shape
+            for e in range(n_episodes):
+                for n in range(n_slots):
+                    rows.append({"method": label, "run": run_name, "eval_seed": seed, "episode": e, "slot": n,
+                                 **{k: float(per_slot[k][e, n]) for k in names}})
+        for key in run_values:
+            per_run_means[key].append(float(np.concatenate(run_values[key]).mean()))
+    summary = {"runs": [r[0] for r in method_runs], "episodes": episodes * len(seeds)}
+    for key in pooled:
+        mean, half = mean_ci95(np.concatenate(pooled[key]))
+        _, half_seeds = mean_ci95(np.asarray(per_run_means[key]))
+        summary[key] = {"mean": mean, "ci95": half, "ci95_seeds": half_seeds}
+    return summary
+
+
+def _write_evaluation(out: Path, rows, summary, seeds, episodes, overrides, paired_with) -> dict:
+    import pandas as pd
+
+    frame = pd.DataFrame(rows)
+    frame.to_csv(out / "per_slot.csv", index=False)
+    if paired_with:
+        paired = paired_differences(frame, paired_with)
+        paired.to_csv(out / "paired.csv", index=False)
+        print(f"cost minus {paired_with}'s on the same episodes (mean ± 95 % CI over episodes):")
+        for r in paired.itertuples():
+            print(f"  {r.method:<22} {r.diff:+8.3f} ± {r.ci95:.3f}   ({100 * r.rel:+6.2f} % ± {100 * r.rel_ci95:.2f})")
+    flat = [{"method": label, "metric": key, **values} for label, body in summary.items()
+            for key, values in body.items() if isinstance(values, dict)]
+    pd.DataFrame(flat).to_csv(out / "summary.csv", index=False)
+    meta = {"seeds": seeds, "episodes_per_seed": episodes, "overrides": list(overrides), "methods": summary}
+    (out / "summary.json").write_text(json.dumps(meta, indent=2))
+    print(f"wrote {out / 'summary.csv'}, {out / 'summary.json'}, {out / 'per_slot.csv'}")
+    return meta
+
+
+def paired_differences(frame, reference: str):
+    """Per method: cost − the reference's cost per episode (runs averaged), mean and 95 % CI over episodes."""
+    import pandas as pd
+
+    if reference not in set(frame["method"]):
+        raise ConfigError(f"--paired-with {reference}: no such method; evaluated: {', '.join(sorted(set(frame['method'])))}")
+    per_episode = (frame.groupby(["method", "run", "eval_seed", "episode"])["cost"].mean()
+                   .groupby(["method", "eval_seed", "episode"]).mean().unstack("method"))
+    ref = per_episode[reference]
+    out = []
+    for method in per_episode.columns:
+        diff = (per_episode[method] - ref).to_numpy()
+        mean, half = mean_ci95(diff)
+        rel_mean, rel_half = mean_ci95(diff / ref.to_numpy())
+        out.append({"method": method, "diff": mean, "ci95": half, "rel": rel_mean, "rel_ci95": rel_half,
+                    "cost": float(per_episode[method].mean()), "reference_cost": float(ref.mean())})
+    return pd.DataFrame(out)

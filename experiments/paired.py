@@ -18,7 +18,7 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from evaluate import paired_differences  # noqa: E402
+from agents.evaluation import paired_differences  # noqa: E402
 
 
 def main(argv=None) -> int:

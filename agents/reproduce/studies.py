@@ -18,15 +18,10 @@ def evaluate(run_dirs: list[Path | str], out: Path, episodes: int, overrides: li
              paired_with: str | None = None) -> dict:
     """``evaluate.py`` over run folders (or ``NAME=DIR,DIR`` groups) and baselines; its ``summary.json``
     (``paired_with``: also ``paired.csv``, every method's cost difference to that one on the same episodes)."""
-    from agents.cli import evaluate as evaluate_cli
+    from agents.evaluation import evaluate_runs
 
-    args = [str(r) for r in run_dirs] + ["--episodes", str(episodes), "--out", str(out), "--baselines", *baselines]
-    if paired_with:
-        args += ["--paired-with", paired_with]
-    for o in overrides:
-        args += ["--set", o]
-    if evaluate_cli.main(args) != 0:
-        raise RuntimeError(f"evaluation into {out} failed")
+    evaluate_runs([str(r) for r in run_dirs], out, episodes=episodes, baselines=baselines, paired_with=paired_with,
+                  overrides=overrides)
     return json.loads((out / "summary.json").read_text())
 
 

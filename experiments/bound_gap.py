@@ -21,9 +21,8 @@ import time
 import numpy as np
 import torch
 
-from agents.evaluation import BASELINES, baseline_agents, fixed_predict, run_episodes
+from agents.evaluation import BASELINES, baseline_agents, episode_slots, fixed_predict, run_episodes
 from thz_uav import bound, views
-from thz_uav.core import SimCore
 from thz_uav.params import is_dynamic, load_params
 
 
@@ -46,24 +45,13 @@ def method_agents(name: str, params):
 
 
 def run_traced(params, agents, episodes: int, seed: int) -> dict[str, np.ndarray]:
-    """run_episodes' loop (same core, reset and action path), keeping per UAV: cost, flight energy and position
-    ``[E, N, V]`` (positions ``[E, N, V, 2]``)."""
-    core = SimCore(params, num_scenarios=episodes)
-    core.reset(seed=seed)
-    K, V = core.num_scenarios, params.scenario.num_uavs
-    agents = [tuple(a) if len(a) == 3 else (a[0], a[1], False) for a in agents]
-    encoding_of = {r: views.encoding(r, params, learned) for resources, _, learned in agents for r in resources}
+    """run_episodes' loop (:func:`agents.evaluation.episode_slots`), keeping per UAV: cost, flight energy and
+    position ``[E, N, V]`` (positions ``[E, N, V, 2]``)."""
     out = {"cost": [], "e_fly_j": [], "uav_xy_m": []}
-    with torch.no_grad():
-        while not core.truncated:
-            obs = views.rows(views.observe(core))
-            blocks = {}
-            for resources, predict, _ in agents:
-                blocks.update(views.split_action(np.asarray(predict(obs)).reshape(K, V, -1), resources, params))
-            result = core.step(views.physical_actions(core, blocks, encoding_of))
-            out["cost"].append(result.cost)
-            out["e_fly_j"].append(result.e_fly_j)
-            out["uav_xy_m"].append(result.uav_xy_m)
+    for result in episode_slots(params, agents, episodes, seed):
+        out["cost"].append(result.cost)
+        out["e_fly_j"].append(result.e_fly_j)
+        out["uav_xy_m"].append(result.uav_xy_m)
     return {k: np.stack(v, axis=1) for k, v in out.items()}
 
 

@@ -1,4 +1,5 @@
-"""Everything the coordinator needs of SB3's internals, in one place (SB3 is pinned in setup.cfg).
+"""Everything the coordinator needs of SB3's internals, in one place (SB3 is pinned in setup.cfg to the release the
+determinism tests ran with, :data:`SB3_TESTED`; another release warns once at import).
 
 The lockstep coordinator (:mod:`agents.coordinator`) fills each model's rollout buffer exactly as
 ``OnPolicyAlgorithm.collect_rollouts`` would, then calls ``PPO.train``:
@@ -29,6 +30,30 @@ from thz_uav import views
 from agents.algorithms import AgentSpec
 from agents.attention import MuAttentionExtractor, per_mu_policy_class
 from agents.config import RunConfig
+
+SB3_TESTED = "2.9"
+"""The SB3 minor release whose internals this bridge was written and tested against (setup.cfg: ``~=2.9.2``)."""
+
+
+def _check_sb3_version(version: str) -> str | None:
+    """A warning text when ``version`` is not the tested minor release, else None."""
+    if ".".join(version.split(".")[:2]) == SB3_TESTED:
+        return None
+    return (f"stable-baselines3 {version} is installed, but agents/sb3_bridge.py was tested with {SB3_TESTED}.x; "
+            f"training may fail or differ: pip install 'stable-baselines3~={SB3_TESTED}.2'")
+
+
+def _warn_untested_sb3() -> None:
+    import warnings
+
+    import stable_baselines3
+
+    message = _check_sb3_version(stable_baselines3.__version__)
+    if message:
+        warnings.warn(message, RuntimeWarning, stacklevel=3)
+
+
+_warn_untested_sb3()
 
 
 class SpacesOnlyVecEnv(VecEnv):

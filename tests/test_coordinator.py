@@ -279,3 +279,15 @@ def test_coordinator_refuses_incomplete_agent_lists():
 
     with pytest.raises(ValueError, match="exactly once"):
         Coordinator(tiny(), specs=[AgentSpec("w_ul", ("w_ul",))])
+
+
+def test_an_untested_sb3_release_is_named():
+    """The bridge relies on SB3 internals: the tested minor release passes silently, another one is named with the fix."""
+    import stable_baselines3
+
+    from agents.sb3_bridge import SB3_TESTED, _check_sb3_version
+
+    assert _check_sb3_version(stable_baselines3.__version__) is None  # what setup.cfg installs
+    assert _check_sb3_version(f"{SB3_TESTED}.7") is None
+    message = _check_sb3_version("2.3.1")
+    assert "2.3.1" in message and f"~={SB3_TESTED}" in message

@@ -173,7 +173,7 @@ def test_ray_retry_resumes_a_job_whose_worker_was_killed(tmp_path):
     killed = {}
 
     def kill_the_worker() -> None:
-        deadline = time.time() + 180
+        deadline = time.time() + 900  # a safeguard only: on a loaded machine the first checkpoint can take minutes
         while time.time() < deadline and not list((job.run_dir / "checkpoints").glob("checkpoint_*.pt")):
             time.sleep(0.02)
         while time.time() < deadline and not (job.run_dir / ".lock").exists():

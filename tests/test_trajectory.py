@@ -181,3 +181,28 @@ def test_flight_frame_zero_action_flies_the_economical_flight(overrides, speed):
     power = energy.flight_energy_j(v_star, p.uav, p.scenario.slot_s)
     # every slot at v* except joining the circle (one or two slots per UAV)
     assert np.median(out["e_fly_j"]) == pytest.approx(3 * power, rel=1e-6)
+
+
+def test_the_plan_is_made_for_task_draws_that_depend_on_the_slot_only():
+    """The planner's cost map is the mean of the maps of a few task draws: the same draws in every episode and for
+    every layout (they depend on the slot), inside the task range, and the map of S draws is the mean of S maps."""
+    from thz_uav.trajectory import FlightPlanner
+
+    p = params()
+    s = p.scenario
+    solve = lambda d, b, m: np.where(m, d * b, 0.0).sum(-1)  # noqa: E731 (a toy MU cost, linear in the bits)
+    mean = FlightPlanner(p, solve, task_samples=0).planning_tasks(0, (2, 5))
+    np.testing.assert_array_equal(mean, np.full((2, 5), 0.5 * (s.task_bits_min + s.task_bits_max)))
+    planner = FlightPlanner(p, solve, task_samples=3)
+    draws = planner.planning_tasks(4, (2, 5))
+    assert draws.shape == (3, 2, 5) and np.all((draws >= s.task_bits_min) & (draws <= s.task_bits_max))
+    np.testing.assert_array_equal(draws, FlightPlanner(p, solve, task_samples=3).planning_tasks(4, (2, 5)))
+    assert not np.array_equal(draws, planner.planning_tasks(5, (2, 5)))
+    rng = np.random.default_rng(3)
+    mu, mask = rng.uniform(150.0, 350.0, size=(2, 5, 2)), np.ones((2, 5), dtype=bool)
+    centre = mu.mean(axis=1)
+    both = MuCostMap(solve, mu, mask, draws, centre, p)
+    maps = [MuCostMap(solve, mu, mask, d, centre, p) for d in draws]
+    np.testing.assert_allclose(both.values, np.mean([m.values for m in maps], axis=0), rtol=1e-12)
+    with pytest.raises(ValueError, match="task_samples"):
+        FlightPlanner(p, solve, task_samples=-1)

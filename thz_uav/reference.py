@@ -125,6 +125,8 @@ class OptimizationReference:
             approach, the former reference, ``optimization_orbit``) or ``centroid`` (fly to the centroid and hover,
             the hovering reference); see :mod:`thz_uav.baselines`.
         replan_slots: under ``optimized``, replan every this many slots where MUs move or churn.
+        plan_task_samples: under ``optimized``, the planner's cost map is the mean over this many task draws
+            (0: at the mean task sizes; :class:`thz_uav.trajectory.FlightPlanner`).
         planner: any flight of your own instead (an object with ``move_m(slot, uav_xy_m [B, 2], mu_xy_m [B, M, 2],
             mask [B, M]) -> (move_m, new_xy_m)``, e.g. :class:`thz_uav.trajectory.FixedFlight`); the reference
             then allocates every slot for that flight.
@@ -132,7 +134,7 @@ class OptimizationReference:
 
     def __init__(self, params: Params, tol: float = 1e-6, max_iter: int = 50, alpha_move: bool = True,
                  moves: tuple[str, ...] = ("chain",), trajectory: str = "optimized", replan_slots: int = 20,
-                 planner=None):
+                 planner=None, plan_task_samples: int = 4):
         self.params = validate(params)
         if self.params.compute.delay_model != "sequential":
             raise ValueError("the optimisation reference implements the sequential delay model only")
@@ -152,7 +154,8 @@ class OptimizationReference:
         if planner is None and trajectory == "optimized":
             # the planner's cost map needs f to ~1e-4 of the cost (its bilinear interpolation is coarser than that)
             mapper = OptimizationReference(self.params, tol=1e-4, max_iter=10, trajectory="orbit")
-            planner = FlightPlanner(self.params, lambda d, b, m: mapper.solve_slot(d, b, m)["cost"], replan_slots)
+            planner = FlightPlanner(self.params, lambda d, b, m: mapper.solve_slot(d, b, m)["cost"], replan_slots,
+                                    plan_task_samples)
         self.planner = planner
         ch, c = self.params.channel, self.params.compute
         self._eta = float(self.params.objective.eta)

@@ -9,7 +9,8 @@ For one UAV whose MUs are known, the reference's trajectory problem is
 
 with P the flight model's power (:func:`thz_uav.energy.flight_energy_j`) and f(x) the MU part of the slot cost
 when the reference allocates the slot by its BCD (:meth:`thz_uav.reference.OptimizationReference.solve_slot`) with
-the UAV at x. The planner does not know future task draws: f uses each MU's mean task size.
+the UAV at x. The planner does not know future task draws: f is its mean over a few draws from the task
+distribution (the same draws for every episode).
 
 **The flight family** (:func:`family_step_m`): fly straight towards a centre c at the approach speed v_a (under an
 acceleration limit, slow down in time to join at v_c), then circle c at radius R and speed v_c: each slot the chord
@@ -188,7 +189,8 @@ class MuCostMap:
     Args:
         solve_cost: ``(distance_m [..., M], task_bits [..., M], mask [..., M]) -> cost [...]``, the MU part of the
             slot cost at those distances (the reference's BCD).
-        mu_xy_m: ``[B, M, 2]`` MU positions; mask ``[B, M]``; task_bits ``[B, M]`` (planning task sizes).
+        mu_xy_m: ``[B, M, 2]`` MU positions; mask ``[B, M]``; task_bits ``[B, M]`` (planning task sizes), or
+            ``[S, B, M]``: S draws of them, f is then the mean of the S maps (the expected cost over the draws).
         centre_m: ``[B, 2]`` centre of the fine grid.
         params: the simulator parameters (altitude, area).
         fine_half_m, fine_points, coarse_points: the grids (fine: ±half around the centre).
@@ -209,7 +211,11 @@ class MuCostMap:
         fine_xy = np.asarray(centre_m)[:, None, :] + np.stack([fx.ravel(), fy.ravel()], axis=-1)[None]  # [B, Gf, 2]
         coarse_xy = np.broadcast_to(np.stack([cx.ravel(), cy.ravel()], axis=-1)[None], (B, coarse_points**2, 2))
         points = np.concatenate([fine_xy, coarse_xy], axis=1)  # [B, G, 2]
-        self.values = self._solve(solve_cost, points, mu_xy_m, mask, task_bits, s.altitude_m)
+        bits = np.asarray(task_bits, dtype=np.float64)
+        if bits.ndim == 2:
+            self.values = self._solve(solve_cost, points, mu_xy_m, mask, bits, s.altitude_m)
+        else:
+            self.values = np.mean([self._solve(solve_cost, points, mu_xy_m, mask, b, s.altitude_m) for b in bits], axis=0)
         nf = fine_points**2
         self.fine = self.values[:, :nf].reshape(B, fine_points, fine_points)
         self.coarse = self.values[:, nf:].reshape(B, coarse_points, coarse_points)
@@ -363,6 +369,10 @@ def refine(flight: Flight, cost: np.ndarray, start_xy_m, start_move_m, num_slots
 # The policy's trajectory
 # ---------------------------------------------------------------------------------------------
 
+PLAN_TASK_SEED = 12345
+"""Seed of the planner's task draws (with the slot added): fixed, so that a plan depends on the MU layout only."""
+
+
 class FlightPlanner:
     """Plans each UAV row's flight at the episode start (and every ``replan_slots`` where MUs move or the network
     churns) and returns its moves slot by slot.
@@ -371,11 +381,17 @@ class FlightPlanner:
         params: the simulator parameters.
         solve_cost: the MU cost of a slot at given distances (see :class:`MuCostMap`).
         replan_slots: replanning period where MUs can move or churn (0: plan once per episode).
+        task_samples: the cost map is the mean over this many draws of every MU's task size (0: at the mean task
+            size, as before). The slot cost is not linear in the task sizes, so the map at the mean sizes misplaces
+            the optimum: it lost 0.08 % to a constant-speed orbit with wide clusters, which 4 draws win back.
     """
 
-    def __init__(self, params: Params, solve_cost, replan_slots: int = 20):
+    def __init__(self, params: Params, solve_cost, replan_slots: int = 20, task_samples: int = 4):
+        if task_samples < 0:
+            raise ValueError(f"task_samples must be ≥ 0, got {task_samples}")
         self.params = params
         self.solve_cost = solve_cost
+        self.task_samples = int(task_samples)
         s = params.scenario
         moving = s.mobility != "static" or is_dynamic(params)
         self.replan_slots = int(replan_slots) if moving else 0
@@ -386,14 +402,23 @@ class FlightPlanner:
 
     def plan(self, slot: int, xy_m, prev_move_m, mu_xy_m, mask) -> None:
         p, s = self.params, self.params.scenario
-        mean_bits = 0.5 * (s.task_bits_min + s.task_bits_max)
         count = mask.sum(axis=-1)
         centroid = centroid_m(mu_xy_m, mask, xy_m)
-        cost_map = MuCostMap(self.solve_cost, mu_xy_m, mask, np.full(mask.shape, mean_bits), centroid, p)
+        cost_map = MuCostMap(self.solve_cost, mu_xy_m, mask, self.planning_tasks(slot, mask.shape), centroid, p)
         best = np.where(count[:, None] > 0, cost_map.best_point_m(), xy_m)
         centres = np.stack([centroid, np.clip(best, 0.0, s.area_side_m)], axis=1)
         self.flight, self.last_cost = plan_flights(xy_m, prev_move_m, s.num_slots - slot, cost_map, centres, p)
         self.planned_at = slot
+
+    def planning_tasks(self, slot: int, shape: tuple[int, ...]) -> np.ndarray:
+        """The task sizes the plan of slot ``slot`` is made for: every MU's mean (``task_samples=0``), or
+        ``[S, *shape]`` draws from the task distribution, the same for every episode (they depend on the slot only,
+        never on the episode's own tasks)."""
+        s = self.params.scenario
+        if self.task_samples == 0:
+            return np.full(shape, 0.5 * (s.task_bits_min + s.task_bits_max))
+        rng = np.random.default_rng(PLAN_TASK_SEED + slot)
+        return np.stack([rng.uniform(s.task_bits_min, s.task_bits_max, shape) for _ in range(self.task_samples)])
 
     def move_m(self, slot: int, xy_m, mu_xy_m, mask) -> tuple[np.ndarray, np.ndarray]:
         """(requested move ``[B, 2]`` in m, the position after the core's limits ``[B, 2]``) for slot ``slot`` with

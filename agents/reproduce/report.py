@@ -49,10 +49,22 @@ def _fmt(result) -> str:
 
 def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: list[Job], figures: list[Path],
                   command: str, minutes: float) -> Path:
+    """``RESULTS.md`` of a grid: every method, the paper's claims beside ours, what lies beyond the paper, the
+    studies, the ablation, the figures and the jobs."""
     import pandas as pd
 
     per_slot = pd.read_csv(out / "eval" / "per_slot.csv")
     methods = eval_summary["methods"]
+    lines = (_header_lines(budget, seeds, eval_summary, jobs, command, minutes, methods)
+             + _claims_lines(per_slot) + _beyond_lines(out, per_slot, methods) + _convergence_lines(jobs)
+             + _study_lines(out) + _ablation_lines() + _figure_and_job_lines(figures, jobs))
+    path = out / "RESULTS.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _header_lines(budget, seeds, eval_summary, jobs, command, minutes, methods) -> list[str]:
+    """The command, the evaluation, failed jobs and every method's table."""
     lines = [f"# Results ({budget} budget, {seeds} training seed(s))", "",
              f"Produced by `{command}` in {minutes:.0f} minutes on a 2-core CPU machine, "
              f"{_budget_steps(budget)} training steps per run (the paper: 200,000). "
@@ -72,6 +84,12 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
                      f" | {body['energy_j']['mean']:.1f} | {body['delay_s']['mean']:.3f} | "
                      f"{body['mean_rate_ul_bps']['mean'] / 1e9:.1f} | {body['qos_ul']['mean']:.2f} / {body['qos_dl']['mean']:.2f} | "
                      + " / ".join(f"{x:.2f}" for x in v) + " |")
+    return lines
+
+
+def _claims_lines(per_slot) -> list[str]:
+    """The paper's claims of §V beside RMAPPO's paired improvements."""
+    lines: list[str] = []
     lines += ["", "## The paper's claims beside ours", "",
               "| claim (paper §V) | paper | ours: RMAPPO's improvement | agrees? |", "|---|---|---|---|"]
 
@@ -88,6 +106,12 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
     row("mean UL rate vs random allocation", "+19.74 %", _paired(per_slot, "rmappo", "random", "mean_rate_ul_bps", True))
     for alpha, claim in (("0.3", "+30.45 %"), ("0.5", "+13.97 %"), ("0.7", "+5.22 %")):
         row(f"utility vs fixed α = {alpha}", claim, _paired(per_slot, "rmappo", f"fixed_alpha_{alpha}", "cost", False))
+    return lines
+
+
+def _beyond_lines(out, per_slot, methods) -> list[str]:
+    """RMAPPO against the benchmarks beyond the paper, the gap to the reference and the power agent's ceiling."""
+    lines: list[str] = []
     lines += ["", "Beyond the paper's benchmarks (RMAPPO's cost reduction, paired over the same episodes):", "",
               "| against | RMAPPO's cost reduction | RMAPPO ahead? |", "|---|---|---|"]
     for other, what in (("fairness_all_orbit", "Fairness_All flown on the economical orbit"),
@@ -128,6 +152,14 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
             f"{100 * equal / total:.2f} % ahead of Fairness_P"
             + (f", against a paired CI of ± {versus[1]:.2f} % between them: that comparison measures how well the "
                "other agents trained, not the power" if versus is not None else "") + ".")
+    return lines
+
+
+def _convergence_lines(jobs) -> list[str]:
+    """RMAPPO's per-episode rewards, first 5 against last 5 training episodes."""
+    lines: list[str] = []
+    import pandas as pd
+
     hist = []
     for j in jobs:
         if j.name.startswith("rmappo__") and (j.run_dir / "history.csv").exists():
@@ -141,6 +173,14 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
                      "seeds): " + ", ".join(f"{a} {firsts[a]:.1f} → {finals[a]:.1f}" for a in agents)
                      + f". Largest final reward: **{best}** (paper: the trajectory agent). Rewards of agents differ "
                      "by their penalties, so this ordering says little about influence on utility.")
+    return lines
+
+
+def _study_lines(out) -> list[str]:
+    """The generalisation, its loss and the dynamic-network studies, where they ran."""
+    lines: list[str] = []
+    import pandas as pd
+
     gen = out / "generalisation" / "generalisation.csv"
     if gen.exists():
         g = pd.read_csv(gen)
@@ -176,6 +216,14 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
                                   f"{r.unserved_mus_mean:.1f}; {-r.cost_per_mu_mean:.3f} per MU)"
                          for r in rows.itertuples()}
                 lines.append(f"| {label} | " + " | ".join(cells.get(v, "—") for v in values) + " |")
+    return lines
+
+
+def _ablation_lines() -> list[str]:
+    """The learning experiments' ablation, quoted with its source."""
+    lines: list[str] = []
+    import pandas as pd
+
     ablation = Path(__file__).resolve().parents[2] / "experiments" / "ablation.csv"
     if ablation.exists():  # measured by the learning experiments, not by this grid: quoted with their source
         a = pd.read_csv(ablation)
@@ -190,12 +238,16 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
             rate = "—" if pd.isna(r.ul_rate_gbps) else f"{r.ul_rate_gbps:.1f}"
             lines.append(f"| {r.row} | {r.lever} | {r.utility:.2f} | {r.energy_j:.1f} | {r.delay_s:.2f} | {rate} | "
                          f"{r.gap_pct:+.2f} % ± {r.gap_ci95_pct:.2f} |")
+    return lines
+
+
+def _figure_and_job_lines(figures, jobs) -> list[str]:
+    """The figures and every job's status."""
+    lines: list[str] = []
     lines += ["", "## Figures", ""]
     for fig in figures:
         if fig.suffix == ".png":
             lines.append(f"![{fig.stem}](figures/{fig.name})")
     lines += ["", "## Runs", "", "| job | status | seconds |", "|---|---|---|"]
     lines += [f"| {j.name} | {j.status} | {j.seconds:.0f} |" for j in jobs]
-    path = out / "RESULTS.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return lines

@@ -70,24 +70,12 @@ def _parallel_given_lambda(lam, w_in, w_m, t, compute: ComputeParams, eta: float
         case_mid = ~case_lo & ~case_both & ~case_p & (h_mid_q <= g)
         u = np.select([case_lo, case_p, case_mid & local_mid, case_mid], [u_lo, p_, u_loc, u_rem], q_)
 
-        # the piece below both kinks: Newton on h_loc + h_rem = 1 − η from the left (a convex decreasing
-        # function: iterates rise monotonically to the root); each MU stops when its step is ~1 ulp
+        # the piece below both kinks: Newton on h_loc + h_rem = 1 − η from the left
         if case_both.any():
             idx = np.flatnonzero(case_both)
-            rows = idx // w_in.shape[-1]
-            wi, wm, tt, lm = w_in.flat[idx], w_m.flat[idx], t.flat[idx], lam[rows, 0]
-            x = np.maximum(np.maximum(u_lo.flat[idx], u_loc.flat[idx]), u_rem.flat[idx])
-            moving = np.ones(x.shape, dtype=bool)
-            for _ in range(100):
-                ci, cm = wi / (tt + x), wm / x
-                f = 2.0 * a_in * ci**3 + 2.0 * a_m * cm**3 + lm * cm * cm / wm - g
-                df = -6.0 * a_in * ci**3 / (tt + x) - (6.0 * a_m * cm**3 + 2.0 * lm * cm * cm / wm) / x
-                step = f / df
-                moving &= np.abs(step) > 4e-16 * x
-                if not moving.any():
-                    break
-                x = np.where(moving, x - step, x)
-            u.flat[idx] = x
+            start = np.maximum(np.maximum(u_lo.flat[idx], u_loc.flat[idx]), u_rem.flat[idx])
+            u.flat[idx] = _newton_below_kinks(start, w_in.flat[idx], w_m.flat[idx], t.flat[idx],
+                                              lam[idx // w_in.shape[-1], 0], a_in, a_m, g)
 
         cm_raw = w_m / u
         c_in = np.clip(w_in / (t + u), cmin, cmax_mu)
@@ -99,6 +87,61 @@ def _parallel_given_lambda(lam, w_in, w_m, t, compute: ComputeParams, eta: float
         d_rem = -c_m / (6.0 * a_m * c_m * w_m + 2.0 * lam)
         dc = np.where(case_both, d_both, np.where(case_mid & ~local_mid, d_rem, 0.0))
     return c_in, c_m, np.where(np.isfinite(dc), dc, 0.0)
+
+
+def _newton_below_kinks(x, wi, wm, tt, lm, a_in: float, a_m: float, g: float):
+    """u* in the piece below both kinks: Newton on h_loc + h_rem = 1 − η from the left, from ``x`` (a convex
+    decreasing function: the iterates rise monotonically to the root); each MU stops when its step is ~1 ulp."""
+    moving = np.ones(x.shape, dtype=bool)
+    for _ in range(100):
+        ci, cm = wi / (tt + x), wm / x
+        f = 2.0 * a_in * ci**3 + 2.0 * a_m * cm**3 + lm * cm * cm / wm - g
+        df = -6.0 * a_in * ci**3 / (tt + x) - (6.0 * a_m * cm**3 + 2.0 * lm * cm * cm / wm) / x
+        step = f / df
+        moving &= np.abs(step) > 4e-16 * x
+        if not moving.any():
+            break
+        x = np.where(moving, x - step, x)
+    return x
+
+
+def _search_multipliers(todo, a, wi, wm, tt, budget, out_ci, out_cm, c: ComputeParams, eta: float, target_tol: float,
+                        max_iter: int) -> None:
+    """The multiplier λ of the rows ``todo`` whose budget binds: Σ c_mec(λ) = budget by safeguarded Newton in
+    λ^{-1/2} inside a bisection bracket; each row's frequencies are written into ``out_ci``, ``out_cm``."""
+    cmin = c.cpu_min_hz
+    sub_a, sub_wi, sub_wm, sub_tt, sub_b = a[todo], wi[todo], wm[todo], tt[todo], budget[todo]
+    # bracket: S(0) > budget; λ ≥ (1 − η) w_mec / C_min² puts every c_mec at C_min (S = n C_min ≤ budget)
+    lo = np.zeros(todo.size)
+    hi = 2.0 * (1.0 - eta) * np.where(sub_a, sub_wm, 0.0).max(axis=-1) / cmin**2
+    # start: the water-filling multiplier of c_mec = ((1 − η) w_mec / λ)^{1/2} (exact for η = 0 when
+    # every remote branch binds)
+    root_w = np.where(sub_a, np.sqrt((1.0 - eta) * sub_wm), 0.0).sum(axis=-1)
+    lam_t = np.minimum((root_w / sub_b) ** 2, hi)
+    for _ in range(max_iter):
+        ci_t, cm_t, dcm_t = _parallel_given_lambda(lam_t[:, None], sub_wi, sub_wm, sub_tt, c, eta)
+        f_t = np.where(sub_a, cm_t, 0.0).sum(axis=-1) - sub_b
+        d_t = np.where(sub_a, dcm_t, 0.0).sum(axis=-1)
+        lo = np.where(f_t > 0, lam_t, lo)
+        hi = np.where(f_t < 0, lam_t, hi)
+        # converged, or the bracket has closed (λ underflows for subnormal offloads: the guard below)
+        done = (np.abs(f_t) <= target_tol) | ~(hi > lo)
+        out_ci[todo[done]], out_cm[todo[done]] = ci_t[done], cm_t[done]
+        if done.all():
+            break
+        # Newton in s = λ^{-1/2}, where c_mec is nearly linear: λ' = λ / (1 + (S − C) / (2 λ S'(λ)))²
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            ratio = 1.0 + f_t / (2.0 * lam_t * d_t)
+            newton = lam_t / ratio**2
+        ok = np.isfinite(newton) & (ratio > 0) & (newton > lo) & (newton < hi)
+        bisect = np.where(lo > 0, np.where(hi > 4.0 * lo, np.sqrt(lo * hi), 0.5 * (lo + hi)), 1e-3 * hi)
+        lam_t = np.where(ok, newton, bisect)
+        keep = ~done
+        todo, lam_t, lo, hi = todo[keep], lam_t[keep], lo[keep], hi[keep]
+        sub_a, sub_wi, sub_wm, sub_tt, sub_b = sub_a[keep], sub_wi[keep], sub_wm[keep], sub_tt[keep], sub_b[keep]
+    else:  # not converged within max_iter: the feasible side of the bracket
+        ci_t, cm_t, _ = _parallel_given_lambda(hi[:, None], sub_wi, sub_wm, sub_tt, c, eta)
+        out_ci[todo], out_cm[todo] = ci_t, cm_t
 
 
 def solve_p11_parallel_exact(bits_local, bits_offload, mask, t_comm_s, compute: ComputeParams, eta: float,
@@ -156,38 +199,7 @@ def solve_p11_parallel_exact(bits_local, bits_offload, mask, t_comm_s, compute: 
     f = np.where(a, out_cm, 0.0).sum(axis=-1) - budget
     todo = np.flatnonzero(~(f <= 0))  # rows whose budget binds (S = inf at λ = 0 for η = 0)
     if todo.size:
-        sub_a, sub_wi, sub_wm, sub_tt, sub_b = a[todo], wi[todo], wm[todo], tt[todo], budget[todo]
-        # bracket: S(0) > budget; λ ≥ (1 − η) w_mec / C_min² puts every c_mec at C_min (S = n C_min ≤ budget)
-        lo = np.zeros(todo.size)
-        hi = 2.0 * (1.0 - eta) * np.where(sub_a, sub_wm, 0.0).max(axis=-1) / cmin**2
-        # start: the water-filling multiplier of c_mec = ((1 − η) w_mec / λ)^{1/2} (exact for η = 0 when
-        # every remote branch binds)
-        root_w = np.where(sub_a, np.sqrt((1.0 - eta) * sub_wm), 0.0).sum(axis=-1)
-        lam_t = np.minimum((root_w / sub_b) ** 2, hi)
-        for _ in range(max_iter):
-            ci_t, cm_t, dcm_t = _parallel_given_lambda(lam_t[:, None], sub_wi, sub_wm, sub_tt, c, eta)
-            f_t = np.where(sub_a, cm_t, 0.0).sum(axis=-1) - sub_b
-            d_t = np.where(sub_a, dcm_t, 0.0).sum(axis=-1)
-            lo = np.where(f_t > 0, lam_t, lo)
-            hi = np.where(f_t < 0, lam_t, hi)
-            # converged, or the bracket has closed (λ underflows for subnormal offloads: the guard below)
-            done = (np.abs(f_t) <= target_tol) | ~(hi > lo)
-            out_ci[todo[done]], out_cm[todo[done]] = ci_t[done], cm_t[done]
-            if done.all():
-                break
-            # Newton in s = λ^{-1/2}, where c_mec is nearly linear: λ' = λ / (1 + (S − C) / (2 λ S'(λ)))²
-            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-                ratio = 1.0 + f_t / (2.0 * lam_t * d_t)
-                newton = lam_t / ratio**2
-            ok = np.isfinite(newton) & (ratio > 0) & (newton > lo) & (newton < hi)
-            bisect = np.where(lo > 0, np.where(hi > 4.0 * lo, np.sqrt(lo * hi), 0.5 * (lo + hi)), 1e-3 * hi)
-            lam_t = np.where(ok, newton, bisect)
-            keep = ~done
-            todo, lam_t, lo, hi = todo[keep], lam_t[keep], lo[keep], hi[keep]
-            sub_a, sub_wi, sub_wm, sub_tt, sub_b = sub_a[keep], sub_wi[keep], sub_wm[keep], sub_tt[keep], sub_b[keep]
-        else:  # not converged within max_iter: the feasible side of the bracket
-            ci_t, cm_t, _ = _parallel_given_lambda(hi[:, None], sub_wi, sub_wm, sub_tt, c, eta)
-            out_ci[todo], out_cm[todo] = ci_t, cm_t
+        _search_multipliers(todo, a, wi, wm, tt, budget, out_ci, out_cm, c, eta, target_tol, max_iter)
     full_ci = np.where(a & (w_in[rows] > 0), out_ci, c_in[rows])
     # a c_mec that is not finite (λ = 0 or underflowed, η = 0) asks for everything: the projection then
     # shares the budget out

@@ -22,9 +22,7 @@ import numpy as np
 import torch
 import yaml
 from stable_baselines3 import PPO
-from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat
 from stable_baselines3.common.utils import obs_as_tensor, set_random_seed
-from torch.utils.tensorboard import SummaryWriter
 
 from thz_uav import views
 from thz_uav.core import SimCore
@@ -56,14 +54,6 @@ def _set_global_rng_state(state: dict[str, Any]) -> None:
     torch.set_rng_state(state["torch"])
     np.random.set_state(state["numpy"])
     random.setstate(state["python"])
-
-
-def _tb_logger(folder: Path, purge_step: int | None) -> Logger:
-    fmt = TensorBoardOutputFormat(str(folder))
-    if purge_step is not None:  # on resume, drop events written after the checkpoint (TensorBoard hides step >= purge_step)
-        fmt.writer.close()
-        fmt.writer = SummaryWriter(log_dir=str(folder), purge_step=purge_step)
-    return Logger(str(folder), [fmt])
 
 
 class Coordinator:
@@ -118,15 +108,15 @@ class Coordinator:
         self._rng_state = _global_rng_state()  # swapped in while learning, so two coordinators never share it
         self._learning = False
 
-        self.loggers: dict[str, Logger] = {}
+        self.loggers: dict[str, Any] = {}
         if self.run_dir is not None:
             for name in list(self.models) + ["network"]:
-                self.loggers[name] = _tb_logger(self.run_dir / "tb" / name, _purge_step)
+                self.loggers[name] = sb3.tensorboard_logger(self.run_dir / "tb" / name, _purge_step)
             if not _purge_step:  # a new run (0: over the events of a killed attempt that left no checkpoint)
                 text = "```\n" + yaml.safe_dump(cfg.to_dict(), sort_keys=False) + "\n```"
-                self.loggers["network"].output_formats[0].writer.add_text("config", text, 0)
+                sb3.log_text(self.loggers["network"], "config", text)
         for name, model in self.models.items():
-            model.set_logger(self.loggers.get(name, Logger(None, [])))
+            model.set_logger(self.loggers.get(name) or sb3.null_logger())
 
         self.num_timesteps = 0
         self.rollout_pos = 0
@@ -167,8 +157,7 @@ class Coordinator:
                 if spec.name in stacked:  # sampled here, in the agents' order, as policy(obs) would
                     actions, values, log_probs = stacked[spec.name](deterministic)
                 else:
-                    with torch.no_grad():
-                        actions, values, log_probs = model.policy(obs_t, deterministic=deterministic)
+                    actions, values, log_probs = sb3.policy_step(model, obs_t, deterministic)
                 actions = actions.cpu().numpy()
                 rollout[spec.name] = (actions, values, log_probs)
                 applied = np.clip(actions, -1.0, 1.0)

@@ -31,12 +31,14 @@ def model_predict(model, normalizer) -> Predict:
     Calls the policy directly rather than ``model.predict``, whose shape check would refuse a number of
     MU slots M other than the training one; a ``pooling=mean`` extractor handles any M, a ``concat`` one
     raises a clear error."""
+    from agents import sb3_bridge
+
     def predict(obs):
         norm = normalizer(obs)
         tensors = {k: torch.as_tensor(v) for k, v in norm.items()}
         with torch.no_grad():
             try:
-                actions = model.policy._predict(tensors, deterministic=True)
+                actions = sb3_bridge.deterministic_actions(model, tensors)
             except RuntimeError as exc:
                 trained = model.observation_space["mus"].shape[0]
                 raise ValueError(f"this model was trained with M = {trained} MU slots and concat pooling, which "

@@ -28,7 +28,8 @@ from stable_baselines3.common.vec_env import VecEnv
 from thz_uav import views
 
 from agents.algorithms import AgentSpec
-from agents.attention import MuAttentionExtractor, per_mu_policy_class
+from agents.attention import MuAttentionExtractor
+from agents.policies import per_mu_policy_class
 from agents.config import RunConfig
 
 SB3_TESTED = "2.9"
@@ -241,3 +242,45 @@ def load_model_state(model: PPO, saved: dict[str, Any]) -> None:
     model._last_obs, model._last_episode_starts = saved["last_obs"], saved["last_episode_starts"]
     for key, value in saved["buffer"].items():
         setattr(model.rollout_buffer, key, value)
+
+
+# ---------------------------------------------------------------------------------------------
+# Logging and acting: the SB3 calls the coordinator and the evaluation make
+# ---------------------------------------------------------------------------------------------
+
+def tensorboard_logger(folder, purge_step: int | None):
+    """An SB3 ``Logger`` writing TensorBoard events into ``folder``; on resume (``purge_step``) the events written
+    after the checkpoint's step are dropped (TensorBoard hides step >= purge_step)."""
+    from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat
+    from torch.utils.tensorboard import SummaryWriter
+
+    fmt = TensorBoardOutputFormat(str(folder))
+    if purge_step is not None:
+        fmt.writer.close()
+        fmt.writer = SummaryWriter(log_dir=str(folder), purge_step=purge_step)
+    return Logger(str(folder), [fmt])
+
+
+def null_logger():
+    """An SB3 ``Logger`` that writes nothing (models of a coordinator without a run folder)."""
+    from stable_baselines3.common.logger import Logger
+
+    return Logger(None, [])
+
+
+def log_text(logger, tag: str, text: str, step: int = 0) -> None:
+    """A text entry in the TensorBoard writer of a :func:`tensorboard_logger`."""
+    logger.output_formats[0].writer.add_text(tag, text, step)
+
+
+def policy_step(model: PPO, obs: dict[str, torch.Tensor], deterministic: bool):
+    """(actions, values, log-probabilities) of the model's policy for a batch of (normalised) observation tensors,
+    without gradients: what ``collect_rollouts`` computes."""
+    with torch.no_grad():
+        return model.policy(obs, deterministic=deterministic)
+
+
+def deterministic_actions(model: PPO, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+    """The policy's deterministic actions for observation tensors (``policy._predict``: unlike ``model.predict``
+    it accepts a number of MU slots other than the training one, which a set-encoder policy can act on)."""
+    return model.policy._predict(obs, deterministic=True)

@@ -1,7 +1,7 @@
 """``train.kernels=stacked``: the per-MU agents of a run computed as one network with a leading model axis.
 
 The agents of the per-MU resources (w_ul, w_dl, power, α under RMAPPO) have the same network shapes: the
-attention extractor, the per-MU actor head (:class:`agents.attention.PerMuMlpExtractor`) and the value MLP.
+attention extractor, the per-MU actor head (:class:`agents.policies.PerMuMlpExtractor`) and the value MLP.
 :class:`StackedGroup` stacks their parameters along a new first axis of length n (the models) and computes
 all n at once, as model ensembles are computed (``torch.func.stack_module_state``; ALF's ``ParallelFC``):
 
@@ -33,7 +33,8 @@ from torch import nn
 from torch.nn import functional as F
 
 from agents import sb3_bridge as sb3
-from agents.attention import MuAttentionExtractor, PerMuLinear, PerMuMlpExtractor
+from agents.attention import MuAttentionExtractor
+from agents.policies import PerMuLinear, PerMuMlpExtractor
 
 __all__ = ["StackedGroup", "stackable_groups"]
 

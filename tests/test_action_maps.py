@@ -35,7 +35,7 @@ def test_registry_covers_every_resource_and_refuses_unknown_ones():
 def test_encodings_by_config_and_for_fixed_policies():
     p = params()
     assert views.encodings(views.RESOURCES, p) == {"w_ul": "softmax", "w_dl": "softmax", "power": "softmax",
-                                                  "alpha": "binary", "move": "move_orbit"}
+                                                  "alpha": "binary", "move": "move_flight"}
     assert views.encodings(("move",), params("actions.move_frame=centroid")) == {"move": "move_centroid"}
     assert set(views.encodings(views.RESOURCES, p, learned=False).values()) == {"linear", "move"}
     paper = params("actions.budget=penalty", "actions.alpha=box")
@@ -182,7 +182,7 @@ def test_orbit_move_map_zero_action_is_the_economical_orbit():
     from thz_uav.core import SimCore
 
     for extra in ((), ("uav.accel_max_mps2=5",)):
-        p = params("actions.move_frame=orbit", *extra)
+        p = params("actions.move_frame=orbit", "actions.move_residual_scale=1", *extra)
         assert views.encoding("move", p) == "move_orbit" and views.encoding("move", p, learned=False) == "move"
         core = SimCore(p, 2)
         core.reset(seed=4)

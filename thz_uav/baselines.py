@@ -25,7 +25,7 @@ import numpy as np
 
 from thz_uav.mobility import ORBIT_ACCEL_MPS2, braking_step_m, orbit_geometry, orbit_step_m  # noqa: F401
 from thz_uav.params import Params
-from thz_uav.views import MU_REL_XY, RESOURCES, check_resources
+from thz_uav.views import BUDGETED, MU_REL_XY, RESOURCES, check_resources
 
 class BaselinePolicy:
     """A fixed policy over ``resources``.
@@ -90,13 +90,15 @@ class BaselinePolicy:
         mask = np.asarray(obs["mu_mask"]) > 0.5
         blocks = []
         for r in self.resources:
-            if r in ("w_ul", "w_dl", "power"):
+            if r in BUDGETED:
                 blocks.append(_budget_action(self.shares(mask)))
             elif r == "alpha":
                 x = self.rng.uniform(size=mask.shape) if self.alpha is None else np.full(mask.shape, self.alpha)
                 blocks.append(2.0 * x - 1.0)
-            else:
+            elif r == "move":
                 blocks.append(self._move(obs, mask))
+            else:
+                raise ValueError(f"the baseline has no action for resource '{r}'")
         return np.concatenate(blocks, axis=-1).astype(np.float32), None
 
 

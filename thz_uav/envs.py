@@ -118,7 +118,7 @@ def _finite_action(action, name: str) -> np.ndarray:
     return arr
 
 
-AGENT_TYPES = {"w_ul": "uplink", "w_dl": "downlink", "power": "power", "alpha": "alpha", "move": "move"}
+AGENT_TYPES = {r.name: r.agent_type for r in views.REGISTRY.values()}
 """The agent type of each resource under ``naming="resource"``: ``<type>_<n>`` names with ``[a-z]+`` types, the
 form SuperSuit's ``agent_indicator_v0(type_only=True)`` and TorchRL's default grouping expect."""
 
@@ -325,7 +325,6 @@ def env(**kwargs):
     return parallel_to_aec(parallel_env(**kwargs))
 
 
-_FIELD = {"w_ul": "w_ul", "w_dl": "w_dl", "power": "p_dl_w", "alpha": "alpha", "move": "move_m"}
 """The :class:`~thz_uav.core.PhysicalActions` field of each resource."""
 
 
@@ -388,7 +387,7 @@ class MecUavResourceEnv(gym.Env):
         # the agent's block under the configured map, on its UAV's row only
         ours = dict(blocks, **{self.resource: np.broadcast_to(mine, (1, V, size)).copy()})
         learned = views.physical_actions(self.core, ours, {**linear, self.resource: views.encoding(self.resource, p)})
-        field = _FIELD[self.resource]
+        field = views.get_resource(self.resource).field
         values = getattr(phys, field).copy()
         values[0, self.uav] = getattr(learned, field)[0, self.uav]
         setattr(phys, field, values)

@@ -32,6 +32,10 @@ from thz_uav.p11 import make_p11_solver
 from thz_uav.params import Params
 
 
+_BUDGET_FIELDS = tuple((name, views.REGISTRY[name].field) for name in views.BUDGETED)
+"""(resource, its PhysicalActions / SlotResult field) of every budgeted resource."""
+
+
 def counterfactual_allocations(blocks: Mapping[str, np.ndarray], encoding_of: Mapping[str, str], params: Params,
                                mask: np.ndarray, idle: Sequence[str], actual: SlotResult | None = None) -> dict[str, np.ndarray]:
     """Physical per-MU allocations ``{w_ul, w_dl, p_dl_w, alpha}`` ``[K, V, M]`` of the slot's action
@@ -41,8 +45,9 @@ def counterfactual_allocations(blocks: Mapping[str, np.ndarray], encoding_of: Ma
     it instead of being mapped again (their map depends on α only)."""
     mask = np.asarray(mask, dtype=bool)
     if actual is not None and "alpha" not in idle:
-        out = {"alpha": actual.alpha, "w_ul": actual.w_ul, "w_dl": actual.w_dl, "p_dl_w": actual.p_dl_w}
-        for name, key in (("w_ul", "w_ul"), ("w_dl", "w_dl"), ("power", "p_dl_w")):
+        out = {"alpha": actual.alpha, **{views.REGISTRY[n].field: getattr(actual, views.REGISTRY[n].field)
+                                          for n in views.BUDGETED}}
+        for name, key in _BUDGET_FIELDS:
             if name in idle:
                 out[key] = views.idle_physical(name, params, mask, actual.alpha)
         return out
@@ -52,7 +57,7 @@ def counterfactual_allocations(blocks: Mapping[str, np.ndarray], encoding_of: Ma
         alpha = views.block_to_physical("alpha", blocks["alpha"], encoding_of["alpha"], params)
     alpha = np.where(mask, np.clip(alpha, 0.0, 1.0), 0.0)
     out = {"alpha": alpha}
-    for name, key in (("w_ul", "w_ul"), ("w_dl", "w_dl"), ("power", "p_dl_w")):
+    for name, key in _BUDGET_FIELDS:
         if name in idle:
             value = views.idle_physical(name, params, mask, alpha)
         else:

@@ -53,6 +53,10 @@ class Resource:
     name: str
     per_mu: bool
     """True: one entry per padded MU slot (M); False: the UAV's move (2 entries)."""
+    field: str = ""
+    """The :class:`~thz_uav.core.PhysicalActions` field that carries it."""
+    agent_type: str = ""
+    """Its agent type in typed names (``<type>_<n>``, :func:`thz_uav.envs.parallel_env` with ``naming="resource"``)."""
     budget: str | None = None
     """``share`` (Σ ≤ 1), ``power`` (Σ ≤ P_max) or None (no budget)."""
     excess_field: str | None = None
@@ -68,16 +72,19 @@ class Resource:
 
 
 REGISTRY: dict[str, Resource] = {r.name: r for r in (
-    Resource("w_ul", True, "share", "excess_w_ul", "zeta_ul"),
-    Resource("w_dl", True, "share", "excess_w_dl", "zeta_dl"),
-    Resource("power", True, "power", "excess_power_w", "nu_per_w"),
-    Resource("alpha", True),
-    Resource("move", False, None, "too_close", "xi"),
+    Resource("w_ul", True, "w_ul", "uplink", "share", "excess_w_ul", "zeta_ul"),
+    Resource("w_dl", True, "w_dl", "downlink", "share", "excess_w_dl", "zeta_dl"),
+    Resource("power", True, "p_dl_w", "power", "power", "excess_power_w", "nu_per_w"),
+    Resource("alpha", True, "alpha", "alpha"),
+    Resource("move", False, "move_m", "move", None, "too_close", "xi"),
 )}
 """Every resource by name; :data:`RESOURCES` is their order in a combined action vector."""
 
 RESOURCES: tuple[str, ...] = tuple(REGISTRY)
 """Every resource an agent can control, in the order of a combined action vector."""
+
+BUDGETED: tuple[str, ...] = tuple(r.name for r in REGISTRY.values() if r.budget is not None)
+"""The resources with a budget (the shares and the power): their maps are read for the slot's α."""
 
 ENCODINGS = ("linear", "softmax", "binary", "move", "move_centroid", "move_orbit", "move_flight")
 MOVE_ENCODINGS = ("move", "move_centroid", "move_orbit", "move_flight")
@@ -324,8 +331,9 @@ def to_physical(blocks: Mapping[str, np.ndarray], params: Params, mask: np.ndarr
     enc.update(encoding_of or {})
     alpha = block_to_physical("alpha", blocks["alpha"], enc["alpha"], params)
     phys = {r: block_to_physical(r, blocks[r], enc[r], params, mask, alpha, frame, centroid_m)
-            for r in ("w_ul", "w_dl", "power", "move")}
-    return PhysicalActions(w_ul=phys["w_ul"], w_dl=phys["w_dl"], p_dl_w=phys["power"], alpha=alpha, move_m=phys["move"])
+            for r in RESOURCES if r != "alpha"}
+    phys["alpha"] = alpha
+    return PhysicalActions(**{REGISTRY[r].field: phys[r] for r in RESOURCES})
 
 
 def centroid_offset_m(core: SimCore) -> np.ndarray:
@@ -381,9 +389,7 @@ def from_physical(actions: PhysicalActions, params: Params, mask: np.ndarray | N
     ``linear``, the fixed policies' encoding)."""
     enc = {r: encoding(r, params, learned=False) for r in RESOURCES}
     enc.update(encoding_of or {})
-    values = {"w_ul": actions.w_ul, "w_dl": actions.w_dl, "power": actions.p_dl_w, "alpha": actions.alpha,
-              "move": actions.move_m}
-    return {r: block_from_physical(r, values[r], enc[r], params, mask) for r in RESOURCES}
+    return {r: block_from_physical(r, getattr(actions, REGISTRY[r].field), enc[r], params, mask) for r in RESOURCES}
 
 
 def idle_physical(resource: str, params: Params, mask: np.ndarray, alpha: np.ndarray) -> np.ndarray:

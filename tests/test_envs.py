@@ -216,3 +216,43 @@ def test_pettingzoo_resource_subset_others_follow_fairness_all():
     count = mask.sum(axis=-1, keepdims=True)
     np.testing.assert_allclose(np.where(mask, phys.w_ul, 0), np.where(mask, 1.0 / count, 0), rtol=1e-6)  # fair shares
     assert np.all(phys.alpha[mask] == 1.0)  # the agents' own α
+
+
+def test_flat_observations_are_one_box_with_the_mask_inside():
+    """``flat_observations=True`` gives every env one Box (the Dict's entries in its key order, the mask inside) that
+    unflattens to the Dict env's observation on the same seed and actions; the envs' checkers pass; the default
+    spaces stay Dicts."""
+    from thz_uav.envs import MecUavResourceEnv
+
+    small = {"scenario.num_slots": 6}
+    flat, plain = MecUavEnv(overrides=small, flat_observations=True), MecUavEnv(overrides=small)
+    assert isinstance(plain.observation_space, spaces.Dict) and isinstance(flat.observation_space, spaces.Box)
+    assert flat.observation_space.shape == (spaces.flatdim(plain.observation_space),)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym_check_env(MecUavEnv(overrides=small, flat_observations=True), skip_render_check=True)
+        sb3_check_env(MecUavEnv(overrides=small, flat_observations=True), warn=True)
+    a, _ = flat.reset(seed=3)
+    b, _ = plain.reset(seed=3)
+    for _ in range(3):
+        assert flat.observation_space.contains(a)
+        back = spaces.unflatten(flat.dict_observation_space, a)
+        assert all(np.array_equal(back[k], b[k]) for k in b)
+        action = plain.action_space.sample()
+        a, *_ = flat.step(action)
+        b, *_ = plain.step(action)
+    one = MecUavResourceEnv("alpha", overrides=small, flat_observations=True)
+    assert isinstance(one.observation_space, spaces.Box)
+    gym_check_env(one, skip_render_check=True)
+    row, _ = one.reset(seed=1, options={"uav": 1})
+    ref, _ = MecUavResourceEnv("alpha", overrides=small).reset(seed=1, options={"uav": 1})
+    back = spaces.unflatten(one.dict_observation_space, row)
+    assert all(np.array_equal(back[k], ref[k]) for k in ref)
+    penv = MecUavParallelEnv(overrides=small, flat_observations=True)
+    parallel_api_test(penv, num_cycles=4)
+    obs, _ = penv.reset(seed=2)
+    ref, _ = MecUavParallelEnv(overrides=small).reset(seed=2)
+    for agent in obs:
+        assert penv.observation_space(agent).contains(obs[agent])
+        back = spaces.unflatten(penv.dict_observation_space, obs[agent])
+        assert all(np.array_equal(back[k], ref[agent][k]) for k in ref[agent])

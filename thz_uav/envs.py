@@ -67,27 +67,32 @@ class MecUavEnv(gym.Env):
 
     **Episode end.** Never terminated; truncated after N slots.
 
-    **Arguments.** ``params`` (a :class:`~thz_uav.params.Params`, default the ``paper`` preset) and
-    ``overrides`` (dotted keys, e.g. ``{"scenario.num_mus": 20}``).
+    **Arguments.** ``params`` (a :class:`~thz_uav.params.Params`, default the ``paper`` preset),
+    ``overrides`` (dotted keys, e.g. ``{"scenario.num_mus": 20}``) and ``flat_observations`` (one ``Box``, the
+    Dict's entries concatenated in its key order with the mask inside, for learners that take flat vectors;
+    ``dict_observation_space`` is the Dict, :func:`gymnasium.spaces.unflatten` recovers it).
     """
 
     metadata = {"render_modes": []}
 
-    def __init__(self, params: Params | None = None, overrides: dict | None = None):
+    def __init__(self, params: Params | None = None, overrides: dict | None = None, flat_observations: bool = False):
         self.params = _resolve_params(params, overrides)
         self.core = SimCore(self.params, num_scenarios=1)
         s = self.params.scenario
         per_uav = views.observation_space(self.params)
-        self.observation_space = spaces.Dict({
+        self.dict_observation_space = spaces.Dict({
             key: spaces.Box(np.tile(box.low.reshape(-1), s.num_uavs), np.tile(box.high.reshape(-1), s.num_uavs),
                             dtype=np.float32)
             for key, box in per_uav.spaces.items()})
+        self.flat_observations = bool(flat_observations)
+        self.observation_space = _flat_or_dict(self.dict_observation_space, self.flat_observations)
         self._per_uav_actions = views.action_space(self.params, views.RESOURCES).shape[0]
         self.action_space = spaces.Box(-1.0, 1.0, shape=(s.num_uavs * self._per_uav_actions,), dtype=np.float32)
         self.rewards = RewardModel(self.params, {"network": views.RESOURCES})
 
-    def _obs(self) -> dict[str, np.ndarray]:
-        return {k: v[0].reshape(-1) for k, v in views.observe(self.core).items()}
+    def _obs(self):
+        obs = {k: v[0].reshape(-1) for k, v in views.observe(self.core).items()}
+        return spaces.flatten(self.dict_observation_space, obs) if self.flat_observations else obs
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -104,6 +109,12 @@ class MecUavEnv(gym.Env):
         result = self.core.step(views.physical_actions(self.core, blocks))
         reward = self.rewards(result, blocks)[0]["network"]
         return self._obs(), float(reward.sum()), False, bool(result.truncated), slot_info(result, self.params)
+
+
+def _flat_or_dict(space: spaces.Dict, flat: bool) -> spaces.Space:
+    """``space`` itself, or with ``flat_observations`` one ``Box``: its entries concatenated in its key order (the
+    mask inside), which :func:`gymnasium.spaces.unflatten` with the env's ``dict_observation_space`` undoes."""
+    return spaces.flatten_space(space) if flat else space
 
 
 def _finite_action(action, name: str) -> np.ndarray:
@@ -144,7 +155,8 @@ class MecUavParallelEnv(ParallelEnv):
     metadata = {"render_modes": ["rgb_array", "ansi"], "name": "thz_uav_mec_uav_v0", "is_parallelizable": True}
 
     def __init__(self, params: Params | None = None, overrides: dict | None = None, render_mode: str | None = None,
-                 max_cycles: int | None = None, naming: str = "uav", resources=None, others=None):
+                 max_cycles: int | None = None, naming: str = "uav", resources=None, others=None,
+                 flat_observations: bool = False):
         if max_cycles is not None:  # PettingZoo's name for the episode length: the number of slots N
             overrides = {**(overrides or {}), "scenario.num_slots": int(max_cycles)}
         self.params = _resolve_params(params, overrides)
@@ -169,6 +181,9 @@ class MecUavParallelEnv(ParallelEnv):
         self.possible_agents = list(self._names.values())
         self.agents: list[str] = []
         self._obs_space = views.observation_space(self.params)
+        self.dict_observation_space = self._obs_space
+        self.flat_observations = bool(flat_observations)
+        self._agent_obs_space = _flat_or_dict(self._obs_space, self.flat_observations)
         self._act_spaces = {r: views.action_space(self.params, (r,)) for r in views.RESOURCES}
         self.rewards = RewardModel(self.params, {r: (r,) for r in self.resources})
         self._np_random = None
@@ -187,7 +202,7 @@ class MecUavParallelEnv(ParallelEnv):
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> spaces.Space:
-        return self._obs_space
+        return self._agent_obs_space
 
     @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> spaces.Space:
@@ -199,6 +214,8 @@ class MecUavParallelEnv(ParallelEnv):
         for agent in self.agents:
             v = self._of[agent][0]
             out[agent] = {k: x[0, v].copy() for k, x in obs.items()}
+            if self.flat_observations:
+                out[agent] = spaces.flatten(self._obs_space, out[agent])
         return out
 
     def reset(self, seed: int | None = None, options: dict | None = None):
@@ -325,7 +342,6 @@ def env(**kwargs):
     return parallel_to_aec(parallel_env(**kwargs))
 
 
-"""The :class:`~thz_uav.core.PhysicalActions` field of each resource."""
 
 
 class MecUavResourceEnv(gym.Env):
@@ -346,7 +362,8 @@ class MecUavResourceEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, resource: str = "alpha", others=None, params: Params | None = None, overrides=None):
+    def __init__(self, resource: str = "alpha", others=None, params: Params | None = None, overrides=None,
+                 flat_observations: bool = False):
         super().__init__()
         self.params = _resolve_params(params, overrides)
         if resource not in views.RESOURCES:
@@ -357,13 +374,16 @@ class MecUavResourceEnv(gym.Env):
         self.others = others if others is not None else fairness_all(self.params)
         self.core = SimCore(self.params, num_scenarios=1)
         self.rewards = RewardModel(self.params, {"agent": (resource,)})
-        self.observation_space = views.observation_space(self.params)
+        self.dict_observation_space = views.observation_space(self.params)
+        self.flat_observations = bool(flat_observations)
+        self.observation_space = _flat_or_dict(self.dict_observation_space, self.flat_observations)
         self.action_space = views.action_space(self.params, (resource,))
         self.uav = 0
 
-    def _row(self) -> dict[str, np.ndarray]:
+    def _row(self):
         obs = views.rows(views.observe(self.core))
-        return {k: v[self.uav].astype(np.float32) for k, v in obs.items()}
+        row = {k: v[self.uav].astype(np.float32) for k, v in obs.items()}
+        return spaces.flatten(self.dict_observation_space, row) if self.flat_observations else row
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

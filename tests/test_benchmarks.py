@@ -52,3 +52,12 @@ def test_train_speed_reports_every_path_and_its_phases():
         assert 0 < ph["act"] < ph["rollout"] and 0 < ph["sim"] < ph["rollout"]
     assert matmul_gflops(repeats=2) > 0
     assert median_round(runs) in runs
+
+
+def test_reference_bench_times_the_allocations_and_the_planning(capsys):
+    import reference
+
+    assert reference.main(["--episodes", "1", "--rounds", "1", "--set", "scenario.num_slots=3"]) == 0
+    out = capsys.readouterr().out
+    for name in ("orbit (allocations only)", "optimization, mean tasks", "optimization, 4 task draws"):
+        assert name in out

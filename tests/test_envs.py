@@ -256,3 +256,25 @@ def test_flat_observations_are_one_box_with_the_mask_inside():
         assert penv.observation_space(agent).contains(obs[agent])
         back = spaces.unflatten(penv.dict_observation_space, obs[agent])
         assert all(np.array_equal(back[k], ref[agent][k]) for k in ref[agent])
+
+
+@pytest.mark.parametrize("make", ["gym", "resource"])
+def test_gymnasium_envs_render_rgb_array_and_ansi(make):
+    """The Gymnasium envs draw as the PettingZoo env does, pass Gymnasium's render check, and accept the old API's
+    ``render(mode)`` that RLlib's wrappers call."""
+    from thz_uav.envs import MecUavResourceEnv
+
+    def build(mode):
+        if make == "gym":
+            return gym.make("thz_uav/MecUav-v0", overrides=SMALL, render_mode=mode).unwrapped
+        return MecUavResourceEnv("alpha", overrides=SMALL, render_mode=mode)
+
+    env = build("rgb_array")
+    gym_check_env(env)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[-1] == 3
+    assert isinstance(build("ansi").render("ansi"), str) and build(None).render() is None
+    assert isinstance(env.render("ansi"), str)
+    with pytest.raises(ValueError, match="render_mode"):
+        build("video")

@@ -37,6 +37,27 @@ def _resolve_params(params: Params | None, overrides) -> Params:
     return params.replace(**dict(overrides)) if overrides else params
 
 
+RENDER_MODES = ["rgb_array", "ansi"]
+"""What every env of this module draws: ``rgb_array`` (UAVs, MUs and associations seen from above) or ``ansi``."""
+
+
+def _check_render_mode(render_mode: str | None) -> str | None:
+    if render_mode not in (None, "human", *RENDER_MODES):
+        raise ValueError(f"render_mode '{render_mode}' is not one of {RENDER_MODES} (or None)")
+    return render_mode
+
+
+def _render(core: SimCore, mode: str | None):
+    if mode is not None and not core._reset_done:  # before the first reset: nothing to draw yet
+        return "" if mode == "ansi" else np.full((400, 400, 3), 255, dtype=np.uint8)
+    if mode == "ansi":
+        return render_ansi(core)
+    if mode == "rgb_array":
+        return render_rgb(core)
+    return None
+
+
+
 class MecUavEnv(gym.Env):
     """MEC-UAV network, one agent controlling everything.
 
@@ -73,10 +94,12 @@ class MecUavEnv(gym.Env):
     ``dict_observation_space`` is the Dict, :func:`gymnasium.spaces.unflatten` recovers it).
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 1}
 
-    def __init__(self, params: Params | None = None, overrides: dict | None = None, flat_observations: bool = False):
+    def __init__(self, params: Params | None = None, overrides: dict | None = None, flat_observations: bool = False,
+                 render_mode: str | None = None):
         self.params = _resolve_params(params, overrides)
+        self.render_mode = _check_render_mode(render_mode)
         self.core = SimCore(self.params, num_scenarios=1)
         s = self.params.scenario
         per_uav = views.observation_space(self.params)
@@ -109,6 +132,10 @@ class MecUavEnv(gym.Env):
         result = self.core.step(views.physical_actions(self.core, blocks))
         reward = self.rewards(result, blocks)[0]["network"]
         return self._obs(), float(reward.sum()), False, bool(result.truncated), slot_info(result, self.params)
+
+    def render(self, mode: str | None = None):
+        """``rgb_array`` or ``ansi`` (see :class:`MecUavParallelEnv`); ``mode`` overrides ``render_mode``."""
+        return _render(self.core, _check_render_mode(mode) if mode is not None else self.render_mode)
 
 
 def _flat_or_dict(space: spaces.Dict, flat: bool) -> spaces.Space:
@@ -152,7 +179,7 @@ class MecUavParallelEnv(ParallelEnv):
     the counterfactual gain or the basis, minus the penalty of its own resource, paper §IV-B). All agents are truncated after N slots.
     """
 
-    metadata = {"render_modes": ["rgb_array", "ansi"], "name": "thz_uav_mec_uav_v0", "is_parallelizable": True}
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 1, "name": "thz_uav_mec_uav_v0", "is_parallelizable": True}
 
     def __init__(self, params: Params | None = None, overrides: dict | None = None, render_mode: str | None = None,
                  max_cycles: int | None = None, naming: str = "uav", resources=None, others=None,
@@ -161,9 +188,7 @@ class MecUavParallelEnv(ParallelEnv):
             overrides = {**(overrides or {}), "scenario.num_slots": int(max_cycles)}
         self.params = _resolve_params(params, overrides)
         self.core = SimCore(self.params, num_scenarios=1)
-        if render_mode not in (None, "human", *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode '{render_mode}' is not one of {self.metadata['render_modes']} (or None)")
-        self.render_mode = render_mode
+        self.render_mode = _check_render_mode(render_mode)
         if naming not in ("uav", "resource"):
             raise ValueError(f"naming '{naming}' is not 'uav' (uav0_alpha) or 'resource' (alpha_0, uplink_0)")
         self.naming = naming
@@ -263,13 +288,10 @@ class MecUavParallelEnv(ParallelEnv):
             self.agents = []
         return observations, rewards, terminations, truncations, infos
 
-    def render(self):
-        """``rgb_array``: UAVs, MUs and associations seen from above; ``ansi``: the same as text."""
-        if self.render_mode == "ansi":
-            return render_ansi(self.core)
-        if self.render_mode == "rgb_array":
-            return render_rgb(self.core)
-        return None
+    def render(self, mode: str | None = None):
+        """``rgb_array``: UAVs, MUs and associations seen from above; ``ansi``: the same as text. ``mode`` (the old
+        API's argument, which RLlib's PettingZoo wrapper passes) overrides the env's ``render_mode``."""
+        return _render(self.core, _check_render_mode(mode) if mode is not None else self.render_mode)
 
     def close(self):
         pass
@@ -360,12 +382,13 @@ class MecUavResourceEnv(gym.Env):
     the coordinator as ``AgentSpec(name, (resource,), policy=model, learned_encoding=True)``.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 1}
 
     def __init__(self, resource: str = "alpha", others=None, params: Params | None = None, overrides=None,
-                 flat_observations: bool = False):
+                 flat_observations: bool = False, render_mode: str | None = None):
         super().__init__()
         self.params = _resolve_params(params, overrides)
+        self.render_mode = _check_render_mode(render_mode)
         if resource not in views.RESOURCES:
             raise ValueError(f"unknown resource '{resource}'; choose from {', '.join(views.RESOURCES)}")
         self.resource = resource
@@ -417,3 +440,8 @@ class MecUavResourceEnv(gym.Env):
         info = slot_info(result, p)
         info["uav"] = self.uav
         return self._row(), float(reward), False, bool(result.truncated), info
+
+    def render(self, mode: str | None = None):
+        """``rgb_array`` or ``ansi`` of the whole network (see :class:`MecUavParallelEnv`); ``mode`` overrides
+        ``render_mode``."""
+        return _render(self.core, _check_render_mode(mode) if mode is not None else self.render_mode)

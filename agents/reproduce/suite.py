@@ -192,7 +192,7 @@ def scenario_summary(result: dict) -> dict:
            "bound": lb, "constant_speeds_mps": result["constant_speeds_mps"], "seconds": result["seconds"],
            "above_bound_pct": {k: 100.0 * (v / lb - 1.0) for k, v in means.items()} if lb else None,
            "above_best_pct": {k: 100.0 * (v / feasible[best] - 1.0) for k, v in means.items()},
-           "runs": result.get("runs", [])}
+           "runs": result.get("runs", []), "optimization_planner": result.get("optimization_planner", "4 task draws")}
     if "rmappo" in m:
         out["rmappo_vs_best"] = paired_percent(m["rmappo"]["cost"], m[best]["cost"])
         out["rmappo_vs_optimization"] = paired_percent(m["rmappo"]["cost"], m["optimization"]["cost"])
@@ -228,7 +228,11 @@ def _report_lines(summaries, budget, command, minutes, jobs, figure) -> list[str
     lines = ["# The scenario suite", "", f"`{command}` ({minutes:.0f} min). Budget `{budget}`; every scenario's methods "
              "face the same evaluation episodes (common random numbers). Cost per slot (lower is better); in brackets "
              "each method's cost above the lower bound (`thz_uav/bound.py`). Bold: the best non-learning method "
-             "(the yardstick).", "", f"![suite]({Path(figure).name})", "",
+             "(the yardstick).", "",
+             "RMAPPO: the default configuration, unchanged on every scenario; its training seeds per scenario are the "
+             "runs in `summary.json` (" + ", ".join(sorted({str(len(s.get('runs', []))) for s in summaries})) + " here), "
+             "each evaluated on the same episodes and averaged per episode.", "",
+             f"![suite]({Path(figure).name})", "",
              "| scenario | bound | " + " | ".join(cols) + " |", "|---|---|" + "---|" * len(cols)]
     for s in summaries:
         lb = "—" if s["bound"] is None else f"{s['bound']:.2f}"
@@ -251,9 +255,10 @@ def _report_lines(summaries, budget, command, minutes, jobs, figure) -> list[str
               "chosen on separate tuning episodes:", ""]
     for s in summaries:
         speeds = ", ".join(f"{k} {v:.1f} m/s" for k, v in s["constant_speeds_mps"].items())
-        lines.append(f"- {s['scenario']}: {speeds}; `optimization` solved its episodes in "
+        lines.append(f"- {s['scenario']}: {speeds}; `optimization` (its flight planned on "
+                     f"{s.get('optimization_planner', '4 task draws')}) solved its episodes in "
                      f"{s['seconds'].get('optimization', float('nan')):.0f} s")
-    failed = [j for j in jobs if not j.status.startswith("done")]
+    failed = [j for j in jobs if not j.finished]
     if failed:
         lines += ["", "**Jobs not finished:** " + ", ".join(f"{j.name} ({j.status})" for j in failed)]
     return lines

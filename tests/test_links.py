@@ -71,14 +71,10 @@ def test_committed_results_hold_no_machine_paths():
     assert not offenders, f"absolute paths in {offenders[:5]}"
 
 
-def _readme_sections() -> str:
-    return (ROOT / "README.md").read_text(encoding="utf-8")
-
-
 def test_readme_is_a_short_users_document():
     """At most 350 lines, no session or issue numbers or commit hashes, and every document that holds what moved
     out of it is linked from it."""
-    text = _readme_sections()
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
     assert len(text.splitlines()) <= 350
     assert not re.search(r"\b(session|issue)s? \d+|\bcommit [0-9a-f]{7,}", text, flags=re.I)
     linked = {target.partition("#")[0] for target in LINK.findall(text)}

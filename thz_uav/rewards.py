@@ -45,8 +45,7 @@ def counterfactual_allocations(blocks: Mapping[str, np.ndarray], encoding_of: Ma
     it instead of being mapped again (their map depends on α only)."""
     mask = np.asarray(mask, dtype=bool)
     if actual is not None and "alpha" not in idle:
-        out = {"alpha": actual.alpha, **{views.REGISTRY[n].field: getattr(actual, views.REGISTRY[n].field)
-                                          for n in views.BUDGETED}}
+        out = {"alpha": actual.alpha, **{key: getattr(actual, key) for _, key in _BUDGET_FIELDS}}
         for name, key in _BUDGET_FIELDS:
             if name in idle:
                 out[key] = views.idle_physical(name, params, mask, actual.alpha)

@@ -243,6 +243,36 @@ def baseline_agents(name: str, params: Params, seed: int = 0):
     raise ValueError(f"unknown baseline '{name}'; choose from {', '.join(BASELINES)}")
 
 
+def compare_methods(params: Params, methods: Mapping[str, Sequence[tuple]], episodes: int, seed: int,
+                    runs: Sequence[str | Path] = (), baselines: Sequence[str] = ()) -> dict[str, np.ndarray]:
+    """Each method's per-episode mean cost per slot on the same seeded episodes: ``methods`` (name -> agents, e.g.
+    another library's trained policy), trained run folders of ``train.py`` (by folder name; each must simulate the
+    same network as ``params``) and non-learning ``baselines`` (:data:`BASELINES`)."""
+    table = dict(methods)
+    for run in runs:
+        cfg, agents = load_run(run)
+        if physics(cfg.params) != physics(params):
+            ours, theirs = physics(params), physics(cfg.params)
+            diff = sorted(k for k in ours if ours[k] != theirs.get(k))
+            raise ConfigError(f"{run} was trained on another network (sections {', '.join(diff)} differ); train it "
+                              "with the same preset and overrides as the methods it is compared with")
+        table[Path(run).name] = agents
+    table.update({name: baseline_agents(name, params) for name in baselines})
+    return {name: run_episodes(params, agents, episodes, seed)["cost"].mean(axis=1) for name, agents in table.items()}
+
+
+def cost_lines(costs: Mapping[str, np.ndarray]) -> list[str]:
+    """One line per method of :func:`compare_methods`: its mean cost per slot ± 95 % CI over the episodes, and the
+    paired difference to the first method in %."""
+    first = next(iter(costs.values()))
+    lines = []
+    for name, cost in costs.items():
+        mean, half, _ = ci95(cost)
+        diff, diff_half, _ = ci95(100.0 * (cost - first) / np.mean(first))
+        lines.append(f"  {name:<20} {mean:8.3f} ± {half:.3f}   paired vs the first {diff:+7.2f} % ± {diff_half:.2f}")
+    return lines
+
+
 def mean_ci95(values: np.ndarray) -> tuple[float, float]:
     """Mean and half-width of the 95 % Student-t confidence interval of a 1-D sample (0 for n = 1): the
     1-D case of :func:`thz_uav.metrics.ci95`."""

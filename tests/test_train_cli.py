@@ -106,6 +106,20 @@ def test_evaluate_runs_and_baselines_with_common_random_numbers(tmp_path):
     assert evaluate.main([str(run), "--episodes", "2", "--out", str(out2)]) == 0
     assert json.loads((out2 / "summary.json").read_text()) == summary  # evaluating twice: identical
 
+    # another library's policy beside the run, on the same episodes (the integrations' examples)
+    from agents.evaluation import compare_methods, cost_lines, load_run
+    from thz_uav.params import ConfigError
+
+    cfg, _ = load_run(run)
+    costs = compare_methods(cfg.params, {}, 2, 7, runs=[run], baselines=["fairness_all"])
+    assert list(costs) == ["r", "fairness_all"] and all(c.shape == (2,) for c in costs.values())
+    assert "+0.00 %" in cost_lines(costs)[0]
+    import dataclasses
+
+    other = dataclasses.replace(cfg.params, objective=dataclasses.replace(cfg.params.objective, eta=0.2))
+    with pytest.raises(ConfigError, match="objective"):
+        compare_methods(other, {}, 2, 7, runs=[run])
+
 
 def test_ctrl_c_writes_a_checkpoint_and_resume_finishes(tmp_path):
     import signal

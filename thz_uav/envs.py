@@ -171,7 +171,10 @@ class MecUavParallelEnv(ParallelEnv):
 
     ``resources`` (default all five) are the agents' resources; the others follow ``others`` (default
     Fairness_All over them), e.g. ``resources=("alpha",)`` for three offloading agents of one type, which
-    SuperSuit can share one policy over (``examples/supersuit_sb3.py``).
+    SuperSuit can share one policy over (``examples/supersuit_sb3.py``). ``flat_observations`` makes every
+    observation one ``Box`` (the mask inside); ``box_actions`` makes every action space a ``Box(−1, 1)``, α's
+    included (read as 1[a > 0] under the binary map, as its ``MultiBinary`` is): the form libraries with one
+    default model per space type want (RLlib: :mod:`thz_uav.integrations.rllib`).
 
     Every agent of UAV v observes UAV v's view (:func:`thz_uav.views.observation_space`); its action is
     its resource's block (Box(−1, 1), M entries, or 2 for ``move``; ``MultiBinary(M)`` for α under the
@@ -183,7 +186,7 @@ class MecUavParallelEnv(ParallelEnv):
 
     def __init__(self, params: Params | None = None, overrides: dict | None = None, render_mode: str | None = None,
                  max_cycles: int | None = None, naming: str = "uav", resources=None, others=None,
-                 flat_observations: bool = False):
+                 flat_observations: bool = False, box_actions: bool = False):
         if max_cycles is not None:  # PettingZoo's name for the episode length: the number of slots N
             overrides = {**(overrides or {}), "scenario.num_slots": int(max_cycles)}
         self.params = _resolve_params(params, overrides)
@@ -209,7 +212,9 @@ class MecUavParallelEnv(ParallelEnv):
         self.dict_observation_space = self._obs_space
         self.flat_observations = bool(flat_observations)
         self._agent_obs_space = _flat_or_dict(self._obs_space, self.flat_observations)
-        self._act_spaces = {r: views.action_space(self.params, (r,)) for r in views.RESOURCES}
+        # box_actions: α's MultiBinary(M) as Box(−1, 1) of M, read as 1[a > 0] under the binary map (the same meaning)
+        self.box_actions = bool(box_actions)
+        self._act_spaces = {r: views.action_space(self.params, (r,), learned=not self.box_actions) for r in views.RESOURCES}
         self.rewards = RewardModel(self.params, {r: (r,) for r in self.resources})
         self._np_random = None
         low = np.concatenate([np.broadcast_to(self._obs_space[k].low, (V, *self._obs_space[k].shape)).reshape(-1)

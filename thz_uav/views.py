@@ -182,10 +182,28 @@ def uav_feature_size(params: Params) -> int:
     return 2 + 2 * (params.scenario.num_uavs - 1) + 1 + (4 if o.motion else 0) + (1 if o.mu_count else 0)
 
 
+class ObservationDict(spaces.Dict):
+    """The observation space: a plain :class:`gymnasium.spaces.Dict` whose repr also names the flat form, since
+    libraries with one default model per space type print the space when they refuse it (RLlib's catalog:
+    "No default encoder config for obs space=...")."""
+
+    def __repr__(self) -> str:
+        return (super().__repr__() + " [a Dict; flat_observations=True gives one Box; RLlib: "
+                "thz_uav.integrations.rllib]")
+
+
+class AlphaMultiBinary(spaces.MultiBinary):
+    """α's ``MultiBinary(M)`` (a Bernoulli policy); its repr names the ``Box`` form for libraries that refuse it
+    (RLlib: "Unsupported action space")."""
+
+    def __repr__(self) -> str:
+        return super().__repr__() + " [box_actions=True gives Box(-1, 1) read as 1[a > 0]; RLlib: thz_uav.integrations.rllib]"
+
+
 def observation_space(params: Params) -> spaces.Dict:
     """The per-UAV observation space shared by every resource agent (see the module docstring)."""
     M = params.scenario.max_mus_per_uav
-    return spaces.Dict({
+    return ObservationDict({
         "uav": spaces.Box(-1.0, 1.0, shape=(uav_feature_size(params),), dtype=np.float32),
         "mus": spaces.Box(-2.0, 2.0, shape=(M, MU_FEATURES), dtype=np.float32),
         "mu_mask": spaces.Box(0.0, 1.0, shape=(M,), dtype=np.float32),
@@ -197,7 +215,7 @@ def action_space(params: Params, resources: Sequence[str], learned: bool = True)
     blocks, or ``MultiBinary(M)`` for a learned agent of α alone under the binary map (a Bernoulli policy)."""
     resources = check_resources(resources)
     if learned and resources == ("alpha",) and encoding("alpha", params) == "binary":
-        return spaces.MultiBinary(params.scenario.max_mus_per_uav)
+        return AlphaMultiBinary(params.scenario.max_mus_per_uav)
     size = sum(resource_size(r, params) for r in resources)
     return spaces.Box(-1.0, 1.0, shape=(size,), dtype=np.float32)
 

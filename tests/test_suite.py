@@ -65,6 +65,17 @@ def test_suite_smoke_writes_its_report(tmp_path):
                            "--out", str(out), "--runs-root", str(tmp_path / "runs")]) == 0
     again = json.loads((out / "summary.json").read_text())["scenarios"][0]["cost"]
     assert again == cost
+    # cached under an older planner: optimization alone is evaluated again, to the same numbers here
+    cached = out / "scenarios" / "paper.json"
+    stale = json.loads(cached.read_text())
+    stale["optimization_planner"], stale["methods"]["optimization"]["cost"] = "mean task sizes", [0.0]
+    stale["methods"]["random"]["cost"] = [1.0]  # a marker: the other methods stay as cached
+    cached.write_text(json.dumps(stale))
+    assert reproduce.main(["--suite", "--budget", "smoke", "--evaluate-only", "--scenarios", "paper",
+                           "--out", str(out), "--runs-root", str(tmp_path / "runs")]) == 0
+    redone = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    assert redone["cost"]["optimization"] == cost["optimization"] and redone["cost"]["random"] == 1.0
+    assert redone["optimization_planner"] == suite.PLANNER
 
 
 def test_paired_percent():

@@ -113,7 +113,7 @@ def _episode_means(per_slot: dict) -> dict[str, list[float]]:
 def evaluate_yardsticks(name: str, budget: str) -> dict:
     """Every non-learning method's per-episode means on the scenario's evaluation episodes (and the seconds each
     took, and the constant speeds chosen on the tuning episodes)."""
-    from agents.evaluation import baseline_agents, run_episodes
+    from agents.evaluation import run_episodes
 
     params = scenario_params(name, budget)
     b = BUDGETS[budget]
@@ -121,9 +121,7 @@ def evaluate_yardsticks(name: str, budget: str) -> dict:
     tune = b.get("tune_episodes", SUITE["tune_episodes"])
     methods, seconds, speeds = {}, {}, {}
     for method in SUITE["baselines"]:
-        t0 = time.perf_counter()
-        methods[method] = _episode_means(run_episodes(params, baseline_agents(method, params), episodes, seed))
-        seconds[method] = time.perf_counter() - t0
+        methods[method], seconds[method] = evaluate_method(name, budget, method)
     for method in SUITE["constant_speed"]:
         speed, _ = best_constant_speed(method, params, tune, SUITE["tune_seed"])
         label = f"{method}_const"
@@ -132,6 +130,17 @@ def evaluate_yardsticks(name: str, budget: str) -> dict:
         seconds[label], speeds[label] = time.perf_counter() - t0, speed
     return {"scenario": name, "about": SCENARIOS[name].get("about", ""), "episodes": episodes, "seed": seed,
             "methods": methods, "seconds": seconds, "constant_speeds_mps": speeds}
+
+
+def evaluate_method(name: str, budget: str, method: str) -> tuple[dict[str, list[float]], float]:
+    """One baseline's per-episode means on the scenario's evaluation episodes, and the seconds it took."""
+    from agents.evaluation import baseline_agents, run_episodes
+
+    params = scenario_params(name, budget)
+    b = BUDGETS[budget]
+    t0 = time.perf_counter()
+    means = _episode_means(run_episodes(params, baseline_agents(method, params), b["eval_episodes"], SUITE["eval_seed"]))
+    return means, time.perf_counter() - t0
 
 
 def evaluate_runs(name: str, budget: str, run_dirs: list[Path]) -> dict | None:
@@ -166,6 +175,10 @@ def evaluate_bound(name: str, budget: str) -> list[float] | None:
 # The report
 # ---------------------------------------------------------------------------------------------
 
+PLANNER = "4 task draws"
+"""How ``optimization`` plans its flight (:class:`thz_uav.trajectory.FlightPlanner`); a scenario cached under another
+planner has that method alone evaluated again."""
+
 FEASIBLE = ("optimization", "optimization_orbit", "optimization_hover", "optimization_orbit_const", "fairness_all",
             "fairness_all_orbit", "fairness_all_const", "random")
 """The non-learning methods (every one a feasible policy): the yardsticks RMAPPO is measured against."""
@@ -192,7 +205,7 @@ def scenario_summary(result: dict) -> dict:
            "bound": lb, "constant_speeds_mps": result["constant_speeds_mps"], "seconds": result["seconds"],
            "above_bound_pct": {k: 100.0 * (v / lb - 1.0) for k, v in means.items()} if lb else None,
            "above_best_pct": {k: 100.0 * (v / feasible[best] - 1.0) for k, v in means.items()},
-           "runs": result.get("runs", []), "optimization_planner": result.get("optimization_planner", "4 task draws")}
+           "runs": result.get("runs", []), "optimization_planner": result.get("optimization_planner", PLANNER)}
     if "rmappo" in m:
         out["rmappo_vs_best"] = paired_percent(m["rmappo"]["cost"], m[best]["cost"])
         out["rmappo_vs_optimization"] = paired_percent(m["rmappo"]["cost"], m["optimization"]["cost"])
@@ -256,7 +269,7 @@ def _report_lines(summaries, budget, command, minutes, jobs, figure) -> list[str
     for s in summaries:
         speeds = ", ".join(f"{k} {v:.1f} m/s" for k, v in s["constant_speeds_mps"].items())
         lines.append(f"- {s['scenario']}: {speeds}; `optimization` (its flight planned on "
-                     f"{s.get('optimization_planner', '4 task draws')}) solved its episodes in "
+                     f"{s.get('optimization_planner', PLANNER)}) solved its episodes in "
                      f"{s['seconds'].get('optimization', float('nan')):.0f} s")
     failed = [j for j in jobs if not j.finished]
     if failed:
@@ -302,6 +315,10 @@ def summaries_for(out: Path, budget: str, jobs: list[Job], scenarios: list[str])
         result = json.loads(path.read_text()) if path.exists() else None
         if result is None or result.get("budget") != budget:
             result = {**evaluate_yardsticks(name, budget), "budget": budget, "bound": None, "runs": [], "rmappo": None}
+        if result.get("optimization_planner", PLANNER) != PLANNER:  # cached under an older planner: redo it alone
+            result["methods"]["optimization"], result["seconds"]["optimization"] = evaluate_method(name, budget,
+                                                                                                  "optimization")
+        result["optimization_planner"] = PLANNER
         if result.get("bound") is None:
             result["bound"] = evaluate_bound(name, budget)
         if result.get("runs") != runs:

@@ -26,7 +26,7 @@ from typing import Any
 
 from thz_uav.baselines import BaselinePolicy
 from thz_uav.params import Params
-from thz_uav.views import RESOURCES
+from thz_uav import resources as registry
 
 from agents.config import RunConfig
 
@@ -60,20 +60,22 @@ def agent_specs(cfg: RunConfig) -> list[AgentSpec]:
     def learned(*resources):
         return [AgentSpec(r, (r,), hidden_layers=layers) for r in resources]
 
+    RESOURCES, BUDGETED, SHARES = registry.names(), registry.budgeted(), registry.shares()
+
     if algo == "rmappo":
         return learned(*RESOURCES)
     if algo == "rmappo_opt":  # the core ignores the placeholder's shares and powers and solves them
-        solved = AgentSpec("solved_allocation", ("w_ul", "w_dl", "power"), BaselinePolicy(params, ("w_ul", "w_dl", "power")))
+        solved = AgentSpec("solved_allocation", BUDGETED, BaselinePolicy(params, BUDGETED))
         return [solved] + learned("alpha", "move")
     if algo == "gmappo":
         return [AgentSpec("gmappo", RESOURCES, hidden_layers=cfg.train.gmappo_hidden_layers)]
     if algo == "fairness_w":
-        return [AgentSpec("fair_w", ("w_ul", "w_dl"), BaselinePolicy(params, ("w_ul", "w_dl")))] + learned("power", "alpha", "move")
+        return [AgentSpec("fair_w", SHARES, BaselinePolicy(params, SHARES))] + learned("power", "alpha", "move")
     if algo == "fairness_p":
-        return learned("w_ul", "w_dl") + [AgentSpec("fair_p", ("power",), BaselinePolicy(params, ("power",)))] + learned("alpha", "move")
+        return learned(*SHARES) + [AgentSpec("fair_p", ("power",), BaselinePolicy(params, ("power",)))] + learned("alpha", "move")
     if algo == "fixed_alpha":
         fixed = BaselinePolicy(params, ("alpha",), alpha=cfg.train.fixed_alpha)
-        return learned("w_ul", "w_dl", "power") + [AgentSpec("fixed_alpha", ("alpha",), fixed)] + learned("move")
+        return learned(*BUDGETED) + [AgentSpec("fixed_alpha", ("alpha",), fixed)] + learned("move")
     if algo == "fairness_all":
         return [AgentSpec("fairness_all", RESOURCES, BaselinePolicy(params, RESOURCES))]
     if algo == "random":

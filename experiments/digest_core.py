@@ -51,6 +51,10 @@ def digest(preset: str, overrides: list[str], slots: int) -> str:
         result = core.step(actions[i % 16])
         for field in dataclasses.fields(result):
             value = getattr(result, field.name)
+            if isinstance(value, dict):  # the registered resources' values (none of the five): each by name
+                for key in sorted(value):
+                    feed(value[key])
+                continue
             feed(value if isinstance(value, np.ndarray) else np.asarray(value))
         if not core.truncated:
             for value in views.observe(core).values():

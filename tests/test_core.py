@@ -319,7 +319,7 @@ def test_scenario_zero_independent_of_batch_size():
     rng = np.random.default_rng(2)
     for _ in range(p.scenario.num_slots):
         a4 = random_actions(p, rng, k=4, scale=1.5)
-        a1 = PhysicalActions(**{f.name: getattr(a4, f.name)[:1] for f in dataclasses.fields(a4)})
+        a1 = PhysicalActions.of({r: value[:1] for r, value in a4.values().items()})
         r1, r4 = c1.step(a1), c4.step(a4)
         for name, value in float_fields(r1):
             np.testing.assert_array_equal(value[0], getattr(r4, name)[0], err_msg=name)

@@ -25,7 +25,8 @@ import numpy as np
 
 from thz_uav.mobility import ORBIT_ACCEL_MPS2, braking_step_m, orbit_geometry, orbit_step_m  # noqa: F401
 from thz_uav.params import Params
-from thz_uav.views import BUDGETED, MU_REL_XY, RESOURCES, check_resources
+from thz_uav import resources as registry
+from thz_uav.views import MU_REL_XY, check_resources
 
 class BaselinePolicy:
     """A fixed policy over ``resources``.
@@ -39,7 +40,7 @@ class BaselinePolicy:
         seed: seed of the generator used by the random choices.
     """
 
-    def __init__(self, params: Params, resources: Sequence[str] = RESOURCES, allocation: str = "fair",
+    def __init__(self, params: Params, resources: Sequence[str] | None = None, allocation: str = "fair",
                  alpha: float | None = 0.5, trajectory: str = "centroid", seed: int | None = 0):
         if allocation not in ("fair", "random"):
             raise ValueError(f"allocation '{allocation}' is not 'fair' or 'random'")
@@ -48,7 +49,7 @@ class BaselinePolicy:
         if alpha is not None and not 0.0 <= alpha <= 1.0:
             raise ValueError(f"alpha = {alpha} must lie in [0, 1] (or None for random α)")
         self.params = params
-        self.resources = check_resources(resources)
+        self.resources = check_resources(registry.names() if resources is None else resources)
         self.allocation, self.alpha, self.trajectory = allocation, alpha, trajectory
         self.rng = np.random.default_rng(seed)
 
@@ -89,16 +90,17 @@ class BaselinePolicy:
         """Actions ``[B, D]`` in Box(−1, 1) for observation rows ``{key: [B, ...]}``; SB3-compatible signature."""
         mask = np.asarray(obs["mu_mask"]) > 0.5
         blocks = []
-        for r in self.resources:
-            if r in BUDGETED:
+        for name in self.resources:
+            r = registry.get(name)
+            if r.budget is not None:
                 blocks.append(_budget_action(self.shares(mask)))
-            elif r == "alpha":
+            elif r.learned_map == "alpha":
                 x = self.rng.uniform(size=mask.shape) if self.alpha is None else np.full(mask.shape, self.alpha)
                 blocks.append(2.0 * x - 1.0)
-            elif r == "move":
+            elif not r.per_mu:
                 blocks.append(self._move(obs, mask))
-            else:
-                raise ValueError(f"the baseline has no action for resource '{r}'")
+            else:  # a registered per-MU resource: its fair value in the linear map
+                blocks.append(np.full(mask.shape, 2.0 * r.fair_value / r.budget_value(self.params) - 1.0))
         return np.concatenate(blocks, axis=-1).astype(np.float32), None
 
 
@@ -114,17 +116,17 @@ def _budget_action(fraction: np.ndarray) -> np.ndarray:
     return np.where(action.astype(np.float64) > target, np.nextafter(action, np.float32(-1.0)), action)
 
 
-def fairness_all(params: Params, resources: Sequence[str] = RESOURCES) -> BaselinePolicy:
+def fairness_all(params: Params, resources: Sequence[str] | None = None) -> BaselinePolicy:
     """Fairness_All: equal shares and power, α = 0.5, straight to the cluster centroid at V_max."""
     return BaselinePolicy(params, resources, allocation="fair", alpha=0.5, trajectory="centroid")
 
 
-def fairness_all_orbit(params: Params, resources: Sequence[str] = RESOURCES) -> BaselinePolicy:
+def fairness_all_orbit(params: Params, resources: Sequence[str] | None = None) -> BaselinePolicy:
     """Fairness_All flown economically: equal shares and power, α = 0.5, the ``orbit`` trajectory."""
     return BaselinePolicy(params, resources, allocation="fair", alpha=0.5, trajectory="orbit")
 
 
-def random_allocation(params: Params, resources: Sequence[str] = RESOURCES, seed: int | None = 0) -> BaselinePolicy:
+def random_allocation(params: Params, resources: Sequence[str] | None = None, seed: int | None = 0) -> BaselinePolicy:
     """Random allocation (the paper's rate comparison): random shares, powers and α; centroid trajectory."""
     return BaselinePolicy(params, resources, allocation="random", alpha=None, trajectory="centroid", seed=seed)
 

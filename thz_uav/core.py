@@ -26,11 +26,12 @@ so the static draws, and every static trace, are unchanged by it.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Mapping
 
 import numpy as np
 
-from thz_uav import allocation, channel, computation, energy, mobility
+from thz_uav import allocation, channel, computation, energy, mobility, resources
 from thz_uav.p11 import make_p11_solver
 from thz_uav.core_state import CoreState
 from thz_uav.params import Params, is_dynamic, validate
@@ -54,6 +55,30 @@ class PhysicalActions:
     """Offloaded fraction α ∈ [0, 1] per MU."""
     move_m: np.ndarray
     """Requested UAV displacement (Δx, Δy) in m, ``[K, V, 2]``."""
+    extra: Mapping[str, np.ndarray] = field(default_factory=dict)
+    """The values of registered resources beyond the five, by resource name (:mod:`thz_uav.resources`)."""
+
+    def __getitem__(self, resource: str) -> np.ndarray:
+        """The value of ``resource`` (by its registry name: ``actions["power"]`` is ``actions.p_dl_w``)."""
+        r = resources.get(resource)
+        return getattr(self, r.field) if r.field in resources.BUILT_IN_FIELDS else self.extra[resource]
+
+    def values(self) -> dict[str, np.ndarray]:
+        """``{resource: value}`` over every registered resource."""
+        return {r: self[r] for r in resources.names()}
+
+    def replaced(self, resource: str, value: np.ndarray) -> "PhysicalActions":
+        """The same actions with ``resource`` set to ``value``."""
+        return PhysicalActions.of({**self.values(), resource: value})
+
+    @classmethod
+    def of(cls, values: Mapping[str, np.ndarray]) -> "PhysicalActions":
+        """From ``{resource: value}`` over every registered resource."""
+        missing = [r for r in resources.names() if r not in values]
+        if missing:
+            raise ValueError(f"PhysicalActions.of: no value for {', '.join(missing)}")
+        built_in = {r.field: values[r.name] for r in resources.BUILT_IN}
+        return cls(**built_in, extra={r: values[r] for r in resources.names() if resources.get(r).field not in built_in})
 
 
 @dataclass
@@ -116,6 +141,8 @@ class SlotResult:
     """MUs in the network this slot that the UAV refused on arrival (blocked, until they leave) ``[K, V]``."""
     unserved_cost: np.ndarray
     """Their cost, each task computed locally (``network.unserved_cost=local``; else 0), part of ``cost`` ``[K, V]``."""
+    extra: Mapping[str, np.ndarray] = field(default_factory=dict)
+    """The sanitised values of registered resources beyond the five ``[K, V, M]``, by resource name."""
 
     @property
     def utility(self) -> np.ndarray:
@@ -141,8 +168,10 @@ def mu_slot_quantities(params: Params, distance_m: np.ndarray, task_bits: np.nda
     bits_mec = computation.offloaded_bits(task_bits, alpha)
     t_ul = computation.transmit_delay_s(bits_mec, rate_ul, ch.rate_floor_bps)
     t_dl = computation.transmit_delay_s(computation.result_bits(bits_mec, c.result_ratio), rate_dl, ch.rate_floor_bps)
-    if c_local_hz is None or c_mec_hz is None:  # P1.1 for this slot's split
-        c_local_hz, c_mec_hz = p11_solver.solve(bits_local, bits_mec, mask, t_ul + t_dl, check_inputs=False)
+    if c_local_hz is None or c_mec_hz is None:  # P1.1 for this slot's split, for the frequencies not given
+        solved_local, solved_mec = p11_solver.solve(bits_local, bits_mec, mask, t_ul + t_dl, check_inputs=False)
+        c_local_hz = solved_local if c_local_hz is None else c_local_hz
+        c_mec_hz = solved_mec if c_mec_hz is None else c_mec_hz
     t_local = computation.compute_delay_s(bits_local, c.cycles_per_bit_mu, c_local_hz)
     t_mec = computation.compute_delay_s(bits_mec, c.cycles_per_bit_uav, c_mec_hz)
     return {
@@ -298,13 +327,12 @@ class SimCore(Population, CoreState):
         if not np.isfinite(move).all():
             move = np.nan_to_num(move, nan=0.0, posinf=big_m, neginf=-big_m)
         move = np.clip(move, -big_m, big_m)
-        return PhysicalActions(
-            w_ul=np.where(mask, clean(actions.w_ul, BOUND_SHARE, (K, V, M)), 0.0),
-            w_dl=np.where(mask, clean(actions.w_dl, BOUND_SHARE, (K, V, M)), 0.0),
-            p_dl_w=np.where(mask, clean(actions.p_dl_w, BOUND_SHARE * p.channel.power_dl_max_w, (K, V, M)), 0.0),
-            alpha=np.where(mask, clean(actions.alpha, 1.0, (K, V, M)), 0.0),
-            move_m=move,
-        )
+        values = {"move": move}
+        for r in resources.REGISTRY.values():
+            if r.per_mu:  # budgeted: any share up to BOUND_SHARE × the budget (then scaled back); else [0, 1]
+                hi = BOUND_SHARE * r.budget_value(p) if r.budget is not None else r.budget_value(p)
+                values[r.name] = np.where(mask, clean(actions[r.name], hi, (K, V, M)), 0.0)
+        return PhysicalActions.of(values)
 
     def step(self, actions: PhysicalActions) -> SlotResult:
         """Advance every scenario by one slot under ``actions``; see the module docstring for the order."""
@@ -313,14 +341,15 @@ class SimCore(Population, CoreState):
         if self.truncated:
             raise RuntimeError("the episode is over (N slots simulated); call reset()")
         p = self.params
-        s, ch, c, u = p.scenario, p.channel, p.compute, p.uav
+        s, u = p.scenario, p.uav
         mask = self.mu_mask
         a = self._sanitise(actions)
 
         # 2. budgets (C5, C7, C9): scale back, record the excess
-        w_ul, excess_ul = _scale_to_budget(a.w_ul, 1.0)
-        w_dl, excess_dl = _scale_to_budget(a.w_dl, 1.0)
-        p_dl_w, excess_p = _scale_to_budget(a.p_dl_w, ch.power_dl_max_w)
+        within, excess = {}, {}
+        for name in resources.budgeted():
+            r = resources.get(name)
+            within[r.field], excess[r.excess_field] = _scale_to_budget(a[name], r.budget_value(p))
 
         # 3. UAV moves (C15, area) and separation (C14)
         move_m = a.move_m
@@ -340,9 +369,11 @@ class SimCore(Population, CoreState):
         dist_m = np.where(mask, channel.distance_m(self.uav_xy_m[:, :, None, :], mu_xy_m, s.altitude_m), s.altitude_m)
         task_bits = self.task_bits
         if p.actions.allocation == "optimal":  # the hybrid: shares and powers solved for this slot's α
-            w_ul, w_dl, p_dl_w = allocation.allocate_given_alpha(p, dist_m, task_bits, mask, a.alpha)
-            excess_ul, excess_dl, excess_p = (np.zeros((self.num_scenarios, s.num_uavs)),) * 3
-        q = mu_slot_quantities(p, dist_m, task_bits, mask, w_ul, w_dl, p_dl_w, a.alpha, self._p11)
+            within = dict(zip(within, allocation.allocate_given_alpha(p, dist_m, task_bits, mask, a.alpha)))
+            excess = {key: np.zeros((self.num_scenarios, s.num_uavs)) for key in excess}
+        extra = dict(a.extra)
+        q = mu_slot_quantities(p, dist_m, task_bits, mask, alpha=a.alpha, p11_solver=self._p11,
+                               **within, **resources.physics_inputs(p, extra, mask))
         c_local, c_mec, rate_ul, rate_dl = q["c_local_hz"], q["c_mec_hz"], q["rate_ul_bps"], q["rate_dl_bps"]
         t_local, t_ul, t_mec, t_dl, delay = q["t_local_s"], q["t_ul_s"], q["t_mec_s"], q["t_dl_s"], q["delay_s"]
         e_local, e_ul, e_mec, e_dl = q["e_local_j"], q["e_ul_j"], q["e_mec_j"], q["e_dl_j"]
@@ -354,14 +385,13 @@ class SimCore(Population, CoreState):
 
         result = SlotResult(
             slot=self.slot, mu_mask=mask, mu_index=self.slot_mu, mu_xy_m=mu_xy_m, distance_m=dist_m,
-            task_bits=task_bits, alpha=a.alpha, w_ul=w_ul, w_dl=w_dl, p_dl_w=p_dl_w,
+            task_bits=task_bits, alpha=a.alpha, **within,
             c_local_hz=c_local, c_mec_hz=c_mec, rate_ul_bps=rate_ul, rate_dl_bps=rate_dl,
             t_local_s=t_local, t_ul_s=t_ul, t_mec_s=t_mec, t_dl_s=t_dl, delay_s=delay,
             e_local_j=e_local, e_ul_j=e_ul, e_mec_j=e_mec, e_dl_j=e_dl,
             uav_xy_m=self.uav_xy_m.copy(), speed_mps=speed_mps, accel_mps2=accel_mps2, e_fly_j=e_fly, energy_j=energy_j,
-            delay_sum_s=delay_sum, cost=cost, excess_w_ul=excess_ul, excess_w_dl=excess_dl,
-            excess_power_w=excess_p, too_close=close, truncated=False, unserved=unserved, unserved_cost=unserved_cost,
-            **self._events,
+            delay_sum_s=delay_sum, cost=cost, **excess, too_close=close, truncated=False, unserved=unserved,
+            unserved_cost=unserved_cost, extra=extra, **self._events,
         )
 
         # 6. next slot
@@ -378,5 +408,5 @@ class SimCore(Population, CoreState):
 def zero_actions(core: SimCore) -> PhysicalActions:
     """All-zero actions for ``core`` (no share, no power, α = 0, hover)."""
     K, V, M = core.shape
-    zeros = np.zeros((K, V, M))
-    return PhysicalActions(w_ul=zeros, w_dl=zeros, p_dl_w=zeros, alpha=zeros, move_m=np.zeros((K, V, 2)))
+    return PhysicalActions.of({r.name: np.zeros((K, V, M) if r.per_mu else (K, V, 2))
+                               for r in resources.REGISTRY.values()})

@@ -19,6 +19,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from thz_uav import resources as registry
 from thz_uav import views
 from thz_uav.rewards import RewardModel
 from thz_uav.core import SimCore, SlotResult
@@ -156,14 +157,15 @@ def _finite_action(action, name: str) -> np.ndarray:
     return arr
 
 
-AGENT_TYPES = {r.name: r.agent_type for r in views.REGISTRY.values()}
-"""The agent type of each resource under ``naming="resource"``: ``<type>_<n>`` names with ``[a-z]+`` types, the
-form SuperSuit's ``agent_indicator_v0(type_only=True)`` and TorchRL's default grouping expect."""
+AGENT_TYPES = {r.name: r.agent_type for r in registry.BUILT_IN}
+"""The agent type of each built-in resource under ``naming="resource"`` (a registered one's is its entry's
+``agent_type``): ``<type>_<n>`` names with ``[a-z]+`` types, the form SuperSuit's ``agent_indicator_v0(type_only=True)``
+and TorchRL's default grouping expect."""
 
 
 def _agent_name(v: int, resource: str, naming: str = "uav") -> str:
     """``uav{v}_{resource}`` (default) or typed by resource, ``{type}_{v}`` (``alpha_0``, ``uplink_2``)."""
-    return f"uav{v}_{resource}" if naming == "uav" else f"{AGENT_TYPES[resource]}_{v}"
+    return f"uav{v}_{resource}" if naming == "uav" else f"{registry.get(resource).agent_type}_{v}"
 
 
 class MecUavParallelEnv(ParallelEnv):
@@ -435,10 +437,9 @@ class MecUavResourceEnv(gym.Env):
         # the agent's block under the configured map, on its UAV's row only
         ours = dict(blocks, **{self.resource: np.broadcast_to(mine, (1, V, size)).copy()})
         learned = views.physical_actions(self.core, ours, {**linear, self.resource: views.encoding(self.resource, p)})
-        field = views.get_resource(self.resource).field
-        values = getattr(phys, field).copy()
-        values[0, self.uav] = getattr(learned, field)[0, self.uav]
-        setattr(phys, field, values)
+        values = np.array(phys[self.resource], dtype=np.float64)
+        values[0, self.uav] = learned[self.resource][0, self.uav]
+        phys = phys.replaced(self.resource, values)
         result = self.core.step(phys)
         applied = views.from_physical(phys, p, result.mu_mask)  # every block in the linear encoding
         reward = self.rewards(result, applied, linear)[0]["agent"][0, self.uav]

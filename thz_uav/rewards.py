@@ -27,26 +27,29 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from thz_uav import allocation, computation, views
+from thz_uav import resources as registry
 from thz_uav.core import SlotResult, _scale_to_budget, mu_slot_quantities
 from thz_uav.p11 import make_p11_solver
 from thz_uav.params import Params
 
 
-_BUDGET_FIELDS = tuple((name, views.REGISTRY[name].field) for name in views.BUDGETED)
-"""(resource, its PhysicalActions / SlotResult field) of every budgeted resource."""
+def _budget_fields() -> tuple[tuple[str, str], ...]:
+    """(resource, its PhysicalActions / SlotResult field) of every budgeted resource."""
+    return tuple((name, registry.get(name).field) for name in registry.budgeted())
 
 
 def counterfactual_allocations(blocks: Mapping[str, np.ndarray], encoding_of: Mapping[str, str], params: Params,
                                mask: np.ndarray, idle: Sequence[str], actual: SlotResult | None = None) -> dict[str, np.ndarray]:
-    """Physical per-MU allocations ``{w_ul, w_dl, p_dl_w, alpha}`` ``[K, V, M]`` of the slot's action
+    """Physical per-MU allocations ``{field: [K, V, M]}`` (α and every budgeted resource's field) of the slot's action
     ``blocks`` with the resources in ``idle`` at their idle action, within budget (scaled as the core does).
 
     ``actual``: the slot's result; while α is not idle, the other resources are the core's own values from
     it instead of being mapped again (their map depends on α only)."""
     mask = np.asarray(mask, dtype=bool)
+    fields = _budget_fields()
     if actual is not None and "alpha" not in idle:
-        out = {"alpha": actual.alpha, **{key: getattr(actual, key) for _, key in _BUDGET_FIELDS}}
-        for name, key in _BUDGET_FIELDS:
+        out = {"alpha": actual.alpha, **{key: getattr(actual, key) for _, key in fields}}
+        for name, key in fields:
             if name in idle:
                 out[key] = views.idle_physical(name, params, mask, actual.alpha)
         return out
@@ -56,7 +59,7 @@ def counterfactual_allocations(blocks: Mapping[str, np.ndarray], encoding_of: Ma
         alpha = views.block_to_physical("alpha", blocks["alpha"], encoding_of["alpha"], params)
     alpha = np.where(mask, np.clip(alpha, 0.0, 1.0), 0.0)
     out = {"alpha": alpha}
-    for name, key in _BUDGET_FIELDS:
+    for name, key in fields:
         if name in idle:
             value = views.idle_physical(name, params, mask, alpha)
         else:
@@ -66,11 +69,21 @@ def counterfactual_allocations(blocks: Mapping[str, np.ndarray], encoding_of: Ma
     return out
 
 
-def mu_cost(params: Params, result: SlotResult, alloc: Mapping[str, np.ndarray], p11_solver) -> np.ndarray:
+def extra_values(params: Params, result: SlotResult, idle: Sequence[str]) -> dict[str, np.ndarray]:
+    """The registered resources beyond the five: their slot values, those in ``idle`` at their idle action."""
+    return {name: (views.idle_physical(name, params, result.mu_mask, result.alpha) if name in idle else value)
+            for name, value in result.extra.items()}
+
+
+def mu_cost(params: Params, result: SlotResult, alloc: Mapping[str, np.ndarray], p11_solver,
+            extra: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
     """The MU part of c_v, η Σ_u E_u + (1 − η) Σ_u T_u ``[K, V]``, of ``result``'s slot (its distances after
-    the move, its tasks) under the allocations ``alloc`` (CPU frequencies by P1.1)."""
-    q = mu_slot_quantities(params, result.distance_m, result.task_bits, result.mu_mask, alloc["w_ul"], alloc["w_dl"],
-                           alloc["p_dl_w"], alloc["alpha"], p11_solver)
+    the move, its tasks) under the allocations ``alloc`` (fields of :class:`~thz_uav.core.SlotResult`: the
+    shares, powers and α), the registered resources' ``extra`` values (default the slot's), and CPU frequencies
+    by P1.1 unless such a resource sets them."""
+    extra = result.extra if extra is None else extra
+    q = mu_slot_quantities(params, result.distance_m, result.task_bits, result.mu_mask, p11_solver=p11_solver,
+                           **alloc, **registry.physics_inputs(params, extra, result.mu_mask))
     energy_j = np.sum(q["e_local_j"] + q["e_ul_j"] + q["e_mec_j"] + q["e_dl_j"], axis=-1)
     return computation.uav_cost(params.objective.eta, energy_j, q["delay_s"].sum(axis=-1))
 
@@ -94,14 +107,15 @@ class RewardModel:
         """The ``proxy`` move reward ``[K, V]`` (before the separation penalty), see the module docstring."""
         p = self.params
         mask = result.mu_mask
-        idle = counterfactual_allocations({}, {}, p, mask, ("w_ul", "w_dl", "power", "alpha"))
-        here = mu_cost(p, result, idle, self._p11)
+        every = registry.per_mu()
+        idle, idle_extra = counterfactual_allocations({}, {}, p, mask, every), extra_values(p, result, every)
+        here = mu_cost(p, result, idle, self._p11, idle_extra)
         count = np.maximum(mask.sum(axis=-1), 1)[..., None]
         centroid = np.where(mask[..., None], result.mu_xy_m, 0.0).sum(axis=2) / count
         rel = result.mu_xy_m - centroid[:, :, None, :]
         dist = np.where(mask, np.sqrt(p.scenario.altitude_m**2 + rel[..., 0]**2 + rel[..., 1]**2), p.scenario.altitude_m)
-        q = mu_slot_quantities(p, dist, result.task_bits, mask, idle["w_ul"], idle["w_dl"], idle["p_dl_w"],
-                               idle["alpha"], self._p11)
+        q = mu_slot_quantities(p, dist, result.task_bits, mask, p11_solver=self._p11, **idle,
+                               **registry.physics_inputs(p, idle_extra, mask))
         energy_j = np.sum(q["e_local_j"] + q["e_ul_j"] + q["e_mec_j"] + q["e_dl_j"], axis=-1)
         there = computation.uav_cost(p.objective.eta, energy_j, q["delay_s"].sum(axis=-1))
         return -(p.objective.eta * result.e_fly_j + result.unserved_cost + here - there) / p.reward.cost_scale
@@ -133,9 +147,9 @@ class RewardModel:
         """(c_v with ``resources`` idle − c_v) / cost_scale ``[K, V]`` for the slot of ``result``."""
         alloc = counterfactual_allocations(blocks, encoding_of, self.params, result.mu_mask, resources, result)
         if self.params.actions.allocation == "optimal":  # the core solves the shares for the slot's α
-            alloc["w_ul"], alloc["w_dl"], alloc["p_dl_w"] = allocation.allocate_given_alpha(
-                self.params, result.distance_m, result.task_bits, result.mu_mask, alloc["alpha"])
-        idle_cost = mu_cost(self.params, result, alloc, self._p11)
+            alloc.update(zip((key for _, key in _budget_fields()), allocation.allocate_given_alpha(
+                self.params, result.distance_m, result.task_bits, result.mu_mask, alloc["alpha"])))
+        idle_cost = mu_cost(self.params, result, alloc, self._p11, extra_values(self.params, result, resources))
         actual = result.cost - self.params.objective.eta * result.e_fly_j - result.unserved_cost  # the MU part
         return (idle_cost - actual) / self.params.reward.cost_scale
 

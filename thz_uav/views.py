@@ -4,7 +4,7 @@ A *resource agent* controls a tuple of resources of every UAV; each UAV is one r
 (rows ordered scenario-major: row = k·V + v). The same mechanism serves RMAPPO's five agents (one
 resource each), GMAPPO's single agent (all five) and fixed-policy baselines.
 
-Resources (:data:`REGISTRY`: size, budget, penalty) and how a learned agent's block becomes physics
+Resources (:data:`thz_uav.resources.REGISTRY`: size, budget, penalty) and how a learned agent's block becomes physics
 (``actions`` section; every fixed policy speaks the ``linear`` encoding, x = (a + 1)/2 ∈ [0, 1]):
 
 =========  =====  ===========================================================================
@@ -36,55 +36,27 @@ key         shape             content
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
 from gymnasium import spaces
 
 from thz_uav import channel, mobility, trajectory
+from thz_uav import resources as registry
 from thz_uav.core import PhysicalActions, SimCore, SlotResult
 from thz_uav.params import Params
 
-@dataclass(frozen=True)
-class Resource:
-    """One controllable resource: its size, budget, penalty and action maps (the one place they live)."""
-
-    name: str
-    per_mu: bool
-    """True: one entry per padded MU slot (M); False: the UAV's move (2 entries)."""
-    field: str = ""
-    """The :class:`~thz_uav.core.PhysicalActions` field that carries it."""
-    agent_type: str = ""
-    """Its agent type in typed names (``<type>_<n>``, :func:`thz_uav.envs.parallel_env` with ``naming="resource"``)."""
-    budget: str | None = None
-    """``share`` (Σ ≤ 1), ``power`` (Σ ≤ P_max) or None (no budget)."""
-    excess_field: str | None = None
-    """The :class:`~thz_uav.core.SlotResult` field holding the budget excess (None: no penalty of its own)."""
-    penalty_key: str | None = None
-    """The :class:`~thz_uav.params.RewardParams` field weighting that excess."""
-
-    def size(self, params: Params) -> int:
-        return params.scenario.max_mus_per_uav if self.per_mu else 2
-
-    def budget_value(self, params: Params) -> float:
-        return params.channel.power_dl_max_w if self.budget == "power" else 1.0
+from thz_uav.resources import Resource
 
 
-REGISTRY: dict[str, Resource] = {r.name: r for r in (
-    Resource("w_ul", True, "w_ul", "uplink", "share", "excess_w_ul", "zeta_ul"),
-    Resource("w_dl", True, "w_dl", "downlink", "share", "excess_w_dl", "zeta_dl"),
-    Resource("power", True, "p_dl_w", "power", "power", "excess_power_w", "nu_per_w"),
-    Resource("alpha", True, "alpha", "alpha"),
-    Resource("move", False, "move_m", "move", None, "too_close", "xi"),
-)}
-"""Every resource by name; :data:`RESOURCES` is their order in a combined action vector."""
+def __getattr__(name: str):
+    """``RESOURCES`` and ``BUDGETED``, read from the registry when asked (so that a registered resource is in them)."""
+    if name == "RESOURCES":
+        return registry.names()
+    if name == "BUDGETED":
+        return registry.budgeted()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-RESOURCES: tuple[str, ...] = tuple(REGISTRY)
-"""Every resource an agent can control, in the order of a combined action vector."""
-
-BUDGETED: tuple[str, ...] = tuple(r.name for r in REGISTRY.values() if r.budget is not None)
-"""The resources with a budget (the shares and the power): their maps are read for the slot's α."""
 
 ENCODINGS = ("linear", "softmax", "binary", "move", "move_centroid", "move_orbit", "move_flight")
 MOVE_ENCODINGS = ("move", "move_centroid", "move_orbit", "move_flight")
@@ -136,9 +108,8 @@ def resource_size(resource: str, params: Params) -> int:
 
 
 def get_resource(resource: str) -> Resource:
-    if resource not in REGISTRY:
-        raise ValueError(f"unknown resource '{resource}'; choose from {', '.join(RESOURCES)}")
-    return REGISTRY[resource]
+    """The registry's entry of ``resource`` (:func:`thz_uav.resources.get`)."""
+    return registry.get(resource)
 
 
 def check_resources(resources: Sequence[str]) -> tuple[str, ...]:
@@ -162,15 +133,15 @@ def encoding(resource: str, params: Params, learned: bool = True) -> str:
     """The encoding (:data:`ENCODINGS`) of a ``resource`` block: the configured map for a learned agent,
     ``linear`` (or ``move``) for a fixed policy."""
     r = get_resource(resource)
-    if not r.per_mu:
+    if r.learned_map == "move":
         if not learned or params.actions.move_frame == "world":
             return "move"
         return {"centroid": "move_centroid", "orbit": "move_orbit", "flight": "move_flight"}[params.actions.move_frame]
-    if not learned:
+    if not learned or r.learned_map == "linear":
         return "linear"
-    if r.budget is not None:
+    if r.learned_map == "budget":
         return "softmax" if params.actions.budget == "softmax" else "linear"
-    return "binary" if alpha_map(params) == "binary" else "linear"
+    return "binary" if alpha_map(params) == "binary" else "linear"  # the α map
 
 
 def encodings(resources: Sequence[str], params: Params, learned: bool = True) -> dict[str, str]:
@@ -342,16 +313,17 @@ def to_physical(blocks: Mapping[str, np.ndarray], params: Params, mask: np.ndarr
     ``encoding_of``: the encoding of each block (default: the learned agents' configured maps,
     :func:`encoding`); ``mask`` ``[K, V, M]``: the present MUs (needed by the softmax map); ``frame``: see
     :func:`block_to_physical` (:func:`physical_actions` supplies both from a core)."""
-    missing = [r for r in RESOURCES if r not in blocks]
+    names = registry.names()
+    missing = [r for r in names if r not in blocks]
     if missing:
         raise ValueError(f"no agent controls {', '.join(missing)}: every resource needs an agent or a fixed policy")
-    enc = {r: encoding(r, params) for r in RESOURCES}
+    enc = {r: encoding(r, params) for r in names}
     enc.update(encoding_of or {})
-    alpha = block_to_physical("alpha", blocks["alpha"], enc["alpha"], params)
+    alpha = block_to_physical("alpha", blocks["alpha"], enc["alpha"], params)  # the softmax maps weigh by it
     phys = {r: block_to_physical(r, blocks[r], enc[r], params, mask, alpha, frame, centroid_m)
-            for r in RESOURCES if r != "alpha"}
+            for r in names if r != "alpha"}
     phys["alpha"] = alpha
-    return PhysicalActions(**{REGISTRY[r].field: phys[r] for r in RESOURCES})
+    return PhysicalActions.of(phys)
 
 
 def centroid_offset_m(core: SimCore) -> np.ndarray:
@@ -373,7 +345,7 @@ def centroid_frame(core: SimCore, rel: np.ndarray | None = None) -> np.ndarray:
 def physical_actions(core: SimCore, blocks: Mapping[str, np.ndarray],
                      encoding_of: Mapping[str, str] | None = None) -> PhysicalActions:
     """:func:`to_physical` for the current slot of ``core`` (its MU mask and the centroid frame)."""
-    enc = {r: encoding(r, core.params) for r in RESOURCES}
+    enc = {r: encoding(r, core.params) for r in registry.names()}
     enc.update(encoding_of or {})
     rel = centroid_offset_m(core) if enc["move"] in MOVE_ENCODINGS[1:] else None
     frame = None if rel is None else centroid_frame(core, rel)
@@ -405,9 +377,10 @@ def from_physical(actions: PhysicalActions, params: Params, mask: np.ndarray | N
                   encoding_of: Mapping[str, str] | None = None) -> dict[str, np.ndarray]:
     """Inverse of :func:`to_physical`: physical actions -> blocks in each resource's encoding (default
     ``linear``, the fixed policies' encoding)."""
-    enc = {r: encoding(r, params, learned=False) for r in RESOURCES}
+    names = registry.names()
+    enc = {r: encoding(r, params, learned=False) for r in names}
     enc.update(encoding_of or {})
-    return {r: block_from_physical(r, getattr(actions, REGISTRY[r].field), enc[r], params, mask) for r in RESOURCES}
+    return {r: block_from_physical(r, actions[r], enc[r], params, mask) for r in names}
 
 
 def idle_physical(resource: str, params: Params, mask: np.ndarray, alpha: np.ndarray) -> np.ndarray:
@@ -418,7 +391,7 @@ def idle_physical(resource: str, params: Params, mask: np.ndarray, alpha: np.nda
     if not r.per_mu:
         raise ValueError("the move has no per-slot idle action here (its effect outlives the slot)")
     if r.budget is None:
-        return np.where(mask, 0.5, 0.0)
+        return np.where(mask, r.fair_value, 0.0)
     weight = share_weight(alpha, mask, params) if encoding(resource, params) == "softmax" else mask.astype(np.float64)
     return _masked_softmax(np.zeros(mask.shape), weight) * r.budget_value(params)
 

@@ -157,6 +157,7 @@ def power_ceiling(trace_mu_csv: Path) -> dict[str, float]:
     import numpy as np
     import pandas as pd
 
+    from thz_uav import resources as registry
     from thz_uav.computation import uav_cost
     from thz_uav.core import mu_slot_quantities
     from thz_uav.p11 import make_p11_solver
@@ -183,12 +184,12 @@ def power_ceiling(trace_mu_csv: Path) -> dict[str, float]:
         "equal over all MUs": np.where(mask, p_max_w / np.maximum(mask.sum(-1, keepdims=True), 1), 0.0),
         "equal over the offloaders": np.where(offload, p_max_w / np.maximum(offload.sum(-1, keepdims=True), 1), 0.0),
     }
-    w_ul, w_dl = padded("w_ul"), padded("w_dl")
+    shares = {key: padded(key) for key in registry.fields(registry.shares())}
     p11 = make_p11_solver(params)
     slots = trace.groupby(["episode", "scenario", "slot"]).ngroups
     result = {"slots": float(slots)}
     for name, p_dl_w in powers.items():
-        q = mu_slot_quantities(params, dist_m, bits, mask, w_ul, w_dl, p_dl_w, alpha, p11)
+        q = mu_slot_quantities(params, dist_m, bits, mask, p_dl_w=p_dl_w, alpha=alpha, p11_solver=p11, **shares)
         energy_j = np.sum(q["e_local_j"] + q["e_ul_j"] + q["e_mec_j"] + q["e_dl_j"], axis=-1)
         result[name] = float(uav_cost(params.objective.eta, energy_j, q["delay_s"].sum(axis=-1)).sum() / slots)
     return result

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.reproduce.jobs import Job
+from thz_uav import resources as registry
 from thz_uav import views
 from thz_uav.metrics import ci95
 from thz_uav.params import Params, load_params, max_mus_any_uav, read_yaml
@@ -81,8 +82,8 @@ def constant_speed_agents(method: str, params: Params, speed_mps: float):
 
     flight = constant_speed_flight(params, speed_mps)
     if method == "fairness_all":
-        alloc = BaselinePolicy(params, ("w_ul", "w_dl", "power", "alpha"))
-        return [(("w_ul", "w_dl", "power", "alpha"), fixed_predict(alloc)),
+        allocated = registry.per_mu()
+        return [(allocated, fixed_predict(BaselinePolicy(params, allocated))),
                 (("move",), fixed_predict(FlightPolicy(params, flight)))]
     if method == "optimization_orbit":
         return [(views.RESOURCES, fixed_predict(OptimizationReference(params, trajectory="orbit", planner=flight)))]

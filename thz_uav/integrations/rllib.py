@@ -21,8 +21,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from thz_uav import resources as registry
 from thz_uav import views
-from thz_uav.envs import AGENT_TYPES, parallel_env
+from thz_uav.envs import parallel_env
 from thz_uav.params import Params
 
 ENV_NAME = "thz_uav_mec_uav"
@@ -127,7 +128,7 @@ def rllib_agents(algo, params: Params, resources: Sequence[str] | None = None) -
 
     learned = views.check_resources(resources) if resources is not None else views.RESOURCES
     space = views.observation_space(params)
-    agents = [((r,), module_predict(algo.get_module(AGENT_TYPES[r]), space), True) for r in learned]
+    agents = [((r,), module_predict(algo.get_module(registry.get(r).agent_type), space), True) for r in learned]
     fixed = tuple(r for r in views.RESOURCES if r not in learned)
     if fixed:
         policy = fairness_all(params, fixed)

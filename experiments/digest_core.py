@@ -22,6 +22,8 @@ SETUPS = {
     "paper": ("paper", []),
     "paper_walk": ("paper", ["scenario.mobility=random_walk"]),
     "dynamic": ("dynamic", []),
+    "dynamic_walk": ("dynamic", ["scenario.mobility=random_walk"]),
+    "dynamic_static": ("dynamic", ["scenario.mobility=static"]),
     "churn_only": ("dynamic", ["network.handover=false", "scenario.association=cluster"]),
     "handover_only": ("dynamic", ["network.arrival_rate_per_slot=0", "network.mean_lifetime_slots=0"]),
     "busy": ("dynamic", ["scenario.num_slots=30", "scenario.num_mus=9", "scenario.max_mus_per_uav=5",

@@ -31,7 +31,7 @@ from typing import Mapping
 
 import numpy as np
 
-from thz_uav import allocation, channel, computation, energy, mobility, resources
+from thz_uav import allocation, channel, computation, energy, mobility, mu_mobility, resources
 from thz_uav.p11 import make_p11_solver
 from thz_uav.core_state import CoreState
 from thz_uav.params import Params, is_dynamic, validate
@@ -144,6 +144,10 @@ class SlotResult:
     extra: Mapping[str, np.ndarray] = field(default_factory=dict)
     """The sanitised values of registered resources beyond the five ``[K, V, M]``, by resource name."""
 
+    def mu_cost(self, eta: float) -> np.ndarray:
+        """The MU part of c_v ``[K, V]``: c_v without the flight's η E_fly and the unserved MUs' cost."""
+        return self.cost - eta * self.e_fly_j - self.unserved_cost
+
     @property
     def utility(self) -> np.ndarray:
         """Network utility per scenario, −Σ_v c_v ``[K]`` (larger is better)."""
@@ -183,6 +187,13 @@ def mu_slot_quantities(params: Params, distance_m: np.ndarray, task_bits: np.nda
         "e_ul_j": computation.transmit_energy_j(t_ul, ch.power_ul_w),
         "e_dl_j": computation.transmit_energy_j(t_dl, p_dl_w),
     }
+
+
+def mu_slot_cost(eta: float, q: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The MU part of c_v ``[...]``, η Σ_u E_u + (1 − η) Σ_u T_u, from :func:`mu_slot_quantities`' output: the one
+    formula of the slot's MU cost (the core adds the flight to the energy before weighing it)."""
+    energy_j = np.sum(q["e_local_j"] + q["e_ul_j"] + q["e_mec_j"] + q["e_dl_j"], axis=-1)
+    return computation.uav_cost(eta, energy_j, q["delay_s"].sum(axis=-1))
 
 
 def _scale_to_budget(amount: np.ndarray, budget: float) -> tuple[np.ndarray, np.ndarray]:
@@ -399,7 +410,7 @@ class SimCore(Population, CoreState):
         if self._dynamic:
             if not self.truncated:
                 self._advance_network()
-        elif s.mobility == "random_walk":
+        elif mu_mobility.model(s.mobility).moves_in_static_network:
             self.mu_xy_m = np.clip(self.mu_xy_m + self._mu_walk_m[:, self.slot], 0.0, s.area_side_m)
             self._mu_xy_padded = self._padded_positions()
         result.truncated = self.truncated

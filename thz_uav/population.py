@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from thz_uav import computation, mobility, network
+from thz_uav import computation, mobility, mu_mobility, network
 from thz_uav.p11.common import local_cpu_hz
 
 
@@ -47,8 +47,9 @@ class Population:
         self.mu_xy_m[k] = mu_xy
         self.mu_uav[k] = assoc
         self._tasks_bits[k] = rng.uniform(s.task_bits_min, s.task_bits_max, size=(N + 1, U))
-        if s.mobility == "random_walk":
-            self._mu_walk_m[k] = rng.normal(0.0, s.mu_speed_mps * s.slot_s, size=(N + 1, U, 2))
+        steps = mu_mobility.model(s.mobility).reset_steps_m(rng, s, U)
+        if steps is not None:
+            self._mu_walk_m[k] = steps
 
     def _no_events(self) -> dict[str, np.ndarray]:
         K, V, M = self.shape
@@ -65,6 +66,7 @@ class Population:
         s, net = self.params.scenario, self.params.network
         K, V, M = self.shape
         U, N, area = s.num_mus, s.num_slots, s.area_side_m
+        moves = mu_mobility.model(s.mobility)
         drawn = []
         for k in range(K):
             rng = np.random.default_rng(np.random.SeedSequence(self._seed_entropy, spawn_key=(self._episode, k, 1)))
@@ -81,12 +83,7 @@ class Population:
             tasks = np.concatenate([self._tasks_bits[k], rng.uniform(s.task_bits_min, s.task_bits_max, size=(N + 1, new))], axis=1)
             leave = arrive + network.lifetimes_slots(rng, net.mean_lifetime_slots, U + new)
             start = np.concatenate([self.mu_xy_m[k], new_xy])
-            if s.mobility == "random_walk":  # the initial U walk as in the static model, the newcomers likewise
-                walk = (np.concatenate([self._mu_walk_m[k], rng.normal(0.0, s.mu_speed_mps * s.slot_s, size=(N + 1, new, 2))], axis=1),)
-            elif s.mobility == "gauss_markov":
-                walk = network.gauss_markov_draws(rng, U + new, N)
-            else:
-                walk = ()
+            walk = moves.network_draws(rng, s, self._mu_walk_m[k], new)
             drawn.append((arrive, leave, home, tasks, start, walk))
         cap = max(len(d[0]) for d in drawn) + 1  # the last MU of every scenario never arrives: see _refresh_mus
         self.mu_arrive_slot = np.full((K, cap), network.NEVER, dtype=np.int64)
@@ -94,24 +91,12 @@ class Population:
         self.mu_home_uav = np.full((K, cap), -1, dtype=np.int64)
         self._tasks_bits = np.zeros((K, N + 1, cap))
         start_xy = np.zeros((K, cap, 2))
-        steps = np.zeros((N + 1, K, cap, 2))  # random walk
-        mean_heading, noise = np.zeros((K, cap)), np.zeros((N + 1, 2, K, cap))  # Gauss–Markov
-        for k, (arrive, leave, home, tasks, start, walk) in enumerate(drawn):
+        for k, (arrive, leave, home, tasks, start, _) in enumerate(drawn):
             n = len(arrive)
             self.mu_arrive_slot[k, :n], self.mu_leave_slot[k, :n], self.mu_home_uav[k, :n] = arrive, leave, home
             self._tasks_bits[k, :, :n], start_xy[k, :n] = tasks, start
-            if s.mobility == "random_walk":
-                steps[:, k, :n] = walk[0]
-            elif s.mobility == "gauss_markov":
-                mean_heading[k, :n], noise[:, :, k, :n] = walk
         # every scenario's paths at once ([N + 1, K, cap, 2] -> [K, N + 1, cap, 2]); padding MUs never move
-        if s.mobility == "random_walk":
-            path = network.random_walk_path_m(start_xy, steps, self.mu_arrive_slot, area)
-        elif s.mobility == "gauss_markov":
-            path = network.gauss_markov_path_m(start_xy, self.mu_arrive_slot, mean_heading, noise, s.slot_s, area,
-                                               s.gm_memory, s.gm_mean_speed_mps, s.gm_speed_std_mps, s.gm_heading_std_rad)
-        else:
-            path = np.broadcast_to(start_xy, (N + 1, K, cap, 2))
+        path = moves.paths_m(s, start_xy, [d[5] for d in drawn], self.mu_arrive_slot)
         self._mu_path_m = np.ascontiguousarray(path.transpose(1, 0, 2, 3))
         self._mu_walk_m = np.zeros((K, 0, cap, 2))  # the walks are in the paths
         self.mu_xy_m = self._mu_path_m[:, 0].copy()

@@ -60,10 +60,10 @@ from typing import Mapping
 
 import numpy as np
 
-from thz_uav import channel, computation, views
+from thz_uav import channel, views
 from thz_uav.allocation import _rate, solve_powers, solve_shares
 from thz_uav.baselines import BaselinePolicy, _budget_action
-from thz_uav.core import BOUND_SHARE, _scale_to_budget, mu_slot_quantities
+from thz_uav.core import BOUND_SHARE, _scale_to_budget, mu_slot_cost, mu_slot_quantities
 from thz_uav.mobility import limit_move_m
 from thz_uav.p11 import local_cpu_hz, make_p11_solver, solve_p11_exact
 from thz_uav.params import Params, validate
@@ -101,9 +101,7 @@ def slot_cost(params: Params, distance_m, task_bits, mask, w_ul, w_dl, p_dl_w, a
     if c_local_hz is None or c_mec_hz is None:
         p11 = make_p11_solver(params) if p11 is None else p11
     q = mu_slot_quantities(params, distance_m, task_bits, mask, w_ul, w_dl, p_dl_w, alpha, p11, c_local_hz, c_mec_hz)
-    energy_j = np.sum(q["e_local_j"] + q["e_ul_j"] + q["e_mec_j"] + q["e_dl_j"], axis=-1)
-    delay = q["delay_s"]
-    return computation.uav_cost(eta, energy_j, delay.sum(axis=-1))
+    return mu_slot_cost(eta, q)
 
 
 # ---------------------------------------------------------------------------------------------

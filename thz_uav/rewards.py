@@ -26,9 +26,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from thz_uav import allocation, computation, views
+from thz_uav import allocation, views
 from thz_uav import resources as registry
-from thz_uav.core import SlotResult, _scale_to_budget, mu_slot_quantities
+from thz_uav.core import SlotResult, _scale_to_budget, mu_slot_cost, mu_slot_quantities
 from thz_uav.p11 import make_p11_solver
 from thz_uav.params import Params
 
@@ -84,8 +84,7 @@ def mu_cost(params: Params, result: SlotResult, alloc: Mapping[str, np.ndarray],
     extra = result.extra if extra is None else extra
     q = mu_slot_quantities(params, result.distance_m, result.task_bits, result.mu_mask, p11_solver=p11_solver,
                            **alloc, **registry.physics_inputs(params, extra, result.mu_mask))
-    energy_j = np.sum(q["e_local_j"] + q["e_ul_j"] + q["e_mec_j"] + q["e_dl_j"], axis=-1)
-    return computation.uav_cost(params.objective.eta, energy_j, q["delay_s"].sum(axis=-1))
+    return mu_slot_cost(params.objective.eta, q)
 
 
 class RewardModel:
@@ -116,8 +115,7 @@ class RewardModel:
         dist = np.where(mask, np.sqrt(p.scenario.altitude_m**2 + rel[..., 0]**2 + rel[..., 1]**2), p.scenario.altitude_m)
         q = mu_slot_quantities(p, dist, result.task_bits, mask, p11_solver=self._p11, **idle,
                                **registry.physics_inputs(p, idle_extra, mask))
-        energy_j = np.sum(q["e_local_j"] + q["e_ul_j"] + q["e_mec_j"] + q["e_dl_j"], axis=-1)
-        there = computation.uav_cost(p.objective.eta, energy_j, q["delay_s"].sum(axis=-1))
+        there = mu_slot_cost(p.objective.eta, q)
         return -(p.objective.eta * result.e_fly_j + result.unserved_cost + here - there) / p.reward.cost_scale
 
     def uses_proxy(self, name: str) -> bool:
@@ -150,7 +148,7 @@ class RewardModel:
             alloc.update(zip((key for _, key in _budget_fields()), allocation.allocate_given_alpha(
                 self.params, result.distance_m, result.task_bits, result.mu_mask, alloc["alpha"])))
         idle_cost = mu_cost(self.params, result, alloc, self._p11, extra_values(self.params, result, resources))
-        actual = result.cost - self.params.objective.eta * result.e_fly_j - result.unserved_cost  # the MU part
+        actual = result.mu_cost(self.params.objective.eta)
         return (idle_cost - actual) / self.params.reward.cost_scale
 
     def __call__(self, result: SlotResult, blocks: Mapping[str, np.ndarray] | None = None,

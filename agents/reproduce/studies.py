@@ -158,8 +158,7 @@ def power_ceiling(trace_mu_csv: Path) -> dict[str, float]:
     import pandas as pd
 
     from thz_uav import resources as registry
-    from thz_uav.computation import uav_cost
-    from thz_uav.core import mu_slot_quantities
+    from thz_uav.core import mu_slot_cost, mu_slot_quantities
     from thz_uav.p11 import make_p11_solver
     from thz_uav.trace import read_params
 
@@ -190,6 +189,5 @@ def power_ceiling(trace_mu_csv: Path) -> dict[str, float]:
     result = {"slots": float(slots)}
     for name, p_dl_w in powers.items():
         q = mu_slot_quantities(params, dist_m, bits, mask, p_dl_w=p_dl_w, alpha=alpha, p11_solver=p11, **shares)
-        energy_j = np.sum(q["e_local_j"] + q["e_ul_j"] + q["e_mec_j"] + q["e_dl_j"], axis=-1)
-        result[name] = float(uav_cost(params.objective.eta, energy_j, q["delay_s"].sum(axis=-1)).sum() / slots)
+        result[name] = float(mu_slot_cost(params.objective.eta, q).sum() / slots)
     return result

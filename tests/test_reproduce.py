@@ -142,6 +142,7 @@ def test_failed_job_is_reported_without_losing_the_others(tmp_path):
     assert "scenario.num_mus" in (tmp_path / "bad.log").read_text()
 
 
+@pytest.mark.xdist_group("ray")  # one Ray cluster at a time under pytest -n
 def test_ray_backend_two_job_grid(tmp_path):
     pytest.importorskip("ray")
     jobs = _tiny_jobs(tmp_path, [("a", []), ("b", ["--set", "seed=1"])])
@@ -152,6 +153,7 @@ def test_ray_backend_two_job_grid(tmp_path):
     assert [j.status for j in jobs] == ["done", "done"]
 
 
+@pytest.mark.xdist_group("ray")  # one Ray cluster at a time under pytest -n
 def test_ray_retry_resumes_a_job_whose_worker_was_killed(tmp_path):
     """kill -9 of the Ray worker running a job, after the job's first checkpoint: Ray retries the task, the
     retry's ``train.py --resume-or-start`` resumes from that checkpoint, and the job ends with the parameters

@@ -13,6 +13,7 @@ rllib = pytest.importorskip("ray.rllib", reason='RLlib is the "rllib" extra')
 from thz_uav.integrations import rllib as bridge  # noqa: E402
 
 OVERRIDES = {"scenario.num_slots": 5, "scenario.num_mus": 10}
+pytestmark = pytest.mark.xdist_group("ray")  # one Ray cluster at a time under pytest -n
 
 
 @pytest.fixture(scope="module")

@@ -234,7 +234,9 @@ def test_raw_action_stored_clipped_action_applied():
 
 def test_bernoulli_alpha_stored_and_applied():
     c = Coordinator(tiny())
-    assert c.models["alpha"].action_space.__class__.__name__ == "MultiBinary"
+    from gymnasium import spaces
+
+    assert isinstance(c.models["alpha"].action_space, spaces.MultiBinary)
     stored, applied_actions = tick_capturing_alpha(c)
     assert set(np.unique(stored)) <= {0.0, 1.0}
     applied = applied_actions.alpha.reshape(-1, stored.shape[-1])

@@ -112,6 +112,16 @@ def physics(params: Params) -> dict:
     return {k: v for k, v in d.items() if k not in ("reward", "actions", "observation")}
 
 
+def require_same_physics(run, trained: Params, params: Params, advice: str) -> None:
+    """A :class:`ConfigError` naming the differing sections unless ``run`` (trained on ``trained``) simulates the
+    network of ``params``."""
+    ours, theirs = physics(params), physics(trained)
+    if ours != theirs:
+        diff = sorted(k for k in ours.keys() | theirs.keys() if ours.get(k) != theirs.get(k))
+        raise ConfigError(f"{run} was trained on another network than the methods beside it (sections "
+                          f"{', '.join(diff)} differ); {advice}")
+
+
 def run_slots(run_dir: str | Path, episodes: int, seed: int):
     """Step a trained run's agents (deterministic) on ``episodes`` seeded episodes side by side; yield
     ``(params, result)`` after every slot (for diagnostics that look at each slot)."""
@@ -251,11 +261,8 @@ def compare_methods(params: Params, methods: Mapping[str, Sequence[tuple]], epis
     table = dict(methods)
     for run in runs:
         cfg, agents = load_run(run)
-        if physics(cfg.params) != physics(params):
-            ours, theirs = physics(params), physics(cfg.params)
-            diff = sorted(k for k in ours if ours[k] != theirs.get(k))
-            raise ConfigError(f"{run} was trained on another network (sections {', '.join(diff)} differ); train it "
-                              "with the same preset and overrides as the methods it is compared with")
+        require_same_physics(run, cfg.params, params, "train it with the same preset and overrides as the methods it "
+                             "is compared with")
         table[Path(run).name] = agents
     table.update({name: baseline_agents(name, params) for name in baselines})
     return {name: run_episodes(params, agents, episodes, seed)["cost"].mean(axis=1) for name, agents in table.items()}
@@ -346,9 +353,8 @@ def collect_methods(runs: Sequence[str], overrides: Sequence[str] = (), baseline
         for run in dirs.split(","):
             cfg, agents = load_run(Path(run), overrides)
             params = params or cfg.params
-            if physics(cfg.params) != physics(params):
-                raise ConfigError(f"{run} was trained with other simulator parameters than the first run; "
-                                  "evaluate runs of one preset together (or align them with --set)")
+            require_same_physics(run, cfg.params, params, "evaluate runs of one preset together (or align them with "
+                                 "--set)")
             methods.setdefault(name or method_label(cfg), []).append((str(run), cfg.params, agents))
     if params is None:
         base = load_run_config(config)

@@ -74,11 +74,12 @@ class PhysicalActions:
     @classmethod
     def of(cls, values: Mapping[str, np.ndarray]) -> "PhysicalActions":
         """From ``{resource: value}`` over every registered resource."""
-        missing = [r for r in resources.names() if r not in values]
+        missing = [r for r in resources.REGISTRY if r not in values]
         if missing:
             raise ValueError(f"PhysicalActions.of: no value for {', '.join(missing)}")
-        built_in = {r.field: values[r.name] for r in resources.BUILT_IN}
-        return cls(**built_in, extra={r: values[r] for r in resources.names() if resources.get(r).field not in built_in})
+        return cls(**{r.field: values[r.name] for r in resources.BUILT_IN},
+                   extra={r.name: values[r.name] for r in resources.REGISTRY.values()
+                          if r.field not in resources.BUILT_IN_FIELDS})
 
 
 @dataclass
@@ -223,6 +224,7 @@ class SimCore(Population, CoreState):
         self.slot = 0
         self._reset_done = False
         self._dynamic = is_dynamic(self.params)
+        self._mus_walk = mu_mobility.model(self.params.scenario.mobility).moves_in_static_network
         self._no_handover = np.full(self.shape, -1, dtype=np.int64)  # "handed over from nobody", copied per slot
         self._events = self._no_events()
         self._unserved_now = None  # the dynamic network's blocked MUs still present, cached (see _unserved)
@@ -358,9 +360,9 @@ class SimCore(Population, CoreState):
 
         # 2. budgets (C5, C7, C9): scale back, record the excess
         within, excess = {}, {}
-        for name in resources.budgeted():
-            r = resources.get(name)
-            within[r.field], excess[r.excess_field] = _scale_to_budget(a[name], r.budget_value(p))
+        for r in resources.REGISTRY.values():
+            if r.budget is not None:
+                within[r.field], excess[r.excess_field] = _scale_to_budget(a[r.name], r.budget_value(p))
 
         # 3. UAV moves (C15, area) and separation (C14)
         move_m = a.move_m
@@ -410,7 +412,7 @@ class SimCore(Population, CoreState):
         if self._dynamic:
             if not self.truncated:
                 self._advance_network()
-        elif mu_mobility.model(s.mobility).moves_in_static_network:
+        elif self._mus_walk:
             self.mu_xy_m = np.clip(self.mu_xy_m + self._mu_walk_m[:, self.slot], 0.0, s.area_side_m)
             self._mu_xy_padded = self._padded_positions()
         result.truncated = self.truncated

@@ -1,5 +1,8 @@
 """Small presets shared by the test modules (import them: ``from conftest import SMALL_SCENARIO``)."""
 import functools
+import os
+
+import pytest
 
 SMALL_SCENARIO = ["scenario.num_slots=5", "scenario.num_uavs=3", "scenario.num_mus=7", "scenario.max_mus_per_uav=4"]
 """5 slots, 3 UAVs, 7 MUs in 4 padded slots: the core, views and baselines tests."""
@@ -35,3 +38,16 @@ def _shared_core(extra, num_scenarios):
     from thz_uav.core import SimCore
 
     return SimCore(_small_params(extra), num_scenarios)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _sb3_logs_in_pytest_tmp(tmp_path_factory):
+    """``PPO.learn`` without a logger makes a folder ``SB3-<date>`` in the system's temporary directory on every
+    call; the tests' go under pytest's own temporary directory, which pytest prunes."""
+    before = os.environ.get("SB3_LOGDIR")
+    os.environ["SB3_LOGDIR"] = str(tmp_path_factory.mktemp("sb3"))
+    yield
+    if before is None:
+        del os.environ["SB3_LOGDIR"]
+    else:
+        os.environ["SB3_LOGDIR"] = before

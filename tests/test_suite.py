@@ -83,3 +83,24 @@ def test_paired_percent():
     mean, half = suite.paired_percent(a, b)
     assert mean == pytest.approx(100 * np.mean(a - b) / 2.0)
     assert half > 0
+
+
+def _cached(name, budget="paper", cost=1.0):
+    return {"scenario": name, "about": name, "budget": budget, "bound": [0.5], "constant_speeds_mps": {},
+            "seconds": {}, "runs": [], "rmappo": None,
+            "methods": {m: {"cost": [cost]} for m in ("optimization", "fairness_all")}}
+
+
+def test_a_run_of_some_scenarios_keeps_the_others_rows(tmp_path):
+    """``--scenarios dynamic`` re-evaluates dynamic; the report still has every other cached scenario's row, in the
+    suite's order, and none cached under another budget."""
+    cache = tmp_path / "scenarios"
+    cache.mkdir()
+    names = list(suite.SCENARIOS)
+    first, last = names[0], names[-1]
+    (cache / f"{first}.json").write_text(json.dumps(_cached(first)))
+    (cache / f"{names[1]}.json").write_text(json.dumps(_cached(names[1], budget="smoke")))
+    fresh = suite.scenario_summary(_cached(last, cost=2.0))
+    rows = suite.report_summaries(tmp_path, "paper", [fresh])
+    assert [r["scenario"] for r in rows] == [first, last]
+    assert rows[1] is fresh and rows[0]["cost"]["optimization"] == 1.0

@@ -174,7 +174,7 @@ def suite_main(args, argv) -> int:
             if any(j.status.startswith(("stopped", "not started")) for j in jobs):
                 print(f"stopped: the same command resumes the suite: {command}", file=sys.stderr)
                 return 130
-        summaries = suite.summaries_for(out, args.budget, jobs, scenarios)
+        summaries = suite.report_summaries(out, args.budget, suite.summaries_for(out, args.budget, jobs, scenarios))
         path = suite.write_suite_results(out, summaries, args.budget, command, (time.perf_counter() - start) / 60, jobs)
         print(f"wrote {path}")
         unfinished = [j for j in jobs if not j.finished]

@@ -331,5 +331,21 @@ def summaries_for(out: Path, budget: str, jobs: list[Job], scenarios: list[str])
     return summaries
 
 
+def report_summaries(out: Path, budget: str, evaluated: list[dict]) -> list[dict]:
+    """The report's rows, in the suite's order: the scenarios just evaluated, and every other scenario of the suite
+    as cached in ``out/scenarios/`` under ``budget`` (a run of some scenarios leaves the others' rows as they were)."""
+    fresh = {s["scenario"]: s for s in evaluated}
+    rows = []
+    for name in SCENARIOS:
+        if name in fresh:
+            rows.append(fresh[name])
+            continue
+        path = out / "scenarios" / f"{name}.json"
+        cached = json.loads(path.read_text()) if path.exists() else None
+        if cached is not None and cached.get("budget") == budget:
+            rows.append(scenario_summary(cached))
+    return rows
+
+
 __all__ = ["SCENARIOS", "BUDGETS", "scenario_overrides", "scenario_params", "make_suite_jobs", "evaluate_yardsticks", "evaluate_runs", "evaluate_bound",
-           "scenario_summary", "write_suite_results", "summaries_for", "best_constant_speed"]
+           "scenario_summary", "write_suite_results", "summaries_for", "report_summaries", "best_constant_speed"]

@@ -141,7 +141,7 @@ def test_converges_before_max_iter_on_paper_preset():
     p = params()
     core = SimCore(p, num_scenarios=20)
     core.reset(seed=3)
-    ref = reference()
+    ref = OptimizationReference(p, trajectory="orbit")  # the BCD's slots; planning 20 flights costs minutes
     dist, bits, mask, _ = ref.observation_geometry(views.rows(views.observe(core)))
     sol = ref.solve_slot(dist, bits, mask)
     assert sol["iterations"] < ref.max_iter

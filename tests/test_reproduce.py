@@ -17,6 +17,11 @@ TINY_TRAIN = ["--set", "scenario.num_slots=4", "--set", "train.total_steps=48", 
               "--no-progress"]
 
 
+SMOKE = pytest.mark.xdist_group("smoke")
+"""The tests of the ``smoke`` grid, on one xdist worker: the module fixture then trains the grid once, not once per
+worker."""
+
+
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
     out = tmp_path_factory.mktemp("results")
@@ -25,6 +30,7 @@ def smoke(tmp_path_factory):
     return code, out, runs
 
 
+@SMOKE
 def test_smoke_budget_end_to_end(smoke):
     code, out, runs = smoke
     assert code == 0
@@ -57,6 +63,7 @@ def test_smoke_budget_end_to_end(smoke):
     assert len(images) >= 8 and all((out / image).is_file() for image in images), images  # no '.png.png' links
 
 
+@SMOKE
 def test_power_ceiling_prices_the_reference_powers_against_equal_splits(smoke, tmp_path):
     """The reference's powers are the optimum for its α and shares, so no equal split costs less; and a trace
     whose powers already are the equal split over all MUs prices that split exactly as its own."""
@@ -85,6 +92,7 @@ def test_power_ceiling_prices_the_reference_powers_against_equal_splits(smoke, t
     assert equal["reference"] == pytest.approx(equal["equal over all MUs"], rel=1e-12)
 
 
+@SMOKE
 def test_repeated_grid_skips_finished_jobs(smoke):
     _, _, runs = smoke
     jobs = reproduce.make_jobs("smoke", 1, runs, runs / "logs")
@@ -93,6 +101,7 @@ def test_repeated_grid_skips_finished_jobs(smoke):
     assert {j.status for j in jobs} == {"done (cached)"}
 
 
+@SMOKE
 def test_a_changed_default_reruns_only_the_jobs_it_acts_on(smoke, tmp_path):
     """A run folder whose config differs from what its arguments give today is not finished, unless the key cannot
     act on it (the network section of a static-network run)."""

@@ -21,17 +21,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agents.config import load_run_config  # noqa: E402
 from agents.coordinator import Coordinator  # noqa: E402
-from agents.stacked import StackedGroup  # noqa: E402
-
-PER_MU = ["w_ul", "w_dl", "power", "alpha"]
 
 
-def minibatch(c: Coordinator, rows: int, seed: int = 0):
-    """A minibatch of observations and each model's actions, from one rollout of the coordinator."""
+def minibatch(c: Coordinator, names: list[str], rows: int, seed: int = 0):
+    """A minibatch of observations and each named model's actions, from one rollout of the coordinator."""
     for _ in range(c.n_steps):
         c.tick()
     rng = np.random.default_rng(seed)
-    bufs = [c.models[n].rollout_buffer for n in PER_MU]
+    bufs = [c.models[n].rollout_buffer for n in names]
     idx = rng.choice(bufs[0].buffer_size * bufs[0].n_envs, rows, replace=False)
     obs = {k: torch.from_numpy(np.stack([b.observations[k].reshape(-1, *b.observations[k].shape[2:])[idx]
                                          for b in bufs])) for k in bufs[0].observations}
@@ -48,8 +45,8 @@ def main(argv=None) -> int:
     torch.set_num_threads(1)
     cfg = load_run_config("paper", ["train.kernels=stacked"])
     c = Coordinator(cfg)
-    group = StackedGroup([c.models[n] for n in PER_MU])
-    obs, actions = minibatch(c, c.models["w_ul"].batch_size)
+    (names, group), = c.groups  # the four per-MU models, as the coordinator stacks them
+    obs, actions = minibatch(c, names, c.models[names[0]].batch_size)
     adv = torch.randn(actions.shape[:2], generator=torch.Generator().manual_seed(1))
 
     def step(obs, actions, adv):

@@ -25,6 +25,22 @@ from agents.evaluation import run_slots  # noqa: E402
 from thz_uav.reference import OptimizationReference, slot_cost  # noqa: E402
 
 
+def alpha_against_reference(run: Path, episodes: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The run's slots with the reference solved on each: per UAV-slot (MUs n, offloading MUs learned and
+    reference, MU cost learned and reference), and per MU-slot (task bits, distance, α learned and reference)."""
+    ref, rows, per_mu = None, [], []
+    for p, r in run_slots(run, episodes, seed):
+        ref = ref or OptimizationReference(p)
+        m = r.mu_mask
+        sol = ref.solve_slot(r.distance_m, r.task_bits, m)
+        learned = slot_cost(p, r.distance_m, r.task_bits, m, r.w_ul, r.w_dl, r.p_dl_w, r.alpha)  # [K, V]
+        rows.append(np.stack([m.sum(-1).ravel(), np.where(m, r.alpha > 0.5, 0).sum(-1).ravel(),
+                              np.where(m, sol["alpha"] > 0.5, 0).sum(-1).ravel(), learned.ravel(),
+                              sol["cost"].ravel()], axis=1))
+        per_mu.append(np.stack([r.task_bits[m], r.distance_m[m], r.alpha[m] > 0.5, sol["alpha"][m] > 0.5], axis=1))
+    return np.concatenate(rows), np.concatenate(per_mu)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path)
@@ -34,18 +50,7 @@ def main(argv=None) -> int:
                         help="bin edges of n (MUs per UAV), left-closed")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    ref, rows, per_mu = None, [], []
-    for p, r in run_slots(args.run, args.episodes, args.seed):
-        ref = ref or OptimizationReference(p)
-        m = r.mu_mask
-        sol = ref.solve_slot(r.distance_m, r.task_bits, m)
-        n = m.sum(-1)  # [K, V]
-        learned = slot_cost(p, r.distance_m, r.task_bits, m, r.w_ul, r.w_dl, r.p_dl_w, r.alpha)  # [K, V]
-        rows.append(np.stack([n.ravel(), np.where(m, r.alpha > 0.5, 0).sum(-1).ravel(),
-                              np.where(m, sol["alpha"] > 0.5, 0).sum(-1).ravel(), learned.ravel(),
-                              sol["cost"].ravel()], axis=1))
-        per_mu.append(np.stack([r.task_bits[m], r.distance_m[m], r.alpha[m] > 0.5, sol["alpha"][m] > 0.5], axis=1))
-    data = np.concatenate(rows)
+    data, mu = alpha_against_reference(args.run, args.episodes, args.seed)
     print(f"{args.run}: {args.episodes} episodes, seed {args.seed}; {len(data)} UAV-slots")
     print(f"{'MUs n':>9} {'UAV-slots':>10} {'offload learned':>16} {'reference':>10} {'cost/MU learned':>16} {'reference':>10}")
     edges = args.bins
@@ -57,7 +62,6 @@ def main(argv=None) -> int:
         mus = d[:, 0].sum()
         print(f"{f'{lo}-{hi - 1}':>9} {int(sel.sum()):>10} {d[:, 1].sum() / mus:>16.3f} {d[:, 2].sum() / mus:>10.3f} "
               f"{d[:, 3].sum() / mus:>16.4f} {d[:, 4].sum() / mus:>10.4f}")
-    mu = np.concatenate(per_mu)
     task, dist, learned, reference = mu.T
     print(f"{'':>17} {'MU-slots':>9} {'offload learned':>16} {'reference':>10} {'agreement':>10}")
     q = np.quantile(task, [0.0, 0.25, 0.5, 0.75, 1.0])

@@ -21,22 +21,14 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from agents.reproduce.suite import SUITE, evaluate_runs, paired_percent  # noqa: E402
+from experiments.alpha_vs_load import alpha_against_reference  # noqa: E402
 
 
 def alpha_stats(run: Path, episodes: int) -> tuple[float, float, float]:
     """Agreement of α with the reference's, the run's mean α and the reference's, on the run's own slots."""
-    from agents.evaluation import run_slots
-    from thz_uav.reference import OptimizationReference
-
-    ref, agree, mine, theirs = None, [], [], []
-    for p, r in run_slots(run, episodes, SUITE["eval_seed"]):
-        ref = ref or OptimizationReference(p)
-        m = r.mu_mask
-        sol = ref.solve_slot(r.distance_m, r.task_bits, m)
-        agree.append(((r.alpha > 0.5) == (sol["alpha"] > 0.5))[m].mean())
-        mine.append(r.alpha[m].mean())
-        theirs.append(sol["alpha"][m].mean())
-    return float(np.mean(agree)), float(np.mean(mine)), float(np.mean(theirs))
+    _, mu = alpha_against_reference(run, episodes, SUITE["eval_seed"])
+    learned, reference = mu[:, 2], mu[:, 3]
+    return float((learned == reference).mean()), float(learned.mean()), float(reference.mean())
 
 
 def main(argv=None) -> int:

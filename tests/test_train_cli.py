@@ -129,6 +129,7 @@ def test_ctrl_c_writes_a_checkpoint_and_resume_finishes(tmp_path):
     argv = [a if a != "36" else "100000" for a in TINY]  # a budget far beyond what runs before the signal
     proc = subprocess.Popen([sys.executable, "train.py", *argv, "--run-dir", str(run)], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
     def under_way():  # a periodic checkpoint after the first episode (24 transitions); history.csv comes at the stop
         steps = [int(p.stem.split("_")[1]) for p in (run / "checkpoints").glob("checkpoint_*.pt")]
         return max(steps, default=0) >= 24

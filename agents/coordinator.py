@@ -32,6 +32,7 @@ from thz_uav.rewards import RewardModel
 from agents import sb3_bridge as sb3
 from agents.algorithms import AgentSpec, agent_specs
 from agents.config import RunConfig, run_config_from_dict, validate_run
+from agents.mu_credit import train_with_mu_credit
 from agents.normalize import ObsNormalizer, RewardScaler, save_normalizer
 from agents.safe_io import UnsafeFileError, read_file, write_bytes, write_file
 from agents.stacked import StackedGroup, stackable_groups
@@ -100,10 +101,15 @@ class Coordinator:
             elif callable(getattr(spec.policy, "seed", None)):  # a baseline's own RNG (an SB3 model's .seed is an int)
                 spec.policy.seed(seed)
         set_random_seed(seeds[-1])  # global torch/numpy/random state of the run, after the models' own seeding
+        # reward.alpha_credit=per_mu: the α agent keeps a per-MU advantage and has its own update (agents.mu_credit)
+        self._mu_credit = {name for name in self.models if self.rewards.uses_mu_credit(name)}
+        for name in self._mu_credit:
+            sb3.use_mu_credit_buffer(self.models[name])
         # train.kernels=stacked: the models of one per-MU architecture computed and trained as one network
         self.groups: list[tuple[list[str], StackedGroup]] = []
         if cfg.train.kernels == "stacked":
-            self.groups = [(names, StackedGroup([self.models[n] for n in names])) for names in stackable_groups(self.models)]
+            stackable = {name: model for name, model in self.models.items() if name not in self._mu_credit}
+            self.groups = [(names, StackedGroup([self.models[n] for n in names])) for names in stackable_groups(stackable)]
         self._stacked = {name for names, _ in self.groups for name in names}
         self._rng_state = _global_rng_state()  # swapped in while learning, so two coordinators never share it
         self._learning = False
@@ -177,6 +183,9 @@ class Coordinator:
         result = self.core.step(views.physical_actions(self.core, blocks, self.encoding_of))
         self.sim_seconds += time.perf_counter() - start
         rewards, penalties = self.rewards(result, blocks, self.encoding_of)
+        for name in self._mu_credit:
+            credit = self.rewards.alpha_flip_gain(result, blocks, self.encoding_of)
+            sb3.store_mu_credit(self.models[name], credit.reshape(self.rows, -1).astype(np.float32))
         for name in rewards:
             rewards[name] = rewards[name].reshape(-1).astype(np.float32)
             self._episode_rewards[name] += rewards[name]
@@ -240,10 +249,12 @@ class Coordinator:
         # on this thread, model after model: values, advantages and each epoch's minibatch order (the global
         # numpy RNG draws of sequential SB3 updates, in their order); then the PPO updates, side by side
         last_values = self._stacked_values(sb3.last_obs(next(iter(self.models.values())))) if self.groups else {}
-        orders = {name: sb3.prepare_update(model, total_steps, last_values.get(name), orders=name in self._stacked)
+        own_loop = self._stacked | self._mu_credit
+        orders = {name: sb3.prepare_update(model, total_steps, last_values.get(name), orders=name in own_loop)
                   for name, model in self.models.items()}
         tasks = [(lambda g=group, ns=names: g.train([orders[n] for n in ns])) for names, group in self.groups]
-        tasks += [model.train for name, model in self.models.items() if name not in self._stacked]
+        tasks += [(lambda m=self.models[n], o=orders[n]: train_with_mu_credit(m, o)) for n in self.models if n in self._mu_credit]
+        tasks += [model.train for name, model in self.models.items() if name not in own_loop]
         if self.workers > 1 and len(tasks) > 1:
             if self._pool is None:
                 self._pool = ThreadPoolExecutor(min(self.workers, len(tasks)), thread_name_prefix="ppo-update")

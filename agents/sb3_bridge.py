@@ -124,6 +124,29 @@ class PredrawnRolloutBuffer(DictRolloutBuffer):
             yield from super().get(batch_size)
 
 
+class MuCreditBuffer(PredrawnRolloutBuffer):
+    """:class:`PredrawnRolloutBuffer` that also keeps one number per MU slot and transition, ``mu_credit``
+    ``[n_steps, n_envs, M]`` (the α agent's flip gains under ``reward.alpha_credit=per_mu``, :mod:`agents.mu_credit`);
+    written with :func:`store_mu_credit` before the tick's transition, saved and restored with the buffer."""
+
+    def reset(self) -> None:
+        super().reset()
+        self.mu_credit = np.zeros((self.buffer_size, self.n_envs, self.obs_shape["mu_mask"][0]), dtype=np.float32)
+
+
+def use_mu_credit_buffer(model: PPO) -> None:
+    """Give ``model`` a :class:`MuCreditBuffer` (before its first transition)."""
+    old = model.rollout_buffer
+    model.rollout_buffer = MuCreditBuffer(old.buffer_size, old.observation_space, old.action_space, device=old.device,
+                                          gamma=old.gamma, gae_lambda=old.gae_lambda, n_envs=old.n_envs)
+
+
+def store_mu_credit(model: PPO, credit: np.ndarray) -> None:
+    """The tick's per-MU numbers ``[n_envs, M]`` at the position its transition will take (call before
+    :func:`store_transition`)."""
+    model.rollout_buffer.mu_credit[model.rollout_buffer.pos] = credit
+
+
 def build_model(cfg: RunConfig, spec: AgentSpec, seed: int | None = None) -> PPO:
     """The SB3 PPO model of one learnable agent, on a spaces-only VecEnv of the run's K·V rows. With
     ``seed=None`` it leaves the global RNGs alone (for loading weights into it)."""

@@ -63,6 +63,41 @@ def test_counterfactual_gain_equals_a_direct_resimulation(extra):
     assert unserved > 0 or extra != ("dynamic",)
 
 
+@pytest.mark.parametrize("extra", [(), ("actions.share_weight=equal",), ("actions.allocation=optimal",), ("dynamic",)])
+def test_alpha_flip_gain_equals_a_direct_resimulation_per_mu(extra):
+    """MU u's flip gain is the slot re-simulated with that MU's α alone flipped (the shares mapped again), minus
+    the slot; 0 in padded slots; under churn too."""
+    p = load_params("dynamic", SMALL_DYNAMIC) if extra == ("dynamic",) else params(*extra)
+    rng = np.random.default_rng(5)
+    core = SimCore(p, K)
+    core.reset(seed=13)
+    model = RewardModel(p, {"alpha": ("alpha",)})
+    assert model.uses_mu_credit("alpha") is False  # reward.alpha_credit=slot by default
+    for _ in range(4):
+        blocks = random_blocks(p, rng)
+        before = copy.deepcopy(core)
+        result = core.step(views.physical_actions(core, blocks))
+        gain = model.alpha_flip_gain(result, blocks, {})
+        mask = result.mu_mask
+        assert gain.shape == mask.shape and np.all(gain[~mask] == 0.0) and np.isfinite(gain).all()
+        for u in range(mask.shape[-1]):
+            flipped = dict(blocks, alpha=blocks["alpha"].copy())
+            flipped["alpha"][..., u] = 1.0 - (blocks["alpha"][..., u] > 0)
+            want = (copy.deepcopy(before).step(views.physical_actions(before, flipped)).cost - result.cost) / p.reward.cost_scale
+            np.testing.assert_allclose(gain[..., u], np.where(mask[..., u], want, 0.0), rtol=1e-9, atol=1e-12)
+        assert np.abs(gain[mask]).max() > 0
+
+
+def test_alpha_flip_gain_needs_the_binary_map():
+    p = params("actions.alpha=box", "reward.alpha_credit=per_mu")
+    core = SimCore(p, K)
+    core.reset(seed=1)
+    blocks = random_blocks(p, np.random.default_rng(0))
+    result = core.step(views.physical_actions(core, blocks))
+    with pytest.raises(ValueError, match="actions.alpha=binary"):
+        RewardModel(p, {"alpha": ("alpha",)}).alpha_flip_gain(result, blocks, {})
+
+
 def test_idle_actions_earn_nothing_and_the_move_keeps_the_basis():
     p = params()
     core = SimCore(p, K)

@@ -199,6 +199,11 @@ class RewardParams:
     (c_v with its own resources at their idle action − c_v) / cost_scale, the same slot re-evaluated, which
     removes the other agents' and the tasks' noise from its signal; the trajectory agent (whose moves
     shape later slots) keeps the basis. ``shared``: every agent gets the basis (the paper's)."""
+    alpha_credit: str = "slot"
+    """How the learned binary α is credited in its PPO update: ``slot`` (one advantage per UAV and slot, from
+    its reward, as every agent) or ``per_mu`` (ours): one advantage per MU, the exact one of MU u's choice given
+    the slot and every other choice, (1 − π(α_u)) (c_v with α_u flipped − c_v) / cost_scale (α acts on its own
+    slot only, so no critic and no discounting enter it; :meth:`thz_uav.rewards.RewardModel.alpha_flip_gain`)."""
 
 
 @dataclass(frozen=True)

@@ -151,6 +151,48 @@ class RewardModel:
         actual = result.mu_cost(self.params.objective.eta)
         return (idle_cost - actual) / self.params.reward.cost_scale
 
+    def uses_mu_credit(self, name: str) -> bool:
+        """Whether agent ``name`` (α alone) is updated on one advantage per MU (``reward.alpha_credit=per_mu``)."""
+        return self.params.reward.alpha_credit == "per_mu" and self.agents[name] == ("alpha",)
+
+    def alpha_flip_gain(self, result: SlotResult, blocks: Mapping[str, np.ndarray],
+                        encoding_of: Mapping[str, str]) -> np.ndarray:
+        """(c_v with MU u's α flipped − c_v) / cost_scale ``[K, V, M]`` per MU u of the slot of ``result``, 0 in padded
+        slots: Q(α_u) − Q(1 − α_u) of MU u's choice, with Q = −c_v / cost_scale and everything else as it was (the
+        positions, the tasks, every other MU's α, the agents' blocks of the shares and powers, mapped again for the
+        flipped α as the core maps them, the CPU by P1.1). The M flipped slots are evaluated in one batch.
+
+        Under the binary map the exact advantage of MU u's choice given the rest of the slot is then
+        (1 − π(α_u)) times this (α acts on its own slot only), which :mod:`agents.mu_credit` trains on."""
+        p = self.params
+        enc = {r: views.encoding(r, p) for r in views.RESOURCES}
+        enc.update(encoding_of)
+        if enc["alpha"] != "binary":
+            raise ValueError("reward.alpha_credit=per_mu needs the binary α map: set actions.alpha=binary "
+                             "(or auto under compute.delay_model=sequential), or reward.alpha_credit=slot")
+        mask = np.asarray(result.mu_mask, dtype=bool)
+        m = mask.shape[-1]
+        flip = np.eye(m, dtype=bool)[:, None, None, :] & mask  # [flipped MU, K, V, M]
+        alpha = np.where(flip, 1.0 - result.alpha, result.alpha).reshape(-1, *mask.shape[1:])
+
+        def tile(x: np.ndarray) -> np.ndarray:  # [K, ...] -> [M·K, ...], the slot once per flipped MU
+            x = np.asarray(x)
+            return np.broadcast_to(x, (m,) + x.shape).reshape(-1, *x.shape[1:])
+
+        mask_t = tile(mask)
+        flipped = {r: tile(block) for r, block in blocks.items()}
+        flipped["alpha"] = np.where(alpha > 0.5, 1.0, -1.0)  # the binary map reads a > 0
+        alloc = counterfactual_allocations(flipped, enc, p, mask_t, ())
+        if p.actions.allocation == "optimal":  # the core solves the shares for the slot's α
+            alloc.update(zip((key for _, key in _budget_fields()), allocation.allocate_given_alpha(
+                p, tile(result.distance_m), tile(result.task_bits), mask_t, alloc["alpha"])))
+        extra = {name: tile(value) for name, value in result.extra.items()}
+        q = mu_slot_quantities(p, tile(result.distance_m), tile(result.task_bits), mask_t, p11_solver=self._p11,
+                               **alloc, **registry.physics_inputs(p, extra, mask_t))
+        cost_flipped = mu_slot_cost(p.objective.eta, q).reshape(m, *mask.shape[:-1])  # [M, K, V]
+        gain = (np.moveaxis(cost_flipped, 0, -1) - result.mu_cost(p.objective.eta)[..., None]) / p.reward.cost_scale
+        return np.where(mask, gain, 0.0)
+
     def __call__(self, result: SlotResult, blocks: Mapping[str, np.ndarray] | None = None,
                  encoding_of: Mapping[str, str] | None = None) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """(rewards, penalties) ``{name: [K, V]}`` of the slot just simulated, then the state advances

@@ -124,6 +124,7 @@ def _check_choices(params: Params) -> None:
         "reward.basis": (r.basis, ("delta", "utility")),
         "reward.credit": (r.credit, ("counterfactual", "shared")),
         "reward.move_credit": (r.move_credit, ("basis", "proxy", "team")),
+        "reward.alpha_credit": (r.alpha_credit, ("slot", "per_mu")),
         "actions.budget": (params.actions.budget, ("softmax", "penalty")),
         "actions.share_weight": (params.actions.share_weight, ("equal", "offload")),
         "actions.alpha": (params.actions.alpha, ("auto", "binary", "box")),

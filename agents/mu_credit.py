@@ -1,0 +1,112 @@
+r"""``reward.alpha_credit=per_mu``: the α agent's PPO update on one advantage per MU, not one per UAV.
+
+Under the binary map the α agent's policy is a product of Bernoullis, one per MU slot, and α acts on its
+own slot only. So the advantage of MU u's choice :math:`a_u`, given the slot and every other choice, is known
+exactly from the slot re-evaluated with that choice flipped
+(:meth:`thz_uav.rewards.RewardModel.alpha_flip_gain`, :math:`g_u = Q(a_u) - Q(1 - a_u)`):
+
+.. math:: A_u = Q(a_u) - \mathbb{E}_{a'_u \sim \pi}[Q(a'_u)] = (1 - \pi(a_u))\, g_u .
+
+The update is PPO's, with MU u's own ratio :math:`r_u = \pi(a_u) / \pi_{old}(a_u)` and advantage in each MU's
+clipped surrogate, summed over the UAV's MUs (each MU's log-probability gets the gradient weight a row's
+advantage gives it under the per-UAV credit) and averaged over the rows; the advantages are normalised over the
+minibatch's present MUs. The other n − 1 MUs' choices, the tasks and the other agents leave MU u's signal.
+The value loss, the entropy bonus and every ``train/*`` scalar are SB3's; the critic still learns the UAV's
+return (it logs the explained variance), but no advantage comes from it.
+
+:math:`\pi_{old}` is the policy that collected the rollout, evaluated once at the start of the update.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.utils import explained_variance
+from torch.nn import functional as F
+
+from agents import sb3_bridge as sb3
+
+__all__ = ["train_with_mu_credit"]
+
+
+def _logits_and_values(model: PPO, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+    """The per-MU Bernoulli logits ``[B, M]`` and the values ``[B]`` of the model's policy."""
+    policy = model.policy
+    latent_pi, latent_vf = policy.mlp_extractor(policy.extract_features(obs))
+    return policy.action_net(latent_pi), policy.value_net(latent_vf).flatten()
+
+
+def _bernoulli_log_prob(logits: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    return -F.binary_cross_entropy_with_logits(logits, actions, reduction="none")
+
+
+def train_with_mu_credit(model: PPO, orders: np.ndarray, chunk: int = 4096) -> None:
+    """One PPO update of the α model on its finished rollout buffer (a :class:`agents.sb3_bridge.MuCreditBuffer`,
+    flattened by :func:`agents.sb3_bridge.prepare_update` with ``orders=True``), minibatches in ``orders``
+    (``[epochs, N]`` row indices), with the per-MU advantages of the module docstring."""
+    buf = model.rollout_buffer
+    progress = sb3.progress_remaining(model)
+    lr = model.lr_schedule(progress)
+    for group in model.policy.optimizer.param_groups:
+        group["lr"] = lr
+    clip = model.clip_range(progress)
+    data = {key: torch.from_numpy(value) for key, value in buf.observations.items()}
+    actions = torch.from_numpy(buf.actions).float()
+    returns = torch.from_numpy(buf.returns.reshape(-1))
+    gain = torch.from_numpy(buf.swap_and_flatten(buf.mu_credit))  # [N, M]
+    present = data["mu_mask"] > 0.5
+    with torch.no_grad():  # π_old: the policy as it collected the rollout
+        old = torch.cat([_bernoulli_log_prob(_logits_and_values(model, {k: v[i:i + chunk] for k, v in data.items()})[0],
+                                             actions[i:i + chunk]) for i in range(0, len(actions), chunk)])
+    advantages = torch.where(present, (1.0 - torch.exp(old)) * gain, torch.zeros(()))
+    model.policy.set_training_mode(True)
+    optimizer = model.policy.optimizer
+    sums = torch.zeros(4)  # policy, value, entropy losses and clip fraction, summed over minibatches
+    kl_sum, kl_count, count = torch.zeros(()), 0, 0
+    last_loss = torch.zeros(())
+    for epoch in range(model.n_epochs):
+        kl_sum.zero_()
+        kl_count = 0
+        for start in range(0, orders.shape[1], model.batch_size):
+            idx = torch.from_numpy(orders[epoch, start:start + model.batch_size])
+            logits, values = _logits_and_values(model, {k: v[idx] for k, v in data.items()})
+            a, mask = actions[idx], present[idx]
+            log_prob = _bernoulli_log_prob(logits, a)
+            entropy = F.binary_cross_entropy_with_logits(logits, torch.sigmoid(logits), reduction="none").sum(-1)
+            adv = advantages[idx]
+            if model.normalize_advantage and mask.sum() > 1:
+                mean = adv[mask].mean()
+                adv = torch.where(mask, (adv - mean) / (adv[mask].std() + 1e-8), torch.zeros(()))
+            log_ratio = log_prob - old[idx]
+            ratio = torch.exp(log_ratio)
+            surrogate = torch.min(adv * ratio, adv * torch.clamp(ratio, 1 - clip, 1 + clip))
+            policy_loss = -torch.where(mask, surrogate, torch.zeros(())).sum(-1).mean()
+            value_loss = F.mse_loss(returns[idx], values)
+            entropy_loss = -entropy.mean()
+            loss = policy_loss + model.ent_coef * entropy_loss + model.vf_coef * value_loss
+            with torch.no_grad():
+                clipped = (((ratio - 1).abs() > clip) & mask).sum() / mask.sum().clamp(min=1)
+                sums += torch.stack([policy_loss, value_loss, entropy_loss, clipped])
+                joint = log_ratio.sum(-1)  # the KL of the joint policy, as SB3 logs it
+                kl_sum += ((torch.exp(joint) - 1) - joint).mean()
+                last_loss = loss.detach()
+            kl_count += 1
+            count += 1
+            optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.policy.parameters(), model.max_grad_norm)
+            optimizer.step()
+    means = (sums / count).tolist()
+    record = model.logger.record
+    n_updates = sb3.count_updates(model, model.n_epochs)
+    record("train/learning_rate", lr)
+    record("train/entropy_loss", means[2])
+    record("train/policy_gradient_loss", means[0])
+    record("train/value_loss", means[1])
+    record("train/approx_kl", (kl_sum / kl_count).item())
+    record("train/clip_fraction", means[3])
+    record("train/loss", last_loss.item())
+    record("train/explained_variance", explained_variance(buf.values.flatten(), buf.returns.flatten()))
+    record("train/mu_credit_abs", gain[present].abs().mean().item())
+    record("train/n_updates", n_updates, exclude="tensorboard")
+    record("train/clip_range", clip)

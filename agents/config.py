@@ -235,7 +235,7 @@ def load_run_config(preset: str | Path = "paper", overrides: Mapping[str, Any] |
 
 LEGACY_DEFAULTS = {
     "actions": {"budget": "penalty", "alpha": "box", "share_weight": "equal", "move_frame": "world"},
-    "reward": {"credit": "shared", "move_credit": "basis"},
+    "reward": {"credit": "shared", "move_credit": "basis", "alpha_credit": "slot"},
     "observation": {"motion": False},
     "train": {"head": "mlp", "kernels": "reference"},
     **LEGACY_PARAMS,

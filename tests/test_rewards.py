@@ -89,7 +89,14 @@ def test_alpha_flip_gain_equals_a_direct_resimulation_per_mu(extra):
 
 
 def test_alpha_flip_gain_needs_the_binary_map():
-    p = params("actions.alpha=box", "reward.alpha_credit=per_mu")
+    from thz_uav.config_io import ConfigError
+
+    with pytest.raises(ConfigError, match="reward.alpha_credit: per_mu needs the binary α map"):
+        params("actions.alpha=box", "reward.alpha_credit=per_mu")
+    assert views.alpha_credit(params("actions.alpha=box", "reward.alpha_credit=auto")) == "slot"
+    assert views.alpha_credit(params("reward.alpha_credit=auto")) == "per_mu"
+    p = params("actions.alpha=box")
+    assert not RewardModel(p, {"alpha": ("alpha",)}).uses_mu_credit("alpha")
     core = SimCore(p, K)
     core.reset(seed=1)
     blocks = random_blocks(p, np.random.default_rng(0))

@@ -200,10 +200,13 @@ class RewardParams:
     removes the other agents' and the tasks' noise from its signal; the trajectory agent (whose moves
     shape later slots) keeps the basis. ``shared``: every agent gets the basis (the paper's)."""
     alpha_credit: str = "slot"
-    """How the learned binary α is credited in its PPO update: ``slot`` (one advantage per UAV and slot, from
-    its reward, as every agent) or ``per_mu`` (ours): one advantage per MU, the exact one of MU u's choice given
-    the slot and every other choice, (1 − π(α_u)) (c_v with α_u flipped − c_v) / cost_scale (α acts on its own
-    slot only, so no critic and no discounting enter it; :meth:`thz_uav.rewards.RewardModel.alpha_flip_gain`)."""
+    """How the learned α is credited in the coordinator's PPO update: ``slot`` (one advantage per UAV and slot,
+    from its reward, as every agent), ``per_mu`` (ours, binary α only): one advantage per MU, the exact one of MU
+    u's choice given the slot and every other choice, (1 − π(α_u)) (c_v with α_u flipped − c_v) / cost_scale (α
+    acts on its own slot only, so no critic and no discounting enter it;
+    :meth:`thz_uav.rewards.RewardModel.alpha_flip_gain`, :mod:`agents.mu_credit`), or ``auto``: ``per_mu`` under
+    the binary α map, ``slot`` under the box one. The agent's reward (and the single-agent env's) is the same
+    under each."""
 
 
 @dataclass(frozen=True)

@@ -152,8 +152,9 @@ class RewardModel:
         return (idle_cost - actual) / self.params.reward.cost_scale
 
     def uses_mu_credit(self, name: str) -> bool:
-        """Whether agent ``name`` (α alone) is updated on one advantage per MU (``reward.alpha_credit=per_mu``)."""
-        return self.params.reward.alpha_credit == "per_mu" and self.agents[name] == ("alpha",)
+        """Whether agent ``name`` (α alone) is updated on one advantage per MU (``reward.alpha_credit``, ``auto``
+        resolved: :func:`thz_uav.views.alpha_credit`)."""
+        return views.alpha_credit(self.params) == "per_mu" and self.agents[name] == ("alpha",)
 
     def alpha_flip_gain(self, result: SlotResult, blocks: Mapping[str, np.ndarray],
                         encoding_of: Mapping[str, str]) -> np.ndarray:

@@ -124,7 +124,7 @@ def _check_choices(params: Params) -> None:
         "reward.basis": (r.basis, ("delta", "utility")),
         "reward.credit": (r.credit, ("counterfactual", "shared")),
         "reward.move_credit": (r.move_credit, ("basis", "proxy", "team")),
-        "reward.alpha_credit": (r.alpha_credit, ("slot", "per_mu")),
+        "reward.alpha_credit": (r.alpha_credit, ("auto", "per_mu", "slot")),
         "actions.budget": (params.actions.budget, ("softmax", "penalty")),
         "actions.share_weight": (params.actions.share_weight, ("equal", "offload")),
         "actions.alpha": (params.actions.alpha, ("auto", "binary", "box")),
@@ -168,3 +168,8 @@ def _check_consistency(params: Params) -> None:
     _require(math.isfinite(o.eta) and 0.0 <= o.eta <= 1.0, "objective.eta", f"η = {o.eta} must lie in [0, 1]")
     _require(u.separation_min_m * 2 < s.area_side_m, "uav.separation_min_m",
              f"L_min = {u.separation_min_m} m does not fit the {s.area_side_m} m area; lower it")
+    from thz_uav.views import alpha_map  # (views imports the core, which imports this module's package)
+
+    _require(params.reward.alpha_credit != "per_mu" or alpha_map(params) == "binary", "reward.alpha_credit",
+             "per_mu needs the binary α map, and actions.alpha resolves to box here; set actions.alpha=binary "
+             "(or auto under compute.delay_model=sequential), or reward.alpha_credit=auto")

@@ -129,6 +129,15 @@ def alpha_map(params: Params) -> str:
     return choice
 
 
+def alpha_credit(params: Params) -> str:
+    """``per_mu`` or ``slot``: ``reward.alpha_credit`` with ``auto`` resolved by the α map (per-MU credit needs the
+    binary one)."""
+    choice = params.reward.alpha_credit
+    if choice == "auto":
+        return "per_mu" if alpha_map(params) == "binary" else "slot"
+    return choice
+
+
 def encoding(resource: str, params: Params, learned: bool = True) -> str:
     """The encoding (:data:`ENCODINGS`) of a ``resource`` block: the configured map for a learned agent,
     ``linear`` (or ``move``) for a fixed policy."""

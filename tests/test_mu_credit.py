@@ -40,7 +40,7 @@ def test_the_update_moves_each_mu_towards_its_better_choice(monkeypatch, sign):
 
 
 def test_a_per_mu_run_is_deterministic_resumes_bit_for_bit_and_leaves_the_other_agents_alone(tmp_path):
-    straight, again, slot = Coordinator(tiny(PER_MU)), Coordinator(tiny(PER_MU), workers=2), Coordinator(tiny())
+    straight, again, slot = Coordinator(tiny(PER_MU)), Coordinator(tiny(PER_MU), workers=2), Coordinator(tiny("reward.alpha_credit=slot"))
     for c in (straight, again, slot):
         c.learn()
     assert_same_parameters(parameters(straight), parameters(again))
@@ -55,6 +55,11 @@ def test_a_per_mu_run_is_deterministic_resumes_bit_for_bit_and_leaves_the_other_
     assert resumed.rollout_pos == 1  # mid-rollout: the buffer's per-MU gains were restored with it
     resumed.learn()
     assert_same_parameters(parameters(straight), parameters(resumed))
+
+
+def test_the_default_is_per_mu_under_the_binary_map_and_slot_under_box():
+    assert Coordinator(tiny())._mu_credit == {"alpha"}
+    assert Coordinator(tiny("compute.delay_model=parallel"))._mu_credit == set()
 
 
 def test_stacked_kernels_leave_the_per_mu_alpha_agent_out_of_the_group():

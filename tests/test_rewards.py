@@ -72,7 +72,7 @@ def test_alpha_flip_gain_equals_a_direct_resimulation_per_mu(extra):
     core = SimCore(p, K)
     core.reset(seed=13)
     model = RewardModel(p, {"alpha": ("alpha",)})
-    assert model.uses_mu_credit("alpha") is False  # reward.alpha_credit=slot by default
+    assert model.uses_mu_credit("alpha")  # reward.alpha_credit=auto: per-MU under the binary map
     for _ in range(4):
         blocks = random_blocks(p, rng)
         before = copy.deepcopy(core)

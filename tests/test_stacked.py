@@ -18,6 +18,7 @@ from test_coordinator import assert_same_parameters, parameters, tiny  # noqa: E
 torch.set_num_threads(1)
 
 PER_MU = ["w_ul", "w_dl", "power", "alpha"]
+SLOT = "reward.alpha_credit=slot"  # α in the stacked group (under per-MU credit it has its own update)
 VARIANTS = {"bernoulli alpha": [], "set head": ["train.pooling=mean"], "all gaussian": ["compute.delay_model=parallel"]}
 
 
@@ -183,7 +184,7 @@ def test_stacked_resume_is_bit_identical(tmp_path):
 
 
 def test_weights_are_synced_before_saving_and_zips_load(tmp_path):
-    c = Coordinator(tiny("train.kernels=stacked"))
+    c = Coordinator(tiny("train.kernels=stacked", SLOT))
     group = c.groups[0][1]
     c.learn()
     for i, name in enumerate(PER_MU):  # synced at the end of learn
@@ -208,8 +209,9 @@ def test_weights_are_synced_before_saving_and_zips_load(tmp_path):
 def test_only_per_mu_agents_of_one_architecture_are_stacked():
     assert Coordinator(tiny("train.kernels=stacked", "train.algo=rmappo_opt")).groups == []  # one per-MU agent
     assert Coordinator(tiny("train.kernels=stacked", "train.head=mlp")).groups == []
-    names = [n for n, _ in Coordinator(tiny("train.kernels=stacked", "train.algo=fairness_w")).groups]
+    names = [n for n, _ in Coordinator(tiny("train.kernels=stacked", "train.algo=fairness_w", SLOT)).groups]
     assert names == [["power", "alpha"]]
+    assert Coordinator(tiny("train.kernels=stacked", "train.algo=fairness_w")).groups == []  # α: its own update
     assert Coordinator(tiny("train.kernels=fast")).groups == []
     with pytest.raises(ValueError, match="two or more"):
         StackedGroup([Coordinator(tiny()).models["w_ul"]])

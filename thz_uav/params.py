@@ -199,7 +199,7 @@ class RewardParams:
     (c_v with its own resources at their idle action − c_v) / cost_scale, the same slot re-evaluated, which
     removes the other agents' and the tasks' noise from its signal; the trajectory agent (whose moves
     shape later slots) keeps the basis. ``shared``: every agent gets the basis (the paper's)."""
-    alpha_credit: str = "slot"
+    alpha_credit: str = "auto"
     """How the learned α is credited in the coordinator's PPO update: ``slot`` (one advantage per UAV and slot,
     from its reward, as every agent), ``per_mu`` (ours, binary α only): one advantage per MU, the exact one of MU
     u's choice given the slot and every other choice, (1 − π(α_u)) (c_v with α_u flipped − c_v) / cost_scale (α

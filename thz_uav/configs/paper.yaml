@@ -74,7 +74,7 @@ reward:
   xi: 1.0                     # ξ for a UAV closer than L_min   chosen
   credit: counterfactual      # shares/power/α agents: (c_v with own resources idle − c_v)/scale   ours (paper: shared)
   move_credit: basis          # trajectory agent: basis | proxy (MU cost under idle allocations, minus at the centroid) | team (basis averaged over UAVs)   ours
-  alpha_credit: slot          # learned α in the PPO update: slot (one advantage per UAV) | per_mu ((1 − π) × (c_v with α_u flipped − c_v)/scale per MU, binary α) | auto (per_mu under the binary map)   ours
+  alpha_credit: auto          # learned α in the PPO update: auto (per_mu under the binary map, else slot) | per_mu ((1 − π) × (c_v with α_u flipped − c_v)/scale per MU) | slot (one advantage per UAV)   ours (paper: slot)
 
 actions:
   budget: softmax             # shares, powers: masked softmax over present MUs (feasible)   ours (paper: penalty)

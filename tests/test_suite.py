@@ -104,3 +104,20 @@ def test_a_run_of_some_scenarios_keeps_the_others_rows(tmp_path):
     rows = suite.report_summaries(tmp_path, "paper", [fresh])
     assert [r["scenario"] for r in rows] == [first, last]
     assert rows[1] is fresh and rows[0]["cost"]["optimization"] == 1.0
+
+
+def test_runs_trained_under_an_earlier_default_are_marked_stale(tmp_path):
+    """A row's run whose config.yaml is what its job gives today is current; one trained under another default (here
+    the per-UAV α credit) is stale; a folder that is not there is not judged."""
+    import yaml
+
+    from agents.train_args import config_from_args, parse_args
+
+    job = next(j for j in suite.make_suite_jobs("smoke", 1, tmp_path, tmp_path, ["u20"]))
+    cfg = config_from_args(parse_args(job.args)).to_dict()
+    current, old = tmp_path / "u20__s0", tmp_path / "old" / "u20__s0"
+    for folder, alpha_credit in ((current, "auto"), (old, "slot")):
+        folder.mkdir(parents=True)
+        (folder / "config.yaml").write_text(yaml.safe_dump({**cfg, "reward": {**cfg["reward"], "alpha_credit": alpha_credit}}))
+    assert suite.stale_runs("u20", "smoke", [str(current)]) == []
+    assert suite.stale_runs("u20", "smoke", [str(old), str(tmp_path / "missing__s1")]) == ["u20__s0"]

@@ -192,6 +192,20 @@ def paired_percent(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     return 100.0 * float(mean), 100.0 * float(half)
 
 
+def stale_runs(scenario: str, budget: str, runs: list[str]) -> list[str]:
+    """The names of the ``runs`` (folders of the scenario's suite jobs) whose ``config.yaml`` is not what the job
+    gives today: trained under an earlier default. A folder that is not there (a fresh clone) is not judged."""
+    stale = []
+    for run in map(Path, runs):
+        if not (run / "config.yaml").exists() or "__s" not in run.name:
+            continue
+        seed = int(run.name.rsplit("__s", 1)[1])
+        job = next(j for j in make_suite_jobs(budget, seed + 1, run.parent, run.parent, [scenario]) if j.run_dir == run)
+        if not job.same_config:
+            stale.append(run.name)
+    return stale
+
+
 def scenario_summary(result: dict) -> dict:
     """Means, brackets (above the bound; above the best feasible method) and RMAPPO against the best yardstick."""
     m = dict(result["methods"])
@@ -211,6 +225,7 @@ def scenario_summary(result: dict) -> dict:
         out["rmappo_vs_best"] = paired_percent(m["rmappo"]["cost"], m[best]["cost"])
         out["rmappo_vs_optimization"] = paired_percent(m["rmappo"]["cost"], m["optimization"]["cost"])
         out["rmappo_seed_costs"] = m["rmappo"]["seeds_cost"]
+        out["rmappo_stale_runs"] = stale_runs(result["scenario"], result.get("budget", "paper"), out["runs"])
     return out
 
 
@@ -260,11 +275,15 @@ def _report_lines(summaries, budget, command, minutes, jobs, figure) -> list[str
         if "rmappo_vs_best" in s:
             mean, half = s["rmappo_vs_best"]
             m2, h2 = s["rmappo_vs_optimization"]
-            ok = "yes" if m2 + h2 <= 1.0 else "no"
+            ok = ("yes" if m2 + h2 <= 1.0 else "no") + (" †" if s.get("rmappo_stale_runs") else "")
             lines.append(f"| {s['scenario']} | {s['best_yardstick']} | {mean:+.2f} % ± {half:.2f} | {m2:+.2f} % ± {h2:.2f} "
                          f"| {ok} | {gap_text} |")
         else:
             lines.append(f"| {s['scenario']} | {s['best_yardstick']} | not trained | — | — | {gap_text} |")
+    stale = [f"{s['scenario']} ({', '.join(s['rmappo_stale_runs'])})" for s in summaries if s.get("rmappo_stale_runs")]
+    if stale:
+        lines += ["", "† RMAPPO trained under an earlier default: these runs' `config.yaml` is not what the suite's jobs "
+                  "give today, so `reproduce.py --suite` retrains them: " + "; ".join(stale) + "."]
     lines += ["", "Constant-speed yardsticks (`*_const`): the orbit rule at one speed for approach and circle, the speed "
               "chosen on separate tuning episodes:", ""]
     for s in summaries:
@@ -348,4 +367,4 @@ def report_summaries(out: Path, budget: str, evaluated: list[dict]) -> list[dict
 
 
 __all__ = ["SCENARIOS", "BUDGETS", "scenario_overrides", "scenario_params", "make_suite_jobs", "evaluate_yardsticks", "evaluate_runs", "evaluate_bound",
-           "scenario_summary", "write_suite_results", "summaries_for", "report_summaries", "best_constant_speed"]
+           "scenario_summary", "stale_runs", "write_suite_results", "summaries_for", "report_summaries", "best_constant_speed"]

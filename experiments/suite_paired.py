@@ -1,10 +1,11 @@
 """Trained runs on one suite scenario's evaluation episodes, paired against the suite's cached yardsticks.
 
     python experiments/suite_paired.py uniform_nearest runs/exp/CNTU_s0 runs/exp/CNTU_s1 runs/exp/CNTU_s2
+    python experiments/suite_paired.py dynamic runs/exp/MUCD_s0 runs/exp/MUCD_s1 --against runs/exp/MUD_s0 runs/exp/MUD_s1
 
 Each run flies the scenario's 20 episodes (the suite's evaluation seed); its per-episode cost is paired with
 `optimization`'s and with the suite's own RMAPPO (`results/suite/scenarios/<scenario>.json`, the default's seeds),
-per run and for the mean over the runs. Also printed: each run's mean α against the reference's on its own slots
+per run and for the mean over the runs, and with ``--against`` also with another set of runs' mean. Also printed: each run's mean α against the reference's on its own slots
 (experiments/diagnose.py's statistic, first 2 episodes). Writes nothing.
 """
 from __future__ import annotations
@@ -37,6 +38,8 @@ def main(argv=None) -> int:
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--budget", default="paper")
     parser.add_argument("--alpha-episodes", type=int, default=2)
+    parser.add_argument("--against", nargs="+", type=Path, default=[],
+                        help="other runs of the scenario: the runs' mean is also paired with these runs' mean")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     cached = json.loads((ROOT / "results" / "suite" / "scenarios" / f"{args.scenario}.json").read_text())
@@ -61,6 +64,10 @@ def main(argv=None) -> int:
     if default is not None:
         vs_def = paired_percent(mean, default)
         line += f", vs the suite's RMAPPO {vs_def[0]:+.2f} % ± {vs_def[1]:.2f}"
+    if args.against:
+        other = np.asarray(evaluate_runs(args.scenario, args.budget, args.against)["cost"])
+        vs_other = paired_percent(mean, other)
+        line += f", vs the mean of {len(args.against)} --against run(s) ({other.mean():.3f}) {vs_other[0]:+.2f} % ± {vs_other[1]:.2f}"
     print(line)
     return 0
 

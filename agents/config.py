@@ -236,7 +236,7 @@ def load_run_config(preset: str | Path = "paper", overrides: Mapping[str, Any] |
 LEGACY_DEFAULTS = {
     "actions": {"budget": "penalty", "alpha": "box", "share_weight": "equal", "move_frame": "world"},
     "reward": {"credit": "shared", "move_credit": "basis", "alpha_credit": "slot"},
-    "observation": {"motion": False},
+    "observation": {"motion": False, "mu_count": False},
     "train": {"head": "mlp", "kernels": "reference"},
     **LEGACY_PARAMS,
 }

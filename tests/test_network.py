@@ -372,7 +372,7 @@ def test_extends_loop_is_refused(tmp_path):
 
 # --------------------------------------------------------------------------- the envs under churn
 
-@pytest.mark.parametrize("extra", [[], ["observation.mu_count=true"]])
+@pytest.mark.parametrize("extra", [[], ["observation.mu_count=false"]])
 def test_gymnasium_and_sb3_checkers_pass_under_churn(extra):
     from gymnasium.utils.env_checker import check_env as gym_check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check_env

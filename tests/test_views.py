@@ -71,16 +71,17 @@ def test_observation_features_hand_checked():
     for v in range(3):
         members = core.mu_xy_m[0, core.slot_mu[0, v][core.mu_mask[0, v]]]
         np.testing.assert_allclose(obs["uav"][0, v, 7:9], (members.mean(0) - core.uav_xy_m[0, v]) / area, atol=1e-7)
-        np.testing.assert_array_equal(obs["uav"][0, v, 9:], 0.0)
+        np.testing.assert_array_equal(obs["uav"][0, v, 9:11], 0.0)
     moves = np.zeros((1, 3, 2))
     moves[0, 0] = [10.0, 0.0]  # UAV 0 flies 10 m along x: 10 m/s, half of V_max
     core.step(PhysicalActions(*(np.zeros(core.shape),) * 4, move_m=moves))
-    np.testing.assert_allclose(views.observe(core)["uav"][0, 0, 9:], [0.5, 0.0], atol=1e-7)
-    assert views.uav_feature_size(small_params("observation.motion=false")) == 7
+    np.testing.assert_allclose(views.observe(core)["uav"][0, 0, 9:11], [0.5, 0.0], atol=1e-7)
+    assert views.uav_feature_size(small_params("observation.motion=false", "observation.mu_count=false")) == 7
     counted = SimCore(small_params("observation.mu_count=true"), 1)
     counted.reset(seed=1)
     feats = views.observe(counted)["uav"]
-    assert views.uav_feature_size(counted.params) == feats.shape[-1] == views.uav_feature_size(p) + 1
+    uncounted = small_params("observation.mu_count=false")
+    assert views.uav_feature_size(counted.params) == feats.shape[-1] == views.uav_feature_size(uncounted) + 1
     np.testing.assert_allclose(feats[0, :, -1], counted.mu_mask[0].sum(-1) / counted.shape[2], atol=1e-7)
     v = 1
     j = int(np.flatnonzero(core.mu_mask[0, v])[0])

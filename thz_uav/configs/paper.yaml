@@ -87,7 +87,7 @@ actions:
 
 observation:
   motion: true                # + MUs' centroid relative to the UAV and its last velocity   ours
-  mu_count: false             # + the number of its MUs / M (the set encoder's mean cannot count them)   ours
+  mu_count: true              # + the number of its MUs / M (the set encoder's mean cannot count them)   ours
 
 network:                      # the dynamic network, off here (preset dynamic turns it on)   ours, SPEC
   arrival_rate_per_slot: 0.0  # λ, Poisson MU arrivals per slot network-wide; 0: none

@@ -121,3 +121,27 @@ def test_runs_trained_under_an_earlier_default_are_marked_stale(tmp_path):
         (folder / "config.yaml").write_text(yaml.safe_dump({**cfg, "reward": {**cfg["reward"], "alpha_credit": alpha_credit}}))
     assert suite.stale_runs("u20", "smoke", [str(current)]) == []
     assert suite.stale_runs("u20", "smoke", [str(old), str(tmp_path / "missing__s1")]) == ["u20__s0"]
+
+
+def test_a_run_retrained_in_its_folder_is_evaluated_again(tmp_path, monkeypatch):
+    """The cache keys a scenario's RMAPPO row on its runs' folders and their content: the same folder retrained
+    (a changed default retrains every job in place) is evaluated again; unchanged, it is not."""
+    from types import SimpleNamespace
+
+    run = tmp_path / "runs" / "u20__s0"
+    (run / "eval").mkdir(parents=True)
+    (run / "config.yaml").write_text("seed: 0\n")
+    (run / "eval" / "summary.json").write_text('{"old": 1}')
+    calls = []
+    monkeypatch.setattr(suite, "evaluate_yardsticks", lambda name, budget: {"scenario": name, "methods": {}})
+    monkeypatch.setattr(suite, "evaluate_bound", lambda name, budget: [1.0])
+    monkeypatch.setattr(suite, "evaluate_runs", lambda name, budget, runs: calls.append(list(runs)) or {"cost": [1.0]})
+    monkeypatch.setattr(suite, "scenario_summary", lambda result: {"best_yardstick": "optimization"})
+    job = SimpleNamespace(name="u20__s0", run_dir=run, finished=True)
+    out = tmp_path / "out"
+    for _ in range(2):
+        suite.summaries_for(out, "smoke", [job], ["u20"])
+    assert len(calls) == 1
+    (run / "eval" / "summary.json").write_text('{"new": 2}')
+    suite.summaries_for(out, "smoke", [job], ["u20"])
+    assert len(calls) == 2

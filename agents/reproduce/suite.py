@@ -323,6 +323,17 @@ def plot_suite(summaries: list[dict], path: Path) -> Path:
     return path
 
 
+def run_digest(run: Path) -> str:
+    """SHA-256 of a finished run's ``config.yaml`` and ``eval/summary.json``: it changes when the run is retrained in
+    the same folder (e.g. after a default changed), so its cached evaluation is redone."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for part in (run / "config.yaml", run / "eval" / "summary.json"):
+        h.update(part.read_bytes() if part.exists() else b"")
+    return h.hexdigest()
+
+
 def summaries_for(out: Path, budget: str, jobs: list[Job], scenarios: list[str]) -> list[dict]:
     """Evaluate every scenario, caching each part in ``out/scenarios/<name>.json``: the yardsticks once, the bound
     once it is built, the runs whenever the set of finished runs changed."""
@@ -341,8 +352,10 @@ def summaries_for(out: Path, budget: str, jobs: list[Job], scenarios: list[str])
         result["optimization_planner"] = PLANNER
         if result.get("bound") is None:
             result["bound"] = evaluate_bound(name, budget)
-        if result.get("runs") != runs:
+        digests = {run: run_digest(Path(run)) for run in runs}
+        if result.get("runs") != runs or result.get("run_digests") != digests:  # other runs, or retrained in place
             result["rmappo"], result["runs"] = evaluate_runs(name, budget, [Path(r) for r in runs]), runs
+            result["run_digests"] = digests
         path.write_text(json.dumps(result))
         summary = scenario_summary(result)
         summaries.append(summary)

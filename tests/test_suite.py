@@ -107,8 +107,9 @@ def test_a_run_of_some_scenarios_keeps_the_others_rows(tmp_path):
 
 
 def test_runs_trained_under_an_earlier_default_are_marked_stale(tmp_path):
-    """A row's run whose config.yaml is what its job gives today is current; one trained under another default (here
-    the per-UAV α credit) is stale; a folder that is not there is not judged."""
+    """A row's run whose config.yaml is what its job gives today, finished and the one evaluated, is current; one
+    trained under another default (here the per-UAV α credit), replaced or unfinished is stale; a folder that is not
+    there is not judged."""
     import yaml
 
     from agents.train_args import config_from_args, parse_args
@@ -117,10 +118,16 @@ def test_runs_trained_under_an_earlier_default_are_marked_stale(tmp_path):
     cfg = config_from_args(parse_args(job.args)).to_dict()
     current, old = tmp_path / "u20__s0", tmp_path / "old" / "u20__s0"
     for folder, alpha_credit in ((current, "auto"), (old, "slot")):
-        folder.mkdir(parents=True)
+        (folder / "eval").mkdir(parents=True)
         (folder / "config.yaml").write_text(yaml.safe_dump({**cfg, "reward": {**cfg["reward"], "alpha_credit": alpha_credit}}))
-    assert suite.stale_runs("u20", "smoke", [str(current)]) == []
+        (folder / "eval" / "summary.json").write_text("{}")
+    digests = {str(current): suite.run_digest(current)}
+    assert suite.stale_runs("u20", "smoke", [str(current)], digests) == []
     assert suite.stale_runs("u20", "smoke", [str(old), str(tmp_path / "missing__s1")]) == ["u20__s0"]
+    (current / "eval" / "summary.json").write_text('{"retrained": true}')  # not the run the row's numbers are of
+    assert suite.stale_runs("u20", "smoke", [str(current)], digests) == ["u20__s0"]
+    (current / "eval" / "summary.json").unlink()  # retraining in place, not finished
+    assert suite.stale_runs("u20", "smoke", [str(current)]) == ["u20__s0"]
 
 
 def test_a_run_retrained_in_its_folder_is_evaluated_again(tmp_path, monkeypatch):

@@ -192,16 +192,19 @@ def paired_percent(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     return 100.0 * float(mean), 100.0 * float(half)
 
 
-def stale_runs(scenario: str, budget: str, runs: list[str]) -> list[str]:
-    """The names of the ``runs`` (folders of the scenario's suite jobs) whose ``config.yaml`` is not what the job
-    gives today: trained under an earlier default. A folder that is not there (a fresh clone) is not judged."""
+def stale_runs(scenario: str, budget: str, runs: list[str], digests: dict | None = None) -> list[str]:
+    """The names of the ``runs`` (folders of the scenario's suite jobs) that the row's numbers no longer stand for:
+    the folder's ``config.yaml`` is not what the job gives today (trained under an earlier default), its run is not
+    finished (retraining in place), or it is not the run that was evaluated (its :func:`run_digest` is not the cached
+    one in ``digests``). A folder that is not there (a fresh clone) is not judged."""
     stale = []
     for run in map(Path, runs):
         if not (run / "config.yaml").exists() or "__s" not in run.name:
             continue
         seed = int(run.name.rsplit("__s", 1)[1])
         job = next(j for j in make_suite_jobs(budget, seed + 1, run.parent, run.parent, [scenario]) if j.run_dir == run)
-        if not job.same_config:
+        replaced = digests is not None and str(run) in digests and digests[str(run)] != run_digest(run)
+        if not job.same_config or not (run / "eval" / "summary.json").exists() or replaced:
             stale.append(run.name)
     return stale
 
@@ -225,7 +228,8 @@ def scenario_summary(result: dict) -> dict:
         out["rmappo_vs_best"] = paired_percent(m["rmappo"]["cost"], m[best]["cost"])
         out["rmappo_vs_optimization"] = paired_percent(m["rmappo"]["cost"], m["optimization"]["cost"])
         out["rmappo_seed_costs"] = m["rmappo"]["seeds_cost"]
-        out["rmappo_stale_runs"] = stale_runs(result["scenario"], result.get("budget", "paper"), out["runs"])
+        out["rmappo_stale_runs"] = stale_runs(result["scenario"], result.get("budget", "paper"), out["runs"],
+                                              result.get("run_digests"))
     return out
 
 
@@ -282,8 +286,9 @@ def _report_lines(summaries, budget, command, minutes, jobs, figure) -> list[str
             lines.append(f"| {s['scenario']} | {s['best_yardstick']} | not trained | — | — | {gap_text} |")
     stale = [f"{s['scenario']} ({', '.join(s['rmappo_stale_runs'])})" for s in summaries if s.get("rmappo_stale_runs")]
     if stale:
-        lines += ["", "† RMAPPO trained under an earlier default: these runs' `config.yaml` is not what the suite's jobs "
-                  "give today, so `reproduce.py --suite` retrains them: " + "; ".join(stale) + "."]
+        lines += ["", "† RMAPPO's numbers stand for runs trained under an earlier default (their folder's `config.yaml` is "
+                  "not what the suite's jobs give today) or since replaced; `reproduce.py --suite` retrains and "
+                  "re-evaluates them: " + "; ".join(stale) + "."]
     lines += ["", "Constant-speed yardsticks (`*_const`): the orbit rule at one speed for approach and circle, the speed "
               "chosen on separate tuning episodes:", ""]
     for s in summaries:

@@ -21,7 +21,6 @@ from __future__ import annotations
 import numpy as np
 import torch
 from stable_baselines3 import PPO
-from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
 from agents import sb3_bridge as sb3
@@ -97,16 +96,6 @@ def train_with_mu_credit(model: PPO, orders: np.ndarray, chunk: int = 4096) -> N
             torch.nn.utils.clip_grad_norm_(model.policy.parameters(), model.max_grad_norm)
             optimizer.step()
     means = (sums / count).tolist()
-    record = model.logger.record
-    n_updates = sb3.count_updates(model, model.n_epochs)
-    record("train/learning_rate", lr)
-    record("train/entropy_loss", means[2])
-    record("train/policy_gradient_loss", means[0])
-    record("train/value_loss", means[1])
-    record("train/approx_kl", (kl_sum / kl_count).item())
-    record("train/clip_fraction", means[3])
-    record("train/loss", last_loss.item())
-    record("train/explained_variance", explained_variance(buf.values.flatten(), buf.returns.flatten()))
-    record("train/mu_credit_abs", gain[present].abs().mean().item())
-    record("train/n_updates", n_updates, exclude="tensorboard")
-    record("train/clip_range", clip)
+    losses = {"policy_gradient_loss": means[0], "value_loss": means[1], "entropy_loss": means[2]}
+    sb3.record_update(model, losses, (kl_sum / kl_count).item(), means[3], last_loss.item(), clip)
+    model.logger.record("train/mu_credit_abs", gain[present].abs().mean().item())

@@ -236,6 +236,27 @@ def count_updates(model: PPO, epochs: int) -> int:
     return model._n_updates
 
 
+def record_update(model: PPO, losses: dict[str, float], approx_kl: float, clip_fraction: float, loss: float,
+                  clip_range: float, std: float | None = None) -> None:
+    """The ``train/*`` scalars ``PPO.train`` records, from an update loop of the project's own (``losses``: the mean
+    ``policy_gradient_loss``, ``value_loss`` and ``entropy_loss`` over the minibatches); counts the epochs."""
+    from stable_baselines3.common.utils import explained_variance
+
+    n_updates = count_updates(model, model.n_epochs)
+    buf, record = model.rollout_buffer, model.logger.record
+    record("train/learning_rate", model.lr_schedule(progress_remaining(model)))
+    for key in ("entropy_loss", "policy_gradient_loss", "value_loss"):
+        record(f"train/{key}", losses[key])
+    record("train/approx_kl", approx_kl)
+    record("train/clip_fraction", clip_fraction)
+    record("train/loss", loss)
+    record("train/explained_variance", explained_variance(buf.values.flatten(), buf.returns.flatten()))
+    if std is not None:
+        record("train/std", std)
+    record("train/n_updates", n_updates, exclude="tensorboard")
+    record("train/clip_range", clip_range)
+
+
 def finish_update(model: PPO) -> None:
     model.rollout_buffer.reset()
     model.policy.set_training_mode(False)

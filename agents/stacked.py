@@ -28,7 +28,6 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.distributions import BernoulliDistribution, DiagGaussianDistribution
-from stable_baselines3.common.utils import explained_variance
 from torch import nn
 from torch.nn import functional as F
 
@@ -358,21 +357,9 @@ class StackedGroup:
         means, kl, last_loss = means.tolist(), kl.tolist(), last_loss.tolist()
         stds = iter(torch.exp(ls).mean().item() for ls in self.log_stds) if self.log_stds else iter(())
         for i, model in enumerate(self.models):
-            n_updates = sb3.count_updates(model, model.n_epochs)
-            buf = model.rollout_buffer
-            record = model.logger.record
-            record("train/learning_rate", model.lr_schedule(sb3.progress_remaining(model)))
-            record("train/entropy_loss", means[2][i])
-            record("train/policy_gradient_loss", means[0][i])
-            record("train/value_loss", means[1][i])
-            record("train/approx_kl", kl[i])
-            record("train/clip_fraction", means[3][i])
-            record("train/loss", last_loss[i])
-            record("train/explained_variance", explained_variance(buf.values.flatten(), buf.returns.flatten()))
-            if self.gaussian[i]:
-                record("train/std", next(stds))
-            record("train/n_updates", n_updates, exclude="tensorboard")
-            record("train/clip_range", clip)
+            losses = {"policy_gradient_loss": means[0][i], "value_loss": means[1][i], "entropy_loss": means[2][i]}
+            sb3.record_update(model, losses, kl[i], means[3][i], last_loss[i], clip,
+                              next(stds) if self.gaussian[i] else None)
 
 
 class _Sampler:

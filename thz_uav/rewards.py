@@ -38,6 +38,11 @@ def _budget_fields() -> tuple[tuple[str, str], ...]:
     return tuple((name, registry.get(name).field) for name in registry.budgeted())
 
 
+def _encodings(params: Params, encoding_of: Mapping[str, str] | None) -> dict[str, str]:
+    """Every resource's block encoding: the learned agents' maps, overridden by ``encoding_of``."""
+    return {r: views.encoding(r, params) for r in views.RESOURCES} | dict(encoding_of or {})
+
+
 def counterfactual_allocations(blocks: Mapping[str, np.ndarray], encoding_of: Mapping[str, str], params: Params,
                                mask: np.ndarray, idle: Sequence[str], actual: SlotResult | None = None) -> dict[str, np.ndarray]:
     """Physical per-MU allocations ``{field: [K, V, M]}`` (α and every budgeted resource's field) of the slot's action
@@ -166,8 +171,7 @@ class RewardModel:
         Under the binary map the exact advantage of MU u's choice given the rest of the slot is then
         (1 − π(α_u)) times this (α acts on its own slot only), which :mod:`agents.mu_credit` trains on."""
         p = self.params
-        enc = {r: views.encoding(r, p) for r in views.RESOURCES}
-        enc.update(encoding_of)
+        enc = _encodings(p, encoding_of)
         if enc["alpha"] != "binary":
             raise ValueError("reward.alpha_credit=per_mu needs the binary α map: set actions.alpha=binary "
                              "(or auto under compute.delay_model=sequential), or reward.alpha_credit=slot")
@@ -201,8 +205,7 @@ class RewardModel:
         ``encoding_of`` their encodings (both needed by the counterfactual credit)."""
         base = None
         rewards, penalties = {}, {}
-        enc = {r: views.encoding(r, self.params) for r in views.RESOURCES}
-        enc.update(encoding_of or {})
+        enc = _encodings(self.params, encoding_of)
         for name, resources in self.agents.items():
             if self.uses_counterfactual(name):
                 if blocks is None:

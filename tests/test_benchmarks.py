@@ -8,6 +8,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
+from alpha_credit import time_preset  # noqa: E402
 from p11_bench import bench_p11  # noqa: E402
 from sim import bench_churn, bench_throughput  # noqa: E402
 
@@ -61,3 +62,8 @@ def test_reference_bench_times_the_allocations_and_the_planning(capsys):
     out = capsys.readouterr().out
     for name in ("orbit (allocations only)", "optimization, mean tasks", "optimization, 4 task draws"):
         assert name in out
+
+
+def test_alpha_credit_bench_times_its_three_parts():
+    t = time_preset("paper", scenarios=2, ticks=3)
+    assert list(t) == ["step", "rewards", "flip gain"] and all(v > 0 for v in t.values())

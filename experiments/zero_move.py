@@ -1,0 +1,65 @@
+"""What the learned move is worth: each run on a suite scenario's evaluation episodes, as trained and with its move
+agent's action replaced by zero (under the ``flight`` frame: the economical flight exactly, with the run's own
+learned allocation), paired per episode.
+
+    python experiments/zero_move.py paper runs/exp/MUCP_s0 runs/exp/MUCP_s1 runs/exp/MUCP_s2
+
+Prints each variant's mean cost and its flight energy, delay and energy per slot, and the paired difference of
+the zero move against the learned one (per run and for the mean over runs). Writes nothing.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from agents.evaluation import load_run, run_episodes  # noqa: E402
+from agents.reproduce.suite import BUDGETS, SUITE, _episode_means, paired_percent  # noqa: E402
+
+
+def zero_move(agents):
+    """The same agents, the move agent's action set to zero (the frame's own step)."""
+    out = []
+    for resources, predict, *learned in agents:
+        if resources == ("move",):
+            def predict(obs, _p=predict):  # the move's shape from the trained policy itself
+                return np.zeros_like(_p(obs))
+        out.append((resources, predict, *learned))
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("scenario")
+    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--budget", default="paper")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    episodes = BUDGETS[args.budget]["eval_episodes"]
+    learned, zeroed = [], []
+    for run in args.runs:
+        cfg, agents = load_run(run)
+        assert cfg.params.actions.move_frame in ("flight", "orbit"), "the zero move is the frame's step only there"
+        rows = {}
+        for name, a in (("learned", agents), ("zero move", zero_move(agents))):
+            rows[name] = _episode_means(run_episodes(cfg.params, a, episodes, SUITE["eval_seed"]))
+            r = rows[name]
+            print(f"  {run} {name:9s}: cost {np.mean(r['cost']):.4f}, e_fly {np.mean(r['e_fly_j']):.3f} J, "
+                  f"delay {np.mean(r['delay_s']):.4f} s, energy {np.mean(r['energy_j']):.3f} J", flush=True)
+        d = paired_percent(rows["zero move"]["cost"], rows["learned"]["cost"])
+        print(f"  {run}: zero move vs learned {d[0]:+.3f} % ± {d[1]:.3f}", flush=True)
+        learned.append(rows["learned"]["cost"])
+        zeroed.append(rows["zero move"]["cost"])
+    d = paired_percent(np.mean(zeroed, axis=0), np.mean(learned, axis=0))
+    print(f"{args.scenario}, mean of {len(args.runs)} run(s): zero move vs learned {d[0]:+.3f} % ± {d[1]:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -123,6 +123,26 @@ def test_a_changed_default_reruns_only_the_jobs_it_acts_on(smoke, tmp_path):
         assert moved.finished is not acts, name
 
 
+@SMOKE
+def test_a_run_with_auto_resolved_by_hand_is_the_same_job(smoke, tmp_path):
+    """``reward.alpha_credit: per_mu`` written out is what ``auto`` means under the binary α map, so a run trained
+    with it is the job that gives ``auto`` today; ``slot`` is another run."""
+    import shutil
+
+    import yaml
+
+    _, _, runs = smoke
+    job = {j.name: j for j in reproduce.make_jobs("smoke", 1, runs, runs / "logs")}["rmappo__s0"]
+    for credit, same in (("per_mu", True), ("slot", False)):
+        copy = tmp_path / credit
+        shutil.copytree(job.run_dir, copy)
+        config = yaml.safe_load((copy / "config.yaml").read_text())
+        assert config["reward"]["alpha_credit"] == "auto" and config["actions"]["alpha"] in ("auto", "binary")
+        config["reward"]["alpha_credit"] = credit
+        (copy / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+        assert reproduce.Job("rmappo__s0", job.args, copy, tmp_path / f"{credit}.log").finished is same, credit
+
+
 def test_methods_select_part_of_the_grid(tmp_path):
     jobs = reproduce.make_jobs("smoke", 2, tmp_path, tmp_path / "logs", ["rmappo", "rmappo_dynamic"])
     assert [j.name for j in jobs] == ["rmappo__s0", "rmappo__s1", "rmappo_dynamic__s0", "rmappo_dynamic__s1"]

@@ -23,15 +23,14 @@ from agents.evaluation import load_run, run_episodes  # noqa: E402
 from agents.reproduce.suite import BUDGETS, SUITE, _episode_means, paired_percent  # noqa: E402
 
 
+def _zero(predict):
+    """``predict``'s actions replaced by zeros of the same shape."""
+    return lambda obs: np.zeros_like(predict(obs))
+
+
 def zero_move(agents):
     """The same agents, the move agent's action set to zero (the frame's own step)."""
-    out = []
-    for resources, predict, *learned in agents:
-        if resources == ("move",):
-            def predict(obs, _p=predict):  # the move's shape from the trained policy itself
-                return np.zeros_like(_p(obs))
-        out.append((resources, predict, *learned))
-    return out
+    return [(res, _zero(predict) if res == ("move",) else predict, *rest) for res, predict, *rest in agents]
 
 
 def main(argv=None) -> int:
@@ -45,7 +44,9 @@ def main(argv=None) -> int:
     learned, zeroed = [], []
     for run in args.runs:
         cfg, agents = load_run(run)
-        assert cfg.params.actions.move_frame in ("flight", "orbit"), "the zero move is the frame's step only there"
+        if cfg.params.actions.move_frame not in ("flight", "orbit"):
+            parser.error(f"{run}: actions.move_frame={cfg.params.actions.move_frame} has no frame step; the zero move "
+                         "is the frame's own flight only under the flight and orbit frames")
         rows = {}
         for name, a in (("learned", agents), ("zero move", zero_move(agents))):
             rows[name] = _episode_means(run_episodes(cfg.params, a, episodes, SUITE["eval_seed"]))

@@ -44,9 +44,9 @@ def main(argv=None) -> int:
     learned, zeroed = [], []
     for run in args.runs:
         cfg, agents = load_run(run)
-        if cfg.params.actions.move_frame not in ("flight", "orbit"):
+        if cfg.params.actions.move_frame not in ("flight", "cruise", "orbit"):
             parser.error(f"{run}: actions.move_frame={cfg.params.actions.move_frame} has no frame step; the zero move "
-                         "is the frame's own flight only under the flight and orbit frames")
+                         "is the frame's own flight only under the flight, cruise and orbit frames")
         rows = {}
         for name, a in (("learned", agents), ("zero move", zero_move(agents))):
             rows[name] = _episode_means(run_episodes(cfg.params, a, episodes, SUITE["eval_seed"]))

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from thz_uav import views
+from thz_uav import mobility, views
 from thz_uav.params import load_params
 
 from conftest import SMALL_MAPS as SMALL  # noqa: E402
@@ -205,3 +205,29 @@ def test_orbit_move_map_zero_action_is_the_economical_orbit():
     np.testing.assert_allclose(move, [[[10.0, 0.0]]])
     with pytest.raises(ValueError, match="centroid"):
         views.block_to_physical("move", np.zeros((1, 1, 2)), "move_orbit", p, mask, frame=np.array([[[1.0, 0.0]]]))
+
+
+def test_cruise_move_map_zero_action_is_the_cruise_step_and_a_residual_adds_to_it():
+    """Under ``move_frame=cruise`` the zero action flies :func:`thz_uav.trajectory.cruise_step_m` around the current
+    centroid, a residual (scaled by ``move_residual_scale``) adds to it in the centroid frame, within V_max τ."""
+    from thz_uav import trajectory
+    from thz_uav.core import SimCore
+
+    p = load_params("dynamic", ["actions.move_frame=cruise"])
+    assert views.encoding("move", p) == "move_cruise"
+    core = SimCore(p, 2)
+    core.reset(seed=5)
+    V = p.scenario.num_uavs
+    zero = {r: np.zeros((2, V, views.resource_size(r, p))) for r in views.RESOURCES}
+    rng = np.random.default_rng(1)
+    for _ in range(8):
+        rel = views.centroid_offset_m(core)
+        has_mus = core.mu_mask.any(axis=-1)[..., None]
+        want = np.where(has_mus, trajectory.cruise_step_m(rel, p), 0.0)
+        np.testing.assert_allclose(views.physical_actions(core, zero).move_m, want, atol=1e-9)
+        a = rng.uniform(-1, 1, size=(2, V, 2))
+        frame = views.centroid_frame(core, rel)
+        residual = views.block_to_physical("move", a, "move_centroid", p, frame=frame) * p.actions.move_residual_scale
+        moved = views.physical_actions(core, dict(zero, move=a)).move_m
+        np.testing.assert_allclose(moved, mobility.limit_move_m(want + residual, 20.0), atol=1e-9)
+        core.step(views.physical_actions(core, zero))

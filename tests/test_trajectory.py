@@ -13,8 +13,8 @@ from thz_uav.core import PhysicalActions, SimCore
 from thz_uav.mobility import orbit_geometry
 from thz_uav.params import load_params
 from thz_uav.reference import OptimizationReference
-from thz_uav.trajectory import (FixedFlight, MuCostMap, economical_flight, family_step_m, flight_cost, fly_m,
-                                min_radius_m, plan_flights, rollout)
+from thz_uav.trajectory import (FixedFlight, MuCostMap, cruise_step_m, economical_flight, economical_step_m,
+                                family_step_m, flight_cost, fly_m, min_radius_m, plan_flights, rollout)
 
 
 @functools.lru_cache(maxsize=None)
@@ -181,6 +181,45 @@ def test_flight_frame_zero_action_flies_the_economical_flight(overrides, speed):
     power = energy.flight_energy_j(v_star, p.uav, p.scenario.slot_s)
     # every slot at v* except joining the circle (one or two slots per UAV)
     assert np.median(out["e_fly_j"]) == pytest.approx(3 * power, rel=1e-6)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-300.0, 300.0), st.floats(-300.0, 300.0), st.sampled_from([(), ("uav.accel_max_mps2=5",)]))
+def test_cruise_step_is_the_economical_direction_at_exactly_v_star(dx, dy, overrides):
+    p = params(*overrides)
+    v, _ = economical_flight(p)
+    rel = np.array([[dx, dy]])
+    eco, cruise = economical_step_m(rel, p), cruise_step_m(rel, p)
+    assert np.linalg.norm(cruise) == pytest.approx(v * p.scenario.slot_s, rel=1e-12)
+    if np.linalg.norm(eco) > 1e-9:
+        np.testing.assert_allclose(cruise / np.linalg.norm(cruise), eco / np.linalg.norm(eco), atol=1e-12)
+
+
+@pytest.mark.parametrize("overrides", [(), ("uav.accel_max_mps2=5",)])
+def test_cruise_step_is_the_economical_step_on_a_still_circle(overrides):
+    """On the economical circle (the centre still) every chord is v* τ long: the two frames fly the same."""
+    p = params(*overrides)
+    _, r = economical_flight(p)
+    bearing = np.linspace(0.0, 2.0 * np.pi, 13)
+    rel = -r * np.stack([np.cos(bearing), np.sin(bearing)], axis=-1)  # the UAV on the circle around the centre
+    np.testing.assert_allclose(cruise_step_m(rel, p), economical_step_m(rel, p), atol=1e-9)
+
+
+def test_cruise_frame_zero_action_keeps_v_star_where_the_centroid_jumps():
+    """Under churn and MU mobility the flight frame's zero action sprints or slows after the centroid moves; the
+    cruise frame's flies v* in (nearly) every slot, and costs less flight energy."""
+    fly = {}
+    for frame in ("flight", "cruise"):
+        p = load_params("dynamic", ["scenario.num_slots=40", f"actions.move_frame={frame}"])
+        zero = [(("move",), lambda obs: np.zeros((obs["uav"].shape[0], 2), np.float32), True)]
+        rest = baseline_agents("fairness_all", p)[0][1]
+        others = [(("w_ul", "w_dl", "power", "alpha"), lambda obs: rest(obs)[:, : -2], False)]
+        fly[frame] = run_episodes(p, zero + others, 2, 99)["e_fly_j"]
+    v_star, _ = economical_flight(p)
+    least = 3 * energy.flight_energy_j(v_star, p.uav, p.scenario.slot_s)
+    assert np.all(fly["cruise"] >= least * (1 - 1e-9))  # v* is the least power: no slot flies below it
+    assert np.mean(np.isclose(fly["cruise"], least, rtol=1e-6)) >= 0.95
+    assert np.mean(fly["cruise"]) < np.mean(fly["flight"])
 
 
 def test_the_plan_is_made_for_task_draws_that_depend_on_the_slot_only():

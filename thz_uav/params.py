@@ -249,7 +249,9 @@ class ActionParams:
     optimisation reference fly, and the move agent starts where the flight power is lowest instead of at hover;
     or ``flight`` (ours, the default): the same residual on the economical flight (:func:`thz_uav.trajectory.economical_step_m`: the
     flight model's least-power speed all the way, no V_max approach, then the tightest circle the chord and the
-    acceleration limit allow), the flight the trajectory-optimising reference converges to."""
+    acceleration limit allow), the flight the trajectory-optimising reference converges to; or ``cruise`` (ours): the
+    same at exactly v* every slot (:func:`thz_uav.trajectory.cruise_step_m`), so that a centroid that jumps or
+    drifts (churn, handover, MU mobility) makes the zero action neither sprint nor slow down."""
     move_residual_scale: float = 0.25
     """Under the ``orbit`` and ``flight`` frames, the residual's largest displacement as a fraction of V_max τ
     (1: a residual can reach any move; smaller: the frame's step carries the path and the residual trims it; the

@@ -106,6 +106,18 @@ def economical_step_m(rel_centre_m, params: Params) -> np.ndarray:
     return family_step_m(rel_centre_m, v, v, r, 1.0, params)
 
 
+def cruise_step_m(rel_centre_m, params: Params) -> np.ndarray:
+    """The cruise flight's requested displacement ``[..., 2]`` in m: :func:`economical_step_m`'s direction, at exactly
+    v* τ long. Where the centre is still, the two are the same once the UAV circles (every chord of the economical
+    circle is v* τ long). Where it jumps or drifts (MUs that arrive, leave, hand over or move), the economical step
+    onto the circle around the *new* centre can be longer than v* τ (a sprint) or shorter (a slow slot), and both fly
+    off the least power; the cruise step keeps v* and lets the circle catch up over the next slots."""
+    v, _ = economical_flight(params)
+    step = economical_step_m(rel_centre_m, params)
+    length = norm_xy(step)[..., None]
+    return np.where(length > 0, step * (v * params.scenario.slot_s) / np.where(length > 0, length, 1.0), step)
+
+
 def economical_flight(params: Params) -> tuple[float, float]:
     """(v* in m/s, the smallest radius for v* in m) of :func:`economical_step_m`."""
     return _economical_flight(params.uav, float(params.scenario.slot_s))

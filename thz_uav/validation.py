@@ -129,7 +129,7 @@ def _check_choices(params: Params) -> None:
         "actions.share_weight": (params.actions.share_weight, ("equal", "offload")),
         "actions.alpha": (params.actions.alpha, ("auto", "binary", "box")),
         "actions.allocation": (params.actions.allocation, ("agents", "optimal")),
-        "actions.move_frame": (params.actions.move_frame, ("world", "centroid", "orbit", "flight")),
+        "actions.move_frame": (params.actions.move_frame, ("world", "centroid", "orbit", "flight", "cruise")),
         "network.unserved_cost": (params.network.unserved_cost, ("local", "none")),
     }
     for key, (value, allowed) in choices.items():

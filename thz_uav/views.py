@@ -58,8 +58,10 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-ENCODINGS = ("linear", "softmax", "binary", "move", "move_centroid", "move_orbit", "move_flight")
-MOVE_ENCODINGS = ("move", "move_centroid", "move_orbit", "move_flight")
+ENCODINGS = ("linear", "softmax", "binary", "move", "move_centroid", "move_orbit", "move_flight", "move_cruise")
+MOVE_ENCODINGS = ("move", "move_centroid", "move_orbit", "move_flight", "move_cruise")
+FRAME_ENCODINGS = ("move_orbit", "move_flight", "move_cruise")
+"""The move encodings whose zero action flies a frame's own step (the residual is added to it)."""
 """How a block of Box(−1, 1) (or MultiBinary) actions is read:
 
 - ``linear``: x = (a + 1)/2 ∈ [0, 1] of the budget per MU (shares, powers) or α = x: the paper's map,
@@ -145,7 +147,8 @@ def encoding(resource: str, params: Params, learned: bool = True) -> str:
     if r.learned_map == "move":
         if not learned or params.actions.move_frame == "world":
             return "move"
-        return {"centroid": "move_centroid", "orbit": "move_orbit", "flight": "move_flight"}[params.actions.move_frame]
+        return {"centroid": "move_centroid", "orbit": "move_orbit", "flight": "move_flight",
+                "cruise": "move_cruise"}[params.actions.move_frame]
     if not learned or r.learned_map == "linear":
         return "linear"
     if r.learned_map == "budget":
@@ -286,9 +289,9 @@ def block_to_physical(resource: str, block: np.ndarray, enc: str, params: Params
         a = np.clip(np.nan_to_num(a), -1.0, 1.0) * step_m
         if enc == "move":
             return a
-        if frame is None or (enc in ("move_orbit", "move_flight") and (centroid_m is None or mask is None)):
+        if frame is None or (enc in FRAME_ENCODINGS and (centroid_m is None or mask is None)):
             raise ValueError(f"the '{enc}' map of 'move' needs the MUs' centroid (and, for the orbit, the MU mask)")
-        if enc in ("move_orbit", "move_flight") and params.actions.move_residual_scale != 1.0:
+        if enc in FRAME_ENCODINGS and params.actions.move_residual_scale != 1.0:
             a = a * params.actions.move_residual_scale  # the residual's range around the frame's own step
         ux, uy = frame[..., 0], frame[..., 1]  # radial axis (ux, uy), tangential (−uy, ux)
         move = np.stack([a[..., 0] * ux - a[..., 1] * uy, a[..., 0] * uy + a[..., 1] * ux], axis=-1)
@@ -297,6 +300,8 @@ def block_to_physical(resource: str, block: np.ndarray, enc: str, params: Params
         s, u = params.scenario, params.uav
         if enc == "move_flight":
             orbit = trajectory.economical_step_m(centroid_m, params)
+        elif enc == "move_cruise":
+            orbit = trajectory.cruise_step_m(centroid_m, params)
         else:
             orbit = mobility.orbit_step_m(centroid_m, *mobility.orbit_geometry(params), step_m, s.slot_s, u.accel_max_mps2)
         orbit = np.where(np.asarray(mask).any(axis=-1)[..., None], orbit, 0.0)  # no MUs: no orbit

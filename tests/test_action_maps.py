@@ -35,7 +35,7 @@ def test_registry_covers_every_resource_and_refuses_unknown_ones():
 def test_encodings_by_config_and_for_fixed_policies():
     p = params()
     assert views.encodings(views.RESOURCES, p) == {"w_ul": "softmax", "w_dl": "softmax", "power": "softmax",
-                                                  "alpha": "binary", "move": "move_flight"}
+                                                  "alpha": "binary", "move": "move_cruise"}
     assert views.encodings(("move",), params("actions.move_frame=centroid")) == {"move": "move_centroid"}
     assert set(views.encodings(views.RESOURCES, p, learned=False).values()) == {"linear", "move"}
     paper = params("actions.budget=penalty", "actions.alpha=box")

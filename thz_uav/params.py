@@ -240,20 +240,20 @@ class ActionParams:
     """``equal``: the softmax is taken over the present MUs; ``offload``: each MU's weight is also
     multiplied by its α of the slot, so the zero action splits the budget equally among the offloaders
     (all MUs alike when none offloads)."""
-    move_frame: str = "flight"
+    move_frame: str = "cruise"
     """The learned move's axes: ``world`` (Δx, Δy) = a · V_max τ (the paper's), or ``centroid`` (ours): a = (radial,
     tangential) components along and across the direction from the UAV to its MUs' centroid, so flying to the
     MUs and circling them are constant actions (a UAV at the centroid uses the x axis); or ``orbit`` (ours): the
     centroid frame's displacement added to the economical orbit's step
     (:func:`thz_uav.mobility.orbit_step_m`), so the zero action flies the orbit Fairness_All-on-the-orbit and the
     optimisation reference fly, and the move agent starts where the flight power is lowest instead of at hover;
-    or ``flight`` (ours, the default): the same residual on the economical flight (:func:`thz_uav.trajectory.economical_step_m`: the
+    or ``flight`` (ours): the same residual on the economical flight (:func:`thz_uav.trajectory.economical_step_m`: the
     flight model's least-power speed all the way, no V_max approach, then the tightest circle the chord and the
-    acceleration limit allow), the flight the trajectory-optimising reference converges to; or ``cruise`` (ours): the
-    same at exactly v* every slot (:func:`thz_uav.trajectory.cruise_step_m`), so that a centroid that jumps or
+    acceleration limit allow), the flight the trajectory-optimising reference converges to; or ``cruise`` (ours, the
+    default): the same at exactly v* every slot (:func:`thz_uav.trajectory.cruise_step_m`), so that a centroid that jumps or
     drifts (churn, handover, MU mobility) makes the zero action neither sprint nor slow down."""
     move_residual_scale: float = 0.25
-    """Under the ``orbit`` and ``flight`` frames, the residual's largest displacement as a fraction of V_max τ
+    """Under the ``orbit``, ``flight`` and ``cruise`` frames, the residual's largest displacement as a fraction of V_max τ
     (1: a residual can reach any move; smaller: the frame's step carries the path and the residual trims it; the
     default 0.25 lets the residual move a UAV at most V_max τ / 4 off the frame's step)."""
     allocation: str = "agents"

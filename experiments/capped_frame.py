@@ -1,31 +1,30 @@
-"""Does the economical-flight frame sprint after its MUs' centroid moves? Each run's zero move (the frame's own
-flight with the run's learned allocation) on a suite scenario's evaluation episodes, as the frame is today and with
-the frame's step capped at v* τ, paired per episode, beside the suite's cached `optimization` flight energy.
+"""Does the `flight` frame sprint after its MUs' centroid moves? Each run's zero move (the frame's own flight with
+the run's learned allocation) on a suite scenario's evaluation episodes, with the frame's step as it is ("today"),
+capped at v* τ ("capped") and scaled to exactly v* τ ("constant", the `cruise` frame's step), paired per episode,
+beside the suite's cached `optimization` cost and flight energy.
 
-    python experiments/capped_frame.py dynamic runs/suite_paper/dynamic__s0 runs/suite_paper/dynamic__s1
+    python experiments/capped_frame.py dynamic runs/exp/MUCD_s0 runs/exp/MUCD_s1
 
-Today's frame steps onto the circle around the *current* centroid each slot. Where the centroid jumps (an MU
-arrives, leaves or hands over, or the MUs move), that step can be longer than v* τ, so the zero action flies above
-the least-power speed. The capped variant scales each frame step to at most v* τ (a no-op on a static network,
-where every step of the frame is v* τ long). Exploratory: it patches `thz_uav.trajectory.economical_step_m` in this
+The `flight` frame steps onto the circle around the *current* centroid each slot. Where the centroid jumps (an MU
+arrives, leaves or hands over) or drifts (the MUs move), that step is longer or shorter than v* τ, so the zero
+action flies off the least-power speed. Both variants are no-ops on a still circle, where every step of the frame
+is v* τ long. For runs of the `flight` frame; exploratory: it patches `thz_uav.trajectory.economical_step_m` in this
 process only. Writes nothing.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
 import numpy as np
-import torch
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from agents.evaluation import load_run, run_episodes  # noqa: E402
-from agents.reproduce.suite import BUDGETS, SUITE, _episode_means, paired_percent  # noqa: E402
-from experiments.zero_move import zero_move  # noqa: E402
+from agents.reproduce.suite import SUITE, _episode_means, paired_percent  # noqa: E402
+from experiments.zero_move import scenario_runs_cli, zero_move  # noqa: E402
 from thz_uav import mobility, trajectory  # noqa: E402
 
 _today = trajectory.economical_step_m
@@ -47,13 +46,7 @@ VARIANTS = {"today": _today, "capped": _capped, "constant": _constant}
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("scenario")
-    parser.add_argument("runs", nargs="+", type=Path)
-    parser.add_argument("--budget", default="paper")
-    args = parser.parse_args(argv)
-    torch.set_num_threads(1)
-    episodes = BUDGETS[args.budget]["eval_episodes"]
+    _, args, episodes = scenario_runs_cli(__doc__, argv)
     cached = ROOT / "results" / "suite" / "scenarios" / f"{args.scenario}.json"
     if cached.exists():
         opt = json.loads(cached.read_text())["methods"]["optimization"]

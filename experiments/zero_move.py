@@ -33,14 +33,20 @@ def zero_move(agents):
     return [(res, _zero(predict) if res == ("move",) else predict, *rest) for res, predict, *rest in agents]
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def scenario_runs_cli(doc: str, argv=None) -> tuple[argparse.ArgumentParser, argparse.Namespace, int]:
+    """The command line of the per-scenario run scripts (``SCENARIO RUNS... [--budget B]``): its parser, the parsed
+    arguments and the budget's evaluation episodes; one torch thread."""
+    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("scenario")
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--budget", default="paper")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    episodes = BUDGETS[args.budget]["eval_episodes"]
+    return parser, args, BUDGETS[args.budget]["eval_episodes"]
+
+
+def main(argv=None) -> int:
+    parser, args, episodes = scenario_runs_cli(__doc__, argv)
     learned, zeroed = [], []
     for run in args.runs:
         cfg, agents = load_run(run)

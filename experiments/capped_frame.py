@@ -35,11 +35,9 @@ def _capped(rel_centre_m, params):
     return mobility.limit_move_m(_today(rel_centre_m, params), v * params.scenario.slot_s)
 
 
-def _constant(rel_centre_m, params):
+def _constant(rel_centre_m, params):  # trajectory.cruise_step_m, on the unpatched step
     v, _ = trajectory.economical_flight(params)
-    step = _today(rel_centre_m, params)
-    norm = np.linalg.norm(step, axis=-1, keepdims=True)
-    return np.where(norm > 0, step * (v * params.scenario.slot_s) / np.where(norm > 0, norm, 1.0), step)
+    return mobility.scale_move_m(_today(rel_centre_m, params), v * params.scenario.slot_s)
 
 
 VARIANTS = {"today": _today, "capped": _capped, "constant": _constant}

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from thz_uav.mobility import limit_move_m, move_uavs_m, norm_xy, pairwise_distance_m, too_close
+from thz_uav.mobility import limit_move_m, move_uavs_m, scale_move_m, norm_xy, pairwise_distance_m, too_close
 
 MAX_STEP = 20.0   # V_max τ = 20 m/s · 1 s
 AREA = 500.0
@@ -31,6 +31,12 @@ def test_limit_batched():
     moves = np.array([[[30.0, 40.0], [1.0, 1.0]], [[0.0, 0.0], [0.0, -25.0]]])  # [2, 2, 2]
     out = limit_move_m(moves, MAX_STEP)
     np.testing.assert_allclose(out, [[[12.0, 16.0], [1.0, 1.0]], [[0.0, 0.0], [0.0, -20.0]]], rtol=1e-15)
+
+
+def test_scale_move_sets_the_length_keeping_direction():
+    # (3, 4) has norm 5: to length 10 is (6, 8); (−30, 40), norm 50: (−6, 8); zero stays zero
+    out = scale_move_m([[3.0, 4.0], [-30.0, 40.0], [0.0, 0.0]], 10.0)
+    np.testing.assert_allclose(out, [[6.0, 8.0], [-6.0, 8.0], [0.0, 0.0]], rtol=1e-15)
 
 
 moves = arrays(np.float64, (4, 2), elements=st.floats(-1e6, 1e6))

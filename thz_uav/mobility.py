@@ -28,6 +28,14 @@ def limit_move_m(move_m, max_step_m):
     return move_m * scale
 
 
+def scale_move_m(move_m, length_m):
+    """Scale each non-zero displacement ``[..., 2]`` to exactly ``length_m``, keeping its direction (a zero one
+    stays zero)."""
+    move_m = np.asarray(move_m, dtype=np.float64)
+    norm_m = norm_xy(move_m)[..., None]
+    return np.where(norm_m > 0, move_m * length_m / np.where(norm_m > 0, norm_m, 1.0), move_m)
+
+
 def limit_accel_m(move_m, prev_move_m, max_change_m):
     r"""Limit the change of displacement between slots, :math:`\lVert\Delta_n - \Delta_{n-1}\rVert \le a_{max} τ^2`.
 

@@ -40,7 +40,7 @@ import numpy as np
 
 from thz_uav import channel, energy
 from thz_uav.energy import economical_speed_mps
-from thz_uav.mobility import braking_step_m, limit_accel_m, move_uavs_m, norm_xy, orbit_geometry
+from thz_uav.mobility import braking_step_m, limit_accel_m, move_uavs_m, norm_xy, orbit_geometry, scale_move_m
 from thz_uav.params import Params, is_dynamic
 
 
@@ -113,9 +113,7 @@ def cruise_step_m(rel_centre_m, params: Params) -> np.ndarray:
     onto the circle around the *new* centre can be longer than v* τ (a sprint) or shorter (a slow slot), and both fly
     off the least power; the cruise step keeps v* and lets the circle catch up over the next slots."""
     v, _ = economical_flight(params)
-    step = economical_step_m(rel_centre_m, params)
-    length = norm_xy(step)[..., None]
-    return np.where(length > 0, step * (v * params.scenario.slot_s) / np.where(length > 0, length, 1.0), step)
+    return scale_move_m(economical_step_m(rel_centre_m, params), v * params.scenario.slot_s)
 
 
 def economical_flight(params: Params) -> tuple[float, float]:

@@ -60,8 +60,6 @@ def __getattr__(name: str):
 
 ENCODINGS = ("linear", "softmax", "binary", "move", "move_centroid", "move_orbit", "move_flight", "move_cruise")
 MOVE_ENCODINGS = ("move", "move_centroid", "move_orbit", "move_flight", "move_cruise")
-FRAME_ENCODINGS = ("move_orbit", "move_flight", "move_cruise")
-"""The move encodings whose zero action flies a frame's own step (the residual is added to it)."""
 """How a block of Box(−1, 1) (or MultiBinary) actions is read:
 
 - ``linear``: x = (a + 1)/2 ∈ [0, 1] of the budget per MU (shares, powers) or α = x: the paper's map,
@@ -72,8 +70,12 @@ FRAME_ENCODINGS = ("move_orbit", "move_flight", "move_cruise")
 - ``move``: (Δx, Δy) = a · V_max τ;
 - ``move_centroid``: a · V_max τ along (radial, tangential) axes, radial = towards the MUs' centroid;
 - ``move_orbit``: the economical orbit's step (:func:`thz_uav.mobility.orbit_step_m`, Fairness_All-on-the-orbit's
-  trajectory) plus ``move_centroid``'s displacement, at most V_max τ: zero action = the economical orbit.
+  trajectory) plus ``move_centroid``'s displacement, at most V_max τ: zero action = the economical orbit;
+- ``move_flight``: the same on the economical flight's step (:func:`thz_uav.trajectory.economical_step_m`);
+- ``move_cruise``: the same on the cruise flight's step (:func:`thz_uav.trajectory.cruise_step_m`, v* τ long).
 """
+FRAME_ENCODINGS = ("move_orbit", "move_flight", "move_cruise")
+"""The move encodings whose zero action flies a frame's own step (the residual is added to it)."""
 
 MU_FEATURES = 5
 """Features per MU slot in the observation."""

@@ -15,8 +15,8 @@ from typing import Any, Mapping, Sequence
 
 from thz_uav.params import (LEGACY_PARAMS, ActionParams, ChannelParams, ChecksParams, ComputeParams, ConfigError,
                             NetworkParams, ObjectiveParams, ObservationParams, Params, RewardParams, ScenarioParams,
-                            UavParams, apply_overrides, effective, from_dict, parse_overrides, read_preset, validate,
-                            with_legacy)
+                            UavParams, apply_overrides, effective, from_dict, is_dynamic, parse_overrides, read_preset,
+                            validate, with_legacy)
 
 ALGOS = ("rmappo", "rmappo_opt", "gmappo", "fairness_w", "fairness_p", "fixed_alpha", "fairness_all", "random")
 """Algorithms as agent lists (see :mod:`agents.algorithms`); the last two learn nothing."""
@@ -38,6 +38,10 @@ class TrainParams:
     """Training budget in transitions, one per UAV row and slot, as in ML-Agents (Table II: max steps)."""
     num_scenarios: int = 8
     """K scenarios simulated side by side; each model's batch has K·V rows."""
+    num_mus_min: int | None = None
+    """Train over a range of network sizes: each training episode of each scenario draws U uniformly from
+    [num_mus_min, scenario.num_mus] (static networks; the M slots are scenario.max_mus_per_uav, so size it for
+    scenario.num_mus). Evaluation uses scenario.num_mus. ``None``: every episode has scenario.num_mus MUs."""
     rollout_transitions: int = 2304
     """Transitions per model per PPO update (n_steps = this / (K·V)); 9 full minibatches of 256."""
     batch_size: int = 256
@@ -192,6 +196,13 @@ def validate_run(cfg: RunConfig) -> RunConfig:
     require(t.pooling in ("concat", "mean"), "train.pooling", f"'{t.pooling}' is not 'concat' or 'mean'")
     require(t.head in ("mlp", "per_mu"), "train.head", f"'{t.head}' is not 'mlp' or 'per_mu'")
     require(t.kernels in KERNELS, "train.kernels", f"'{t.kernels}' is not one of {', '.join(KERNELS)}")
+    if t.num_mus_min is not None:
+        require(isinstance(t.num_mus_min, int) and 1 <= t.num_mus_min <= cfg.scenario.num_mus, "train.num_mus_min",
+                f"must be an integer in [1, scenario.num_mus = {cfg.scenario.num_mus}] (the largest network, whose M "
+                f"slots the agents get), got {t.num_mus_min}")
+        require(not is_dynamic(cfg.params), "train.num_mus_min",
+                "draws the size of a static network; a dynamic network's size follows its arrivals and departures "
+                "(network.arrival_rate_per_slot): leave train.num_mus_min unset")
 
     require(t.embed_dim % t.num_heads == 0, "train.embed_dim",
             f"{t.embed_dim} is not divisible by train.num_heads = {t.num_heads}; e.g. set train.embed_dim={t.num_heads * max(1, round(t.embed_dim / t.num_heads))}")

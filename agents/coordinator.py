@@ -84,7 +84,7 @@ class Coordinator:
         self.run_dir = Path(run_dir) if run_dir is not None else None
         self.rows = cfg.rows
         self.n_steps = cfg.n_steps
-        self.core = SimCore(self.params, cfg.train.num_scenarios)
+        self.core = SimCore(self.params, cfg.train.num_scenarios, num_mus_min=cfg.train.num_mus_min)
         # how each resource's block is read: the configured maps for learned agents, linear for fixed policies
         self.encoding_of = {r: views.encoding(r, self.params, spec.learnable or spec.learned_encoding)
                             for spec in self.specs for r in spec.resources}

@@ -32,6 +32,7 @@ from thz_uav.params import ConfigError, dotted_keys  # noqa: E402
     ("seed=-1", "seed"), ("eval.seed=-1", "eval.seed"), ("scenario.num_slots=1000000000000", "scenario.num_slots"),
     ("train.num_scenarios=200000", "train.num_scenarios"), ("scenario.area_side_m=1e300", "scenario.area_side_m"),
     ("channel.gain_ref_db=1e6", "channel.gain_ref_db"), ("checks.unbounded=[nope.key]", "checks.unbounded"),
+    ("train.num_mus_min=0", "train.num_mus_min"), ("train.num_mus_min=51", "train.num_mus_min"),
 ])
 def test_bad_values_are_refused_before_any_work(override, key, capsys, tmp_path):
     start = time.perf_counter()

@@ -140,6 +140,25 @@ def test_interrupted_and_resumed_equals_uninterrupted(tmp_path):
     assert [r["utility"] for r in resumed.history] == [r["utility"] for r in straight.history]
 
 
+def test_training_over_a_range_of_network_sizes_resumes_bit_for_bit(tmp_path):
+    cfg = tiny("train.num_mus_min=2", "train.total_steps=72")
+    straight = Coordinator(cfg)
+    sizes = set()
+    straight.learn(on_tick=lambda c: sizes.update(c.core.mu_mask.sum(axis=(1, 2)).tolist()))
+    assert len(sizes) >= 2 and sizes <= set(range(2, 7))  # the episodes' U, drawn from [2, 6]
+    interrupted = Coordinator(cfg)
+
+    def stop(coordinator):
+        if coordinator.num_timesteps == 30:
+            coordinator.request_stop()
+
+    assert interrupted.learn(on_tick=stop, checkpoint_dir=tmp_path) is False
+    resumed = Coordinator.from_checkpoint(latest_checkpoint(tmp_path))
+    assert resumed.core.num_mus_min == 2 and resumed.learn() is True
+    assert_same_parameters(parameters(straight), parameters(resumed))
+    assert [r["utility"] for r in resumed.history] == [r["utility"] for r in straight.history]
+
+
 def test_checkpoints_are_periodic_and_pruned(tmp_path):
     c = Coordinator(tiny("train.keep_checkpoints=2"))
     c.learn(checkpoint_dir=tmp_path)

@@ -374,6 +374,76 @@ def test_num_scenarios_must_be_positive():
         SimCore(small_params(), 0)
 
 
+# ----------------------------------------------------------------------------- a range of network sizes
+
+def _present(core):
+    """Per scenario: the MUs in some UAV's slots, sorted."""
+    return [sorted(core.slot_mu[k][core.slot_mu[k] >= 0].tolist()) for k in range(core.num_scenarios)]
+
+
+@pytest.mark.parametrize("placement", [("scenario.placement=clusters",),
+                                       ("scenario.placement=uniform", "scenario.association=nearest",
+                                        "scenario.max_mus_per_uav=7")])
+def test_num_mus_min_draws_each_episode_size(placement):
+    p = small_params(*placement)
+    U, V = p.scenario.num_mus, p.scenario.num_uavs
+    core = SimCore(p, 6, num_mus_min=2)
+    core.reset(seed=5)
+    sizes = []
+    for _ in range(6):
+        for k, present in enumerate(_present(core)):
+            n = len(present)
+            assert 2 <= n <= U and present == list(range(n))  # MUs 0 … n − 1 are present, the rest absent
+            assert np.all(core.mu_uav[k, n:] == -1) and np.all(core.mu_uav[k, :n] >= 0)
+            assert np.all(core.mu_xy_m[k, n:] == 0.0) and np.all(core._tasks_bits[k, :, n:] == 0.0)
+            assert np.all(core._tasks_bits[k, :, :n] >= p.scenario.task_bits_min)
+            if p.scenario.association == "cluster":
+                counts = np.bincount(core.mu_uav[k, :n], minlength=V)
+                assert set(counts.tolist()) <= {n // V, -(-n // V)}
+            sizes.append(n)
+        np.testing.assert_array_equal(core.mu_mask, core.slot_mu >= 0)
+        core.reset()
+    assert min(sizes) == 2 and max(sizes) == U and len(set(sizes)) >= 4  # 36 draws from 6 sizes
+
+
+def test_num_mus_min_steps_stay_finite_and_within_budgets():
+    p = small_params("scenario.mobility=random_walk")
+    core = SimCore(p, 4, num_mus_min=1)
+    core.reset(seed=2)
+    rng = np.random.default_rng(0)
+    while not core.truncated:
+        result = core.step(random_actions(p, rng, k=4, scale=1.5))
+        check_result_sane(result, p)
+        check_budgets(result, p)
+        assert np.all(result.task_bits[~result.mu_mask] == 0.0)
+
+
+def test_num_mus_min_is_seeded_and_equal_to_u_is_the_fixed_network_bit_for_bit():
+    p = small_params("scenario.mobility=random_walk")
+    a, b = SimCore(p, 3, num_mus_min=3), SimCore(p, 3, num_mus_min=3)
+    a.reset(seed=9)
+    b.reset(seed=9)
+    assert _present(a) == _present(b)
+    np.testing.assert_array_equal(a.mu_xy_m, b.mu_xy_m)
+    fixed, full = SimCore(p, 3), SimCore(p, 3, num_mus_min=p.scenario.num_mus)
+    rng = np.random.default_rng(1)
+    acts = [random_actions(p, rng, k=3) for _ in range(p.scenario.num_slots)]
+    fixed.reset(seed=4)
+    full.reset(seed=4)
+    for r1, r2 in zip(run(fixed, acts), run(full, acts)):
+        assert_results_equal(r1, r2)
+
+
+def test_num_mus_min_out_of_range_or_on_a_dynamic_network_is_refused():
+    p = small_params()
+    for bad in (0, p.scenario.num_mus + 1):
+        with pytest.raises(ValueError, match="num_mus_min"):
+            SimCore(p, 1, num_mus_min=bad)
+    dynamic = small_params("network.arrival_rate_per_slot=0.5", "scenario.max_mus_per_uav=7")
+    with pytest.raises(ValueError, match="arrival"):
+        SimCore(dynamic, 1, num_mus_min=2)
+
+
 # ----------------------------------------------------------------------------- checkpoints
 
 def test_state_dict_round_trip_continues_identically():

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import types
 import typing
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -52,7 +53,7 @@ def _unknown_key(key: str, cls: type) -> ConfigError:
 def _coerce(value: Any, tp: Any, key: str) -> Any:
     """Convert a YAML or command-line value to the field's type, or say what is wrong."""
     origin = typing.get_origin(tp)
-    if origin is typing.Union:  # Optional[X]
+    if origin is typing.Union or origin is types.UnionType:  # Optional[X], X | None
         args = [a for a in typing.get_args(tp) if a is not type(None)]
         if value is None or (isinstance(value, str) and value.lower() in ("none", "null")):
             return None

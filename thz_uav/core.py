@@ -211,13 +211,25 @@ class SimCore(Population, CoreState):
     Args:
         params: validated :class:`~thz_uav.params.Params`.
         num_scenarios: K, the batch of independent scenarios (each an episode of N slots).
+        num_mus_min: a range of network sizes (a training distribution, static networks only): each episode of
+            each scenario draws its number of MUs uniformly from [num_mus_min, scenario.num_mus]; the MU arrays
+            keep scenario.num_mus entries, the absent ones outside every UAV's slots. ``None`` (the default):
+            always scenario.num_mus, and so is ``num_mus_min = scenario.num_mus``, bit for bit.
     """
 
-    def __init__(self, params: Params, num_scenarios: int = 1):
+    def __init__(self, params: Params, num_scenarios: int = 1, num_mus_min: int | None = None):
         if num_scenarios < 1:
             raise ValueError(f"num_scenarios must be ≥ 1, got {num_scenarios}")
         self.params = validate(params)
         self.num_scenarios = int(num_scenarios)
+        if num_mus_min is not None:
+            U = self.params.scenario.num_mus
+            if not 1 <= num_mus_min <= U:
+                raise ValueError(f"num_mus_min must lie in [1, scenario.num_mus = {U}], got {num_mus_min}")
+            if is_dynamic(self.params):
+                raise ValueError("num_mus_min draws the size of a static network; a dynamic network's size "
+                                 "follows its arrivals and departures (network.arrival_rate_per_slot)")
+        self.num_mus_min = num_mus_min
         self._p11 = make_p11_solver(self.params)
         self._seed_entropy: int | None = None
         self._episode = -1

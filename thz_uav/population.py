@@ -18,9 +18,14 @@ class Population:
     handovers and admission into the UAVs' slots, slot by slot."""
 
     def _draw_scenario(self, k: int, rng: np.random.Generator) -> None:
-        """Draw scenario k's layout, association, UAV starts and the whole episode's tasks."""
+        """Draw scenario k's layout, association, UAV starts and the whole episode's tasks.
+
+        With a range of network sizes (``num_mus_min`` of the core), the scenario first draws its U uniformly from
+        [num_mus_min, scenario.num_mus] and its MUs past U are absent: no UAV, no tasks, at the origin."""
         s, u = self.params.scenario, self.params.uav
         V, U, N, area = s.num_uavs, s.num_mus, s.num_slots, s.area_side_m
+        if self.num_mus_min is not None and self.num_mus_min < U:
+            U = int(rng.integers(self.num_mus_min, U + 1))  # absent past U: see the padding below
         if s.placement == "clusters":
             centres = rng.uniform(0.0, area, size=(V, 2))
             sizes = np.full(V, U // V) + (np.arange(V) < U % V)
@@ -44,12 +49,14 @@ class Population:
             if centres is not None:
                 self.cluster_centre_m[k, : len(centres)] = centres
         self.uav_xy_m[k] = uav_xy
-        self.mu_xy_m[k] = mu_xy
-        self.mu_uav[k] = assoc
-        self._tasks_bits[k] = rng.uniform(s.task_bits_min, s.task_bits_max, size=(N + 1, U))
+        self.mu_xy_m[k, :U] = mu_xy
+        self.mu_uav[k, :U] = assoc
+        self._tasks_bits[k, :, :U] = rng.uniform(s.task_bits_min, s.task_bits_max, size=(N + 1, U))
         steps = mu_mobility.model(s.mobility).reset_steps_m(rng, s, U)
         if steps is not None:
-            self._mu_walk_m[k] = steps
+            self._mu_walk_m[k, :, :U] = steps
+        if U < s.num_mus:  # the absent MUs of a smaller network
+            self.mu_xy_m[k, U:], self.mu_uav[k, U:], self._tasks_bits[k, :, U:] = 0.0, -1, 0.0
 
     def _no_events(self) -> dict[str, np.ndarray]:
         K, V, M = self.shape

@@ -107,6 +107,7 @@ train:
   fixed_alpha: 0.5            # α of algo fixed_alpha (paper: 0.3, 0.5, 0.7)
   total_steps: 200000         # transitions (one UAV row, one slot)   Table II "max steps"
   num_scenarios: 8            # K scenarios side by side (rows = K·V)  ours
+  num_mus_min: null           # train over U drawn per episode from [this, scenario.num_mus]; null: U fixed   ours
   rollout_transitions: 2304   # per model per update (≈ 2,560 of the authors; 9 minibatches of 256)
   batch_size: 256             # Table II
   n_epochs: 3                 # authors' trainer

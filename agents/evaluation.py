@@ -178,6 +178,8 @@ def load_run(run_dir: str | Path, overrides: Sequence[str] = ()):
         from agents.config import validate_run
 
         trained = cfg
+        # the training sizes' range is not the evaluation's: it may evaluate any U up to the M slots
+        cfg = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, num_mus_min=None))
         cfg = validate_run(apply_overrides(cfg, parse_overrides(list(overrides))))
         # the same shapes up to the number of MU slots M (which the set version of the encoder does not depend on)
         same_m = dataclasses.replace(trained.params, scenario=dataclasses.replace(

@@ -240,3 +240,11 @@ def test_only_the_set_encoder_acts_on_another_number_of_mu_slots(tiny_run, capsy
     assert train.main(TINY + ["--set", "train.pooling=mean", "--run-dir", str(pooled)]) == 0
     assert evaluate.main([str(pooled), "--set", "scenario.max_mus_per_uav=5", "--set", "scenario.num_mus=9",
                           "--episodes", "1", "--baselines", "--out", str(tmp_path / "set_ev")]) == 0
+
+
+def test_a_model_trained_over_a_range_of_sizes_evaluates_below_its_range(capsys, tmp_path):
+    run = tmp_path / "range"
+    assert train.main(TINY + ["--set", "train.pooling=mean", "--set", "train.num_mus_min=4", "--run-dir", str(run)]) == 0
+    # scenario.num_mus=3 is below train.num_mus_min=4: the range is the training's, not the evaluation's
+    assert evaluate.main([str(run), "--set", "scenario.num_mus=3", "--episodes", "1", "--baselines",
+                          "--out", str(tmp_path / "ev")]) == 0, capsys.readouterr().err

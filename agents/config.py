@@ -201,8 +201,9 @@ def validate_run(cfg: RunConfig) -> RunConfig:
                 f"must be an integer in [1, scenario.num_mus = {cfg.scenario.num_mus}] (the largest network, whose M "
                 f"slots the agents get), got {t.num_mus_min}")
         require(not is_dynamic(cfg.params), "train.num_mus_min",
-                "draws the size of a static network; a dynamic network's size follows its arrivals and departures "
-                "(network.arrival_rate_per_slot): leave train.num_mus_min unset")
+                "draws the size of a static network; this one is dynamic (churn, handover or Gauss–Markov MUs), and "
+                "its size follows its arrivals and departures (network.arrival_rate_per_slot): leave "
+                "train.num_mus_min unset")
 
     require(t.embed_dim % t.num_heads == 0, "train.embed_dim",
             f"{t.embed_dim} is not divisible by train.num_heads = {t.num_heads}; e.g. set train.embed_dim={t.num_heads * max(1, round(t.embed_dim / t.num_heads))}")

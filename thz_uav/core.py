@@ -227,8 +227,9 @@ class SimCore(Population, CoreState):
             if not 1 <= num_mus_min <= U:
                 raise ValueError(f"num_mus_min must lie in [1, scenario.num_mus = {U}], got {num_mus_min}")
             if is_dynamic(self.params):
-                raise ValueError("num_mus_min draws the size of a static network; a dynamic network's size "
-                                 "follows its arrivals and departures (network.arrival_rate_per_slot)")
+                raise ValueError("num_mus_min draws the size of a static network; this one is dynamic (churn, "
+                                 "handover or Gauss–Markov MUs), and its size follows its arrivals and departures "
+                                 "(network.arrival_rate_per_slot)")
         self.num_mus_min = num_mus_min
         self._p11 = make_p11_solver(self.params)
         self._seed_entropy: int | None = None

@@ -15,8 +15,8 @@ from typing import Any, Mapping, Sequence
 
 from thz_uav.params import (LEGACY_PARAMS, ActionParams, ChannelParams, ChecksParams, ComputeParams, ConfigError,
                             NetworkParams, ObjectiveParams, ObservationParams, Params, RewardParams, ScenarioParams,
-                            UavParams, apply_overrides, effective, from_dict, is_dynamic, parse_overrides, read_preset,
-                            validate, with_legacy)
+                            UavParams, apply_overrides, effective, from_dict, num_mus_min_problem, parse_overrides,
+                            read_preset, validate, with_legacy)
 
 ALGOS = ("rmappo", "rmappo_opt", "gmappo", "fairness_w", "fairness_p", "fixed_alpha", "fairness_all", "random")
 """Algorithms as agent lists (see :mod:`agents.algorithms`); the last two learn nothing."""
@@ -196,14 +196,8 @@ def validate_run(cfg: RunConfig) -> RunConfig:
     require(t.pooling in ("concat", "mean"), "train.pooling", f"'{t.pooling}' is not 'concat' or 'mean'")
     require(t.head in ("mlp", "per_mu"), "train.head", f"'{t.head}' is not 'mlp' or 'per_mu'")
     require(t.kernels in KERNELS, "train.kernels", f"'{t.kernels}' is not one of {', '.join(KERNELS)}")
-    if t.num_mus_min is not None:
-        require(isinstance(t.num_mus_min, int) and 1 <= t.num_mus_min <= cfg.scenario.num_mus, "train.num_mus_min",
-                f"must be an integer in [1, scenario.num_mus = {cfg.scenario.num_mus}] (the largest network, whose M "
-                f"slots the agents get), got {t.num_mus_min}")
-        require(not is_dynamic(cfg.params), "train.num_mus_min",
-                "draws the size of a static network; this one is dynamic (churn, handover or Gauss–Markov MUs), and "
-                "its size follows its arrivals and departures (network.arrival_rate_per_slot): leave "
-                "train.num_mus_min unset")
+    problem = num_mus_min_problem(cfg.params, t.num_mus_min)
+    require(problem is None, "train.num_mus_min", problem or "")
 
     require(t.embed_dim % t.num_heads == 0, "train.embed_dim",
             f"{t.embed_dim} is not divisible by train.num_heads = {t.num_heads}; e.g. set train.embed_dim={t.num_heads * max(1, round(t.embed_dim / t.num_heads))}")

@@ -34,7 +34,7 @@ import numpy as np
 from thz_uav import allocation, channel, computation, energy, mobility, mu_mobility, resources
 from thz_uav.p11 import make_p11_solver
 from thz_uav.core_state import CoreState
-from thz_uav.params import Params, is_dynamic, validate
+from thz_uav.params import Params, is_dynamic, num_mus_min_problem, validate
 from thz_uav.population import Population
 
 BOUND_SHARE = 1e6
@@ -222,14 +222,9 @@ class SimCore(Population, CoreState):
             raise ValueError(f"num_scenarios must be ≥ 1, got {num_scenarios}")
         self.params = validate(params)
         self.num_scenarios = int(num_scenarios)
-        if num_mus_min is not None:
-            U = self.params.scenario.num_mus
-            if not 1 <= num_mus_min <= U:
-                raise ValueError(f"num_mus_min must lie in [1, scenario.num_mus = {U}], got {num_mus_min}")
-            if is_dynamic(self.params):
-                raise ValueError("num_mus_min draws the size of a static network; this one is dynamic (churn, "
-                                 "handover or Gauss–Markov MUs), and its size follows its arrivals and departures "
-                                 "(network.arrival_rate_per_slot)")
+        problem = num_mus_min_problem(self.params, num_mus_min)
+        if problem:
+            raise ValueError(f"num_mus_min {problem}")
         self.num_mus_min = num_mus_min
         self._p11 = make_p11_solver(self.params)
         self._seed_entropy: int | None = None

@@ -319,6 +319,20 @@ def is_dynamic(params: "Params") -> bool:
             or params.scenario.mobility == "gauss_markov")
 
 
+def num_mus_min_problem(params: "Params", num_mus_min) -> str | None:
+    """What is wrong with a range of network sizes [num_mus_min, scenario.num_mus] for ``params`` (None: nothing)."""
+    if num_mus_min is None:
+        return None
+    U = params.scenario.num_mus
+    if isinstance(num_mus_min, bool) or not isinstance(num_mus_min, int) or not 1 <= num_mus_min <= U:
+        return (f"must be an integer in [1, scenario.num_mus = {U}] (the largest network, whose M slots the agents "
+                f"get), got {num_mus_min!r}")
+    if is_dynamic(params):
+        return ("draws the size of a static network; this one is dynamic (churn, handover or Gauss–Markov MUs), and "
+                "its size follows its arrivals and departures (network.arrival_rate_per_slot): leave it unset")
+    return None
+
+
 @dataclass(frozen=True)
 class ChecksParams:
     """Sanity bounds of the configuration (see :data:`PLAUSIBLE`)."""

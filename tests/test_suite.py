@@ -108,8 +108,8 @@ def test_a_run_of_some_scenarios_keeps_the_others_rows(tmp_path):
 
 def test_runs_trained_under_an_earlier_default_are_marked_stale(tmp_path):
     """A row's run whose config.yaml is what its job gives today, finished and the one evaluated, is current; one
-    trained under another default (here the per-UAV α credit), replaced or unfinished is stale; a folder that is not
-    there is not judged."""
+    trained under another default (here the per-UAV α credit), replaced or unfinished is stale. A folder that is not
+    there (a fresh clone) is judged by the configuration recorded with its evaluation, and is stale without one."""
     import yaml
 
     from agents.train_args import config_from_args, parse_args
@@ -123,7 +123,13 @@ def test_runs_trained_under_an_earlier_default_are_marked_stale(tmp_path):
         (folder / "eval" / "summary.json").write_text("{}")
     digests = {str(current): suite.run_digest(current)}
     assert suite.stale_runs("u20", "smoke", [str(current)], digests) == []
-    assert suite.stale_runs("u20", "smoke", [str(old), str(tmp_path / "missing__s1")]) == ["u20__s0"]
+    assert suite.stale_runs("u20", "smoke", [str(old), str(tmp_path / "missing__s1")]) == ["u20__s0", "missing__s1"]
+    recorded = suite.run_configs([str(current), str(old)])
+    gone_current, gone_old = str(tmp_path / "clone" / "u20__s0"), str(tmp_path / "clone" / "old" / "u20__s0")
+    configs = {gone_current: recorded[str(current)], gone_old: recorded[str(old)]}
+    assert suite.stale_runs("u20", "smoke", [gone_current], configs=configs) == []
+    assert suite.stale_runs("u20", "smoke", [gone_old], configs=configs) == ["u20__s0"]
+    assert suite.stale_runs("u20", "smoke", [gone_current]) == ["u20__s0"]  # nothing recorded: not shown as current
     (current / "eval" / "summary.json").write_text('{"retrained": true}')  # not the run the row's numbers are of
     assert suite.stale_runs("u20", "smoke", [str(current)], digests) == ["u20__s0"]
     (current / "eval" / "summary.json").unlink()  # retraining in place, not finished

@@ -192,21 +192,47 @@ def paired_percent(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     return 100.0 * float(mean), 100.0 * float(half)
 
 
-def stale_runs(scenario: str, budget: str, runs: list[str], digests: dict | None = None) -> list[str]:
+def stale_runs(scenario: str, budget: str, runs: list[str], digests: dict | None = None,
+               configs: dict | None = None) -> list[str]:
     """The names of the ``runs`` (folders of the scenario's suite jobs) that the row's numbers no longer stand for:
-    the folder's ``config.yaml`` is not what the job gives today (trained under an earlier default), its run is not
+    the run's configuration is not what the job gives today (trained under an earlier default), its run is not
     finished (retraining in place), or it is not the run that was evaluated (its :func:`run_digest` is not the cached
-    one in ``digests``). A folder that is not there (a fresh clone) is not judged."""
+    one in ``digests``). A folder that is present is judged by its ``config.yaml``; one that is not (a fresh clone)
+    by the configuration recorded when it was evaluated (``configs``), and is stale where none was recorded."""
+    from agents.config import effective_config, run_config_from_dict
+    from agents.train_args import config_from_args, parse_args
+    from thz_uav.params import ConfigError
+
     stale = []
     for run in map(Path, runs):
-        if not (run / "config.yaml").exists() or "__s" not in run.name:
+        if "__s" not in run.name:
             continue
         seed = int(run.name.rsplit("__s", 1)[1])
-        job = next(j for j in make_suite_jobs(budget, seed + 1, run.parent, run.parent, [scenario]) if j.run_dir == run)
+        job = next((j for j in make_suite_jobs(budget, seed + 1, run.parent, run.parent, [scenario])
+                    if j.run_dir == run), None)
+        if job is None:  # not a folder of this scenario's jobs
+            stale.append(run.name)
+            continue
+        if not (run / "config.yaml").exists():
+            recorded = (configs or {}).get(str(run))
+            try:
+                same = recorded is not None and (effective_config(run_config_from_dict(recorded))
+                                                 == effective_config(config_from_args(parse_args(job.args))))
+            except (ConfigError, ValueError, TypeError):
+                same = False
+            if not same:
+                stale.append(run.name)
+            continue
         replaced = digests is not None and str(run) in digests and digests[str(run)] != run_digest(run)
         if not job.same_config or not (run / "eval" / "summary.json").exists() or replaced:
             stale.append(run.name)
     return stale
+
+
+def run_configs(runs: list[str]) -> dict[str, dict]:
+    """Each run folder's ``config.yaml`` as data, recorded with its evaluation so that a clone without the folders
+    can still tell whether the row was trained under today's defaults (:func:`stale_runs`)."""
+    return {run: read_yaml(Path(run) / "config.yaml") for run in runs}
 
 
 def scenario_summary(result: dict) -> dict:
@@ -229,7 +255,7 @@ def scenario_summary(result: dict) -> dict:
         out["rmappo_vs_optimization"] = paired_percent(m["rmappo"]["cost"], m["optimization"]["cost"])
         out["rmappo_seed_costs"] = m["rmappo"]["seeds_cost"]
         out["rmappo_stale_runs"] = stale_runs(result["scenario"], result.get("budget", "paper"), out["runs"],
-                                              result.get("run_digests"))
+                                              result.get("run_digests"), result.get("run_configs"))
     return out
 
 
@@ -286,8 +312,9 @@ def _report_lines(summaries, budget, command, minutes, jobs, figure) -> list[str
             lines.append(f"| {s['scenario']} | {s['best_yardstick']} | not trained | — | — | {gap_text} |")
     stale = [f"{s['scenario']} ({', '.join(s['rmappo_stale_runs'])})" for s in summaries if s.get("rmappo_stale_runs")]
     if stale:
-        lines += ["", "† RMAPPO's numbers stand for runs trained under an earlier default (their folder's `config.yaml` is "
-                  "not what the suite's jobs give today) or since replaced; `reproduce.py --suite` retrains and "
+        lines += ["", "† RMAPPO's numbers stand for runs trained under an earlier default (their configuration is not "
+                  "what the suite's jobs give today, or was not recorded) or since replaced; `reproduce.py --suite` "
+                  "retrains and "
                   "re-evaluates them: " + "; ".join(stale) + "."]
     lines += ["", "Constant-speed yardsticks (`*_const`): the orbit rule at one speed for approach and circle, the speed "
               "chosen on separate tuning episodes:", ""]
@@ -361,6 +388,7 @@ def summaries_for(out: Path, budget: str, jobs: list[Job], scenarios: list[str])
         if result.get("runs") != runs or result.get("run_digests") != digests:  # other runs, or retrained in place
             result["rmappo"], result["runs"] = evaluate_runs(name, budget, [Path(r) for r in runs]), runs
             result["run_digests"] = digests
+        result["run_configs"] = run_configs(runs)  # the runs are here: what they were trained under, recorded
         path.write_text(json.dumps(result))
         summary = scenario_summary(result)
         summaries.append(summary)
@@ -385,4 +413,4 @@ def report_summaries(out: Path, budget: str, evaluated: list[dict]) -> list[dict
 
 
 __all__ = ["SCENARIOS", "BUDGETS", "scenario_overrides", "scenario_params", "make_suite_jobs", "evaluate_yardsticks", "evaluate_runs", "evaluate_bound",
-           "scenario_summary", "stale_runs", "write_suite_results", "summaries_for", "report_summaries", "best_constant_speed"]
+           "scenario_summary", "stale_runs", "run_configs", "write_suite_results", "summaries_for", "report_summaries", "best_constant_speed"]

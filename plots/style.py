@@ -60,6 +60,7 @@ METHOD_LABELS = {
     "rmappo_dynamic": "RMAPPO, churn-trained",
     "rmappo_static": "RMAPPO, static-trained",
     "rmappo_mean_retrained": "RMAPPO (set), at U",
+    "rmappo_range": "RMAPPO (set), U ∈ [20, 80]",
     "fixed_alpha_0.3": r"fixed $\alpha$ = 0.3",
     "fixed_alpha_0.5": r"fixed $\alpha$ = 0.5",
     "fixed_alpha_0.7": r"fixed $\alpha$ = 0.7",
@@ -78,13 +79,14 @@ METHOD_COLORS = {
     "rmappo_dynamic": "#d62728",
     "rmappo_static": "#e377c2",
     "rmappo_mean_retrained": "#9467bd",
+    "rmappo_range": "#bcbd22",
     "fixed_alpha_0.3": "#9467bd",
     "fixed_alpha_0.5": "#17becf",
     "fixed_alpha_0.7": "#bcbd22",
 }
 METHOD_STYLES = {"optimization": "--", "optimization_hover": "--", "fairness_all": "-.", "fairness_all_orbit": ":",
                  "random": ":", "rmappo_static": "--", "rmappo_mean_retrained": "--"}
-METHOD_ORDER = ("rmappo", "rmappo_dynamic", "rmappo_static", "rmappo_mean", "gmappo", "fairness_w", "fairness_p", "fairness_all", "fixed_alpha_0.3",
+METHOD_ORDER = ("rmappo", "rmappo_dynamic", "rmappo_static", "rmappo_mean", "rmappo_range", "gmappo", "fairness_w", "fairness_p", "fairness_all", "fixed_alpha_0.3",
                 "fixed_alpha_0.5", "fixed_alpha_0.7", "random", "fairness_all_orbit", "optimization",
                 "optimization_hover")
 

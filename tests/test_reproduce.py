@@ -50,7 +50,11 @@ def test_smoke_budget_end_to_end(smoke):
     assert (out / "figures" / "fig_churn_arrivals.png").exists() and (out / "figures" / "fig_churn_speed.png").exists()
     assert "Dynamic network" in text
     loss = pd.read_csv(out / "generalisation" / "generalisation_loss.csv")
-    assert sorted(loss.num_mus) == [20, 80] and loss.loss_ci95_pct.notna().all()  # the smoke budget's U ≠ 50
+    assert loss.loss_ci95_pct.notna().all()
+    assert sorted(loss[loss.method == "rmappo_mean"].num_mus) == [20, 80]  # the smoke budget's U ≠ 50
+    assert sorted(loss[loss.method == "rmappo_range"].num_mus) == [20, 50, 80]  # the range model at every U
+    assert set(loss[loss.method == "rmappo_range"].against) == {"rmappo_mean_at20", "rmappo_mean", "rmappo_mean_at80"}
+    assert "rmappo_range" in set(churn.method)  # pooled methods keep apart in the churn study
     assert "Generalisation loss" in text
     assert "## Ablation" in text and "| ORB | + the move as a residual on the economical orbit (the default)" in text
     assert "Fairness_All flown on the economical orbit" in text

@@ -66,3 +66,16 @@ SEEDS: dict[str, int | None] = {label: spec.get("seeds") for label, spec in METH
 
 RETRAINED: dict[str, tuple[str, int]] = {label: spec["retrained"] for label, spec in METHODS.items() if "retrained" in spec}
 """``<label>_at<U>`` -> (the method it retrains, U)."""
+
+
+def loss_pairs(base_mus: int) -> list[tuple[str, str, int]]:
+    """(model, its yardstick at U, U) of every generalisation loss: each retrained method's model (trained at the
+    preset's U, ``base_mus``) against itself trained at U; each ``loss_against: X`` method's model against X trained
+    at U (``X_at<U>``, and X itself at ``base_mus``)."""
+    pairs = [(label, retrained, u) for retrained, (label, u) in RETRAINED.items()]
+    for label, spec in METHODS.items():
+        against = spec.get("loss_against")
+        if against is not None:
+            pairs.append((label, against, base_mus))
+            pairs += [(label, retrained, u) for retrained, (of, u) in RETRAINED.items() if of == against]
+    return pairs

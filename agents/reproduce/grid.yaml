@@ -33,6 +33,8 @@ budgets:
 # preset: the method trains on another preset than paper (it then joins the studies of that preset only).
 # retrain_at_mus: the method is also trained at each of these U (label <method>_at<U>, retrain_seeds seeds),
 # the yardstick of its generalisation loss; seeds: a method's cap on the training seeds.
+# loss_against: the method's generalisation loss at each U of the study is against that method trained at U (its
+# <method>_at<U>, and the method itself at the preset's U).
 methods:
   rmappo: {}
   rmappo_opt: {}
@@ -44,6 +46,8 @@ methods:
   fixed_alpha_0.7: {overrides: [train.algo=fixed_alpha, train.fixed_alpha=0.7]}
   rmappo_mean: {overrides: [train.algo=rmappo, train.pooling=mean], serve_up_to_mus: 80,   # the set version
                 retrain_at_mus: [20, 35, 65, 80], retrain_seeds: 1, seeds: 3}   # + rmappo_mean_at20 ...: trained at each U
+  rmappo_range: {overrides: [train.algo=rmappo, train.pooling=mean, scenario.num_mus=80, train.num_mus_min=20],
+                 serve_up_to_mus: 80, loss_against: rmappo_mean, seeds: 3}   # one set model trained over U ∈ [20, 80]
   rmappo_dynamic: {overrides: [train.algo=rmappo], preset: dynamic, seeds: 3}   # trained under churn
 # (the studies' methods stop at 3 seeds: --seeds 5 adds seeds to the methods of the paper's comparison only)
 

@@ -193,12 +193,13 @@ def _study_lines(out) -> list[str]:
     loss = out / "generalisation" / "generalisation_loss.csv"
     if loss.exists():
         g = pd.read_csv(loss)
-        lines += ["", "**Generalisation loss** (the U = 50 set-encoder model against the same model trained at U, on the "
-                  "same episodes: its cost above the retrained one's, paired 95 % CI; our goal ≤ 10 % at every U):", "",
-                  "| U | trained at 50 | trained at U | loss | runs (50 / U) |", "|---|---|---|---|---|"]
-        for r in g.sort_values("num_mus").itertuples():
-            lines.append(f"| {r.num_mus} | {r.utility_trained_50:.2f} | {r.utility_trained_at_u:.2f} | "
-                         f"{r.loss_pct:+.2f} % ± {r.loss_ci95_pct:.2f} | {r.runs_trained_50} / {r.runs_trained_at_u} |")
+        lines += ["", "**Generalisation loss** (a model evaluated at U against the same set encoder trained at U, on "
+                  "the same episodes: its cost above the retrained one's, paired 95 % CI; `rmappo_mean` is trained at "
+                  "U = 50, `rmappo_range` over U ∈ [20, 80]; our goal ≤ 3 % at every U):", "",
+                  "| model | U | its utility | trained at U | loss | runs (model / at U) |", "|---|---|---|---|---|---|"]
+        for r in g.sort_values(["method", "num_mus"]).itertuples():
+            lines.append(f"| {r.method} | {r.num_mus} | {r.utility_model:.2f} | {r.utility_trained_at_u:.2f} | "
+                         f"{r.loss_pct:+.2f} % ± {r.loss_ci95_pct:.2f} | {r.runs_model} / {r.runs_trained_at_u} |")
     churn = out / "churn" / "churn.csv"
     if churn.exists():
         c = pd.read_csv(churn)

@@ -6,7 +6,7 @@ import dataclasses
 import json
 from pathlib import Path
 
-from agents.reproduce.grid import BASELINES, METHODS, POOLED, PRESETS, RETRAINED, mus_slots_for
+from agents.reproduce.grid import BASELINES, METHODS, POOLED, PRESETS, RETRAINED, loss_pairs, mus_slots_for
 from agents.reproduce.jobs import Job
 
 
@@ -55,21 +55,25 @@ def generalisation(jobs: list[Job], out: Path, episodes: int, num_mus: list[int]
                          "utility_ci95": body["utility"]["ci95"], "cost_per_mu": body["cost"]["mean"] / u})
     import pandas as pd
 
-    losses = []
-    for retrained, (label, u) in RETRAINED.items():  # the U = 50 model against the same model trained at U
-        trained_50 = [str(j.run_dir) for j in jobs if j.name.startswith(f"{label}__") and j.finished]
-        trained_u = [str(j.run_dir) for j in jobs if j.name.startswith(f"{retrained}__") and j.finished]
-        if u not in num_mus or not trained_50 or not trained_u:
+    losses, yardstick_rows = [], set()
+    for label, against, u in loss_pairs(scenario.num_mus):  # a model against its yardstick trained at U
+        model = [str(j.run_dir) for j in jobs if j.name.startswith(f"{label}__") and j.finished]
+        trained_u = [str(j.run_dir) for j in jobs if j.name.startswith(f"{against}__") and j.finished]
+        if u not in num_mus or not model or not trained_u:
             continue
-        summary = evaluate([f"{label}={','.join(trained_50)}", f"{retrained}={','.join(trained_u)}"],
-                           out / f"U{u}_{retrained}", episodes, [f"scenario.num_mus={u}"], baselines=[],
-                           paired_with=retrained)
-        body = summary["methods"][retrained]
-        rows.append({"method": f"{label}_retrained", "num_mus": u, "utility_mean": body["utility"]["mean"],
-                     "utility_ci95": body["utility"]["ci95"], "cost_per_mu": body["cost"]["mean"] / u})
-        paired = pd.read_csv(out / f"U{u}_{retrained}" / "paired.csv").set_index("method").loc[label]
-        losses.append({"method": label, "num_mus": u, "runs_trained_50": len(trained_50), "runs_trained_at_u": len(trained_u),
-                       "utility_trained_50": summary["methods"][label]["utility"]["mean"],
+        summary = evaluate([f"{label}={','.join(model)}", f"{against}={','.join(trained_u)}"],
+                           out / f"U{u}_{label}_vs_{against}", episodes, [f"scenario.num_mus={u}"], baselines=[],
+                           paired_with=against)
+        body = summary["methods"][against]
+        if against in RETRAINED and against not in yardstick_rows:  # the retrained model's own row, once
+            yardstick_rows.add(against)
+            rows.append({"method": f"{RETRAINED[against][0]}_retrained", "num_mus": u,
+                         "utility_mean": body["utility"]["mean"], "utility_ci95": body["utility"]["ci95"],
+                         "cost_per_mu": body["cost"]["mean"] / u})
+        paired = pd.read_csv(out / f"U{u}_{label}_vs_{against}" / "paired.csv").set_index("method").loc[label]
+        losses.append({"method": label, "against": against, "num_mus": u, "runs_model": len(model),
+                       "runs_trained_at_u": len(trained_u),
+                       "utility_model": summary["methods"][label]["utility"]["mean"],
                        "utility_trained_at_u": body["utility"]["mean"],
                        "loss_pct": 100 * paired["rel"], "loss_ci95_pct": 100 * paired["rel_ci95"]})
     if losses:
@@ -100,6 +104,9 @@ CHURN_TRAINED = [label for label, preset in PRESETS.items() if preset == "dynami
 
 CHURN_BASELINES = ["fairness_all", "fairness_all_orbit", "optimization"]
 
+STATIC_LABELS = {"rmappo_mean": "rmappo_static"}
+"""The churn study's name for a pooled method trained on a static network (the others keep their label)."""
+
 
 def dynamic_overrides() -> list[str]:
     """The dynamic preset's simulator keys (its ``scenario`` and ``network`` sections) as ``key=value``
@@ -113,12 +120,13 @@ def dynamic_overrides() -> list[str]:
 
 def churn(jobs: list[Job], out: Path, episodes: int, rates: list[float], speeds: list[float],
           base_overrides: list[str] = ()) -> Path:
-    """The dynamic network (preset ``dynamic``): the churn-trained set model, the static-trained one (U = 50, no
-    churn; the ``rmappo_mean`` runs, whose weights do not depend on M), the baselines and the optimisation
-    reference, against the arrival rate λ (MU lifetime 100 slots: λ × 100 MUs in the steady state) and against
+    """The dynamic network (preset ``dynamic``): the churn-trained set model, the static-trained ones (no churn; the
+    pooled methods, whose weights do not depend on M: ``rmappo_mean`` as ``rmappo_static``, ``rmappo_range``), the
+    baselines and the optimisation reference, against the arrival rate λ (MU lifetime 100 slots: λ × 100 MUs in the steady state) and against
     the MUs' Gauss–Markov mean speed, on the same episodes."""
     groups = []
-    for label, name in [(label, label) for label in CHURN_TRAINED] + [(label, "rmappo_static") for label in POOLED]:
+    for label, name in [(label, label) for label in CHURN_TRAINED] + [(label, STATIC_LABELS.get(label, label))
+                                                                       for label in POOLED]:
         dirs = [str(j.run_dir) for j in jobs if j.name.startswith(f"{label}__") and j.finished]
         if dirs:
             groups.append(f"{name}={','.join(dirs)}")

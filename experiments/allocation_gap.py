@@ -14,7 +14,8 @@ run's own UAV positions and tasks, the MU part of the cost (flight left out) is 
 
 So ``learned − learned α, exact resources`` is what the share and power agents lose, and ``learned α, exact
 resources − reference`` what α loses. Prints each as a cost per slot and in % of the reference's MU cost, with a
-95 % CI over episodes, and the α agreement. Writes nothing.
+95 % CI over episodes, the α agreement, and how sure the α policy was (its Bernoulli probability of offloading)
+where it agrees with the reference and where it does not. Writes nothing.
 """
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from gymnasium import spaces
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
@@ -33,6 +35,33 @@ from thz_uav.metrics import ci95  # noqa: E402
 from thz_uav.reference import OptimizationReference  # noqa: E402
 
 VARIANTS = ("learned", "exact w_ul", "exact w_dl", "exact power", "learned α, exact resources", "reference")
+
+
+class AlphaProbabilities:
+    """Records the α agent's offloading probabilities ``[rows, M]`` on every call of its deterministic predict
+    (``agents.evaluation.model_predict`` wrapped while the run is loaded; the actions are unchanged)."""
+
+    def __init__(self):
+        self.last: np.ndarray | None = None
+
+    def install(self):
+        import agents.evaluation as evaluation
+
+        original = evaluation.model_predict
+
+        def model_predict(model, normalizer):
+            predict = original(model, normalizer)
+            if not isinstance(model.action_space, spaces.MultiBinary):
+                return predict
+
+            def recording(obs):
+                tensors = {k: torch.as_tensor(v) for k, v in normalizer(obs).items()}
+                with torch.no_grad():
+                    self.last = model.policy.get_distribution(tensors).distribution.probs.cpu().numpy()
+                return predict(obs)
+            return recording
+        evaluation.model_predict = model_predict
+        return original
 
 
 def _state(ref: OptimizationReference, g, r) -> dict:
@@ -78,7 +107,8 @@ def slot_costs(ref: OptimizationReference, r) -> dict[str, np.ndarray]:
     sol = ref.solve_slot(r.distance_m, r.task_bits, r.mu_mask)
     out["reference"] = np.reshape(sol["cost"], (K, V)).sum(axis=-1)
     m = np.asarray(r.mu_mask, dtype=bool)
-    same = (np.asarray(r.alpha) > 0.5) == (sol["alpha"] > 0.5)
+    same = (np.asarray(r.alpha) > 0.5) == (sol["alpha"].reshape(K, V, M) > 0.5)
+    out["_same"] = same
     out["agree"] = np.array([same[k][m[k]].mean() if m[k].any() else 1.0 for k in range(K)])
     learned_off, ref_off = np.asarray(r.alpha) > 0.5, sol["alpha"].reshape(K, V, M) > 0.5
     out["learned offloads, reference not"] = (m & learned_off & ~ref_off).sum(axis=(1, 2)).astype(float)
@@ -94,12 +124,36 @@ def main(argv=None) -> int:
     parser.add_argument("--episodes", type=int, default=3)
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
+    probs = AlphaProbabilities()
+    import agents.evaluation as evaluation
+
     for run in args.runs:
-        cfg, agents = load_run(run)
+        original = probs.install()
+        try:
+            cfg, agents = load_run(run)
+        finally:
+            evaluation.model_predict = original
         ref = OptimizationReference(cfg.params)
-        slots = [slot_costs(ref, r) for r in episode_slots(cfg.params, agents, args.episodes, SUITE["eval_seed"])]
+        slots, sure = [], {"agree": [], "disagree": []}
+        for r in episode_slots(cfg.params, agents, args.episodes, SUITE["eval_seed"]):
+            slots.append(slot_costs(ref, r))
+            if probs.last is not None:
+                p_off = probs.last.reshape(r.mu_mask.shape)
+                same = slots[-1].pop("_same")
+                m = np.asarray(r.mu_mask, dtype=bool)
+                sure["agree"].append(p_off[m & same])
+                sure["disagree"].append(p_off[m & ~same])
+            else:
+                slots[-1].pop("_same")
         per_episode = {k: np.mean([s[k] for s in slots], axis=0) for k in slots[0]}  # [episodes], per slot
         _report(run, per_episode, len(slots))
+        if sure["agree"]:
+            for k in ("agree", "disagree"):
+                p_off = np.concatenate(sure[k])
+                margin = np.abs(p_off - 0.5)
+                print(f"  α probability where the policy {'agrees' if k == 'agree' else 'disagrees'} with the reference "
+                      f"({p_off.size} MU slots): |p − 0.5| median {np.median(margin):.3f}, below 0.1 for "
+                      f"{100 * np.mean(margin < 0.1):.0f} %, above 0.4 for {100 * np.mean(margin > 0.4):.0f} %")
     return 0
 
 

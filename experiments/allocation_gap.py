@@ -147,6 +147,10 @@ def main(argv=None) -> int:
                 slots[-1].pop("_same")
         per_episode = {k: np.mean([s[k] for s in slots], axis=0) for k in slots[0]}  # [episodes], per slot
         _report(run, per_episode, len(slots))
+        wrong = np.array([s["learned offloads, reference not"] + s["reference offloads, learned not"] for s in slots])
+        cut = min(20, len(slots))
+        print(f"  disagreements per slot and episode: slots 0–{cut - 1} {wrong[:cut].mean():.2f}, "
+              f"slots {cut}–{len(slots) - 1} {wrong[cut:].mean() if len(slots) > cut else float('nan'):.2f}")
         if sure["agree"]:
             for k in ("agree", "disagree"):
                 p_off = np.concatenate(sure[k])

@@ -25,6 +25,9 @@ ALGOS = ("rmappo", "rmappo_opt", "gmappo", "fairness_w", "fairness_p", "fixed_al
 KERNELS = ("fast", "stacked", "reference")
 """Values of ``train.kernels``."""
 
+ALPHA_LOSSES = ("ppo", "target")
+"""Values of ``train.alpha_loss``."""
+
 
 @dataclass(frozen=True)
 class TrainParams:
@@ -86,6 +89,12 @@ class TrainParams:
     slots' outputs, the critic then reading only the pooled features: the set version, no weight tied to M)."""
     per_mu_hidden: int = 64
     """Width of the two hidden layers of the ``per_mu`` head."""
+    alpha_loss: str = "ppo"
+    """The α agent's policy loss under the per-MU credit (``reward.alpha_credit`` resolving to ``per_mu``,
+    :mod:`agents.mu_credit`): ``ppo``, PPO's clipped surrogate with each MU's exact advantage; ``target``, a
+    cross-entropy of each MU's Bernoulli toward the better of its two choices (the sign of its flip gain), weighted
+    by the gain's size. The surrogate's gradient on a logit fades as π(1 − π) when the policy is sure, wrong or
+    right; the target's does not fade where the policy is sure and wrong."""
     kernels: str = "fast"
     """How the networks compute (the function, parameters and initialisation are the same): ``fast`` (attention
     from one QKV projection and two batched products, the per-MU head's UAV part computed once per row, fused
@@ -196,6 +205,13 @@ def validate_run(cfg: RunConfig) -> RunConfig:
     require(t.pooling in ("concat", "mean"), "train.pooling", f"'{t.pooling}' is not 'concat' or 'mean'")
     require(t.head in ("mlp", "per_mu"), "train.head", f"'{t.head}' is not 'mlp' or 'per_mu'")
     require(t.kernels in KERNELS, "train.kernels", f"'{t.kernels}' is not one of {', '.join(KERNELS)}")
+    require(t.alpha_loss in ALPHA_LOSSES, "train.alpha_loss", f"'{t.alpha_loss}' is not one of {', '.join(ALPHA_LOSSES)}")
+    if t.alpha_loss != "ppo":
+        from thz_uav.views import alpha_credit
+
+        require(alpha_credit(cfg.params) == "per_mu", "train.alpha_loss",
+                f"'{t.alpha_loss}' needs the per-MU α credit (reward.alpha_credit=per_mu, or auto under "
+                "actions.alpha=binary); set train.alpha_loss=ppo")
     problem = num_mus_min_problem(cfg.params, t.num_mus_min)
     require(problem is None, "train.num_mus_min", problem or "")
 

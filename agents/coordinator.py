@@ -253,7 +253,9 @@ class Coordinator:
         orders = {name: sb3.prepare_update(model, total_steps, last_values.get(name), orders=name in own_loop)
                   for name, model in self.models.items()}
         tasks = [(lambda g=group, ns=names: g.train([orders[n] for n in ns])) for names, group in self.groups]
-        tasks += [(lambda m=self.models[n], o=orders[n]: train_with_mu_credit(m, o)) for n in self.models if n in self._mu_credit]
+        loss = self.cfg.train.alpha_loss
+        tasks += [(lambda m=self.models[n], o=orders[n]: train_with_mu_credit(m, o, loss=loss))
+                  for n in self.models if n in self._mu_credit]
         tasks += [model.train for name, model in self.models.items() if name not in own_loop]
         if self.workers > 1 and len(tasks) > 1:
             if self._pool is None:

@@ -15,6 +15,16 @@ The value loss, the entropy bonus and every ``train/*`` scalar are SB3's; the cr
 return (it logs the explained variance), but no advantage comes from it.
 
 :math:`\pi_{old}` is the policy that collected the rollout, evaluated once at the start of the update.
+
+``train.alpha_loss=target`` replaces the clipped surrogate by a cross-entropy toward the better choice: MU u's
+target is :math:`a^*_u = a_u` if :math:`g_u > 0`, else :math:`1 - a_u`, weighted by :math:`|g_u|` (normalised to
+mean 1 over the minibatch's present MUs),
+
+.. math:: L = -\frac{1}{B} \sum_{rows} \sum_u w_u \log \pi(a^*_u).
+
+Its gradient on MU u's logit is :math:`w_u (\pi(1) - a^*_u)`: where the policy is sure of the worse choice it is
+about :math:`w_u`, where the surrogate's expected gradient, :math:`\pi (1 - \pi) g_u`, has faded. Its fixed point is
+a Bernoulli that offloads with the |g|-weighted frequency of the draws where offloading was the better choice.
 """
 from __future__ import annotations
 
@@ -39,10 +49,22 @@ def _bernoulli_log_prob(logits: torch.Tensor, actions: torch.Tensor) -> torch.Te
     return -F.binary_cross_entropy_with_logits(logits, actions, reduction="none")
 
 
-def train_with_mu_credit(model: PPO, orders: np.ndarray, chunk: int = 4096) -> None:
+def _target_loss(logits: torch.Tensor, actions: torch.Tensor, gain: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """``train.alpha_loss=target``: the |g|-weighted cross-entropy of each present MU's Bernoulli toward the better of
+    its two choices (module docstring), summed over the MU slots and averaged over the rows."""
+    better = torch.where(gain > 0, actions, 1.0 - actions)
+    weight = torch.where(mask, gain.abs(), torch.zeros(()))
+    scale = weight[mask].mean() if mask.any() else torch.ones(())
+    weight = weight / torch.where(scale > 0, scale, torch.ones(()))
+    cross_entropy = F.binary_cross_entropy_with_logits(logits, better, reduction="none")
+    return (weight * cross_entropy).sum(-1).mean()
+
+
+def train_with_mu_credit(model: PPO, orders: np.ndarray, chunk: int = 4096, loss: str = "ppo") -> None:
     """One PPO update of the α model on its finished rollout buffer (a :class:`agents.sb3_bridge.MuCreditBuffer`,
     flattened by :func:`agents.sb3_bridge.prepare_update` with ``orders=True``), minibatches in ``orders``
-    (``[epochs, N]`` row indices), with the per-MU advantages of the module docstring."""
+    (``[epochs, N]`` row indices), with the per-MU advantages of the module docstring; ``loss`` is
+    ``train.alpha_loss`` (``ppo`` or ``target``)."""
     buf = model.rollout_buffer
     progress = sb3.progress_remaining(model)
     lr = model.lr_schedule(progress)
@@ -60,6 +82,7 @@ def train_with_mu_credit(model: PPO, orders: np.ndarray, chunk: int = 4096) -> N
     advantages = torch.where(present, (1.0 - torch.exp(old)) * gain, torch.zeros(()))
     model.policy.set_training_mode(True)
     optimizer = model.policy.optimizer
+    target = loss == "target"
     sums = torch.zeros(4)  # policy, value, entropy losses and clip fraction, summed over minibatches
     kl_sum, kl_count, count = torch.zeros(()), 0, 0
     last_loss = torch.zeros(())
@@ -78,8 +101,11 @@ def train_with_mu_credit(model: PPO, orders: np.ndarray, chunk: int = 4096) -> N
                 adv = torch.where(mask, (adv - mean) / (adv[mask].std() + 1e-8), torch.zeros(()))
             log_ratio = log_prob - old[idx]
             ratio = torch.exp(log_ratio)
-            surrogate = torch.min(adv * ratio, adv * torch.clamp(ratio, 1 - clip, 1 + clip))
-            policy_loss = -torch.where(mask, surrogate, torch.zeros(())).sum(-1).mean()
+            if target:
+                policy_loss = _target_loss(logits, a, gain[idx], mask)
+            else:
+                surrogate = torch.min(adv * ratio, adv * torch.clamp(ratio, 1 - clip, 1 + clip))
+                policy_loss = -torch.where(mask, surrogate, torch.zeros(())).sum(-1).mean()
             value_loss = F.mse_loss(returns[idx], values)
             entropy_loss = -entropy.mean()
             loss = policy_loss + model.ent_coef * entropy_loss + model.vf_coef * value_loss

@@ -17,17 +17,18 @@ def offload_probability(coordinator, obs):
         return torch.sigmoid(policy.action_net(latent_pi))
 
 
+@pytest.mark.parametrize("loss", ["ppo", "target"])
 @pytest.mark.parametrize("sign", [1.0, -1.0])
-def test_the_update_moves_each_mu_towards_its_better_choice(monkeypatch, sign):
+def test_the_update_moves_each_mu_towards_its_better_choice(monkeypatch, sign, loss):
     """With a flip gain that says offloading is better by 1 (or worse) for every MU, every present MU's
-    probability of offloading rises (or falls), and nothing else of the run changes."""
+    probability of offloading rises (or falls), under either α loss."""
     from thz_uav.rewards import RewardModel
 
     def gain(self, result, blocks, encoding_of):
         return np.where(result.mu_mask, sign * np.where(result.alpha > 0.5, 1.0, -1.0), 0.0)
 
     monkeypatch.setattr(RewardModel, "alpha_flip_gain", gain)
-    cfg = tiny(PER_MU, "train.total_steps=72", "train.learning_rate=0.003")
+    cfg = tiny(PER_MU, "train.total_steps=72", "train.learning_rate=0.003", f"train.alpha_loss={loss}")
     c = Coordinator(cfg)
     from stable_baselines3.common.utils import obs_as_tensor
 
@@ -37,6 +38,39 @@ def test_the_update_moves_each_mu_towards_its_better_choice(monkeypatch, sign):
     c.learn()
     change = (offload_probability(c, obs) - before)[present]
     assert torch.all(sign * change > 0), change
+
+
+def test_the_target_loss_is_the_weighted_cross_entropy_toward_the_better_choice():
+    """By hand: the better choice is the taken one where the gain is positive and the other where it is negative,
+    each present MU weighted by |g| over the mean |g|; absent MUs and zero gains weigh nothing. Its gradient on a
+    logit the policy is sure of, wrongly, is about the weight, where the surrogate's expected gradient π(1 − π) g is
+    about 100 times smaller."""
+    from agents.mu_credit import _target_loss
+
+    logits = torch.tensor([[4.6, -4.6, 0.0, 1.0]], requires_grad=True)
+    actions = torch.tensor([[1.0, 0.0, 1.0, 1.0]])
+    gain = torch.tensor([[-2.0, 1.0, 0.0, 5.0]])
+    mask = torch.tensor([[True, True, True, False]])
+    loss = _target_loss(logits, actions, gain, mask)
+    weight = torch.tensor([2.0, 1.0, 0.0])  # mean |g| over the present MUs: (2 + 1 + 0) / 3 = 1
+    better = torch.tensor([0.0, 0.0, 0.0])  # a zero gain keeps neither choice (its weight is 0)
+    p = torch.sigmoid(logits[0, :3].detach())
+    by_hand = -(weight * (better * torch.log(p) + (1 - better) * torch.log(1 - p))).sum()
+    assert torch.allclose(loss, by_hand)
+    loss.backward()
+    assert torch.allclose(logits.grad[0, :3], weight * (p - better), atol=1e-6)
+    assert logits.grad[0, 3] == 0.0
+    sure_and_wrong = float(logits.grad[0, 0])  # π(offload) = 0.99, the gain says local is better by 2
+    assert sure_and_wrong > 1.9 and float(p[0] * (1 - p[0]) * 2.0) < 0.02
+
+
+def test_the_target_loss_needs_the_per_mu_credit():
+    from thz_uav.params import ConfigError
+
+    with pytest.raises(ConfigError, match="train.alpha_loss"):
+        tiny("reward.alpha_credit=slot", "train.alpha_loss=target")
+    with pytest.raises(ConfigError, match="train.alpha_loss"):
+        tiny(PER_MU, "train.alpha_loss=tagret")
 
 
 def test_a_per_mu_run_is_deterministic_resumes_bit_for_bit_and_leaves_the_other_agents_alone(tmp_path):

@@ -128,6 +128,7 @@ train:
   pooling: concat             # the paper's Concat(Att_1 ... Att_max); mean: any number of MUs
   head: per_mu                # per-MU agents' actor: mlp (paper) | per_mu (one MLP shared by the MU slots)   ours
   per_mu_hidden: 64           # width of the per_mu head's two layers   ours
+  alpha_loss: ppo             # the α agent's loss under the per-MU credit: ppo (clipped surrogate) | target (cross-entropy toward the better choice)   ours
   kernels: fast               # fast | stacked (the per-MU agents as one network with a model axis) | reference (nn.MultiheadAttention, single-tensor Adam): same function, float32 rounding apart   ours
   normalize_obs: true         # authors' trainer (normalize: true)
   normalize_reward: true      # ours: per-agent return scaling (penalties and costs differ by 1000x)

@@ -175,6 +175,17 @@ def test_failed_job_is_reported_without_losing_the_others(tmp_path):
     assert "scenario.num_mus" in (tmp_path / "bad.log").read_text()
 
 
+def test_a_job_that_exits_0_without_its_run_says_why(tmp_path):
+    """train.py exits 0 but the folder does not hold the job's run (here: nothing at all; in practice a config.yaml
+    written by code newer than the grid's): the status names the folder and what to do, not just the exit code."""
+    from agents.reproduce.jobs import _finish
+
+    (job,) = _tiny_jobs(tmp_path, [("ran", [])])
+    _finish(job, 0, 1.0)
+    assert job.status.startswith("FAILED (train.py exited 0") and str(job.run_dir) in job.status
+    assert "The same command" in job.status
+
+
 @pytest.mark.xdist_group("ray")  # one Ray cluster at a time under pytest -n
 def test_ray_backend_two_job_grid(tmp_path):
     pytest.importorskip("ray")

@@ -277,6 +277,11 @@ def _finish(job: Job, code, seconds: float) -> None:
         job.status = f"running elsewhere (its folder is locked by another process; log {job.log})"
     elif code == STOPPED_EXIT and _Stop.event.is_set():
         job.status = "stopped at a checkpoint (the same command resumes it)"
+    elif code == 0:  # train.py finished, but the folder does not hold what this job gives
+        job.status = (f"FAILED (train.py exited 0, but {job.run_dir} does not hold this job's finished run: its "
+                      "config.yaml is not the configuration the job gives, or eval/summary.json is missing. Was the "
+                      "code or a default changed while the grid ran? The same command, with today's code, judges it "
+                      f"again; log {job.log})")
     else:
         job.status = f"FAILED ({code}; log {job.log})"
     print(f"  {job.name:<22} {job.status} in {seconds:.0f} s", flush=True)

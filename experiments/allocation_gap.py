@@ -24,13 +24,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from gymnasium import spaces
 import torch
+from gymnasium import spaces
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agents.evaluation import episode_slots, load_run  # noqa: E402
-from agents.reproduce.suite import SUITE  # noqa: E402
+from agents.reproduce.suite import SUITE, scenario_params  # noqa: E402
 from thz_uav.metrics import ci95  # noqa: E402
 from thz_uav.reference import OptimizationReference  # noqa: E402
 
@@ -119,7 +119,7 @@ def slot_costs(ref: OptimizationReference, r) -> dict[str, np.ndarray]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("scenario", help="a scenario of agents/reproduce/suite.yaml (its evaluation seed is used)")
+    parser.add_argument("scenario", help="the scenario of agents/reproduce/suite.yaml the runs were trained on (checked)")
     parser.add_argument("runs", type=Path, nargs="+")
     parser.add_argument("--episodes", type=int, default=3)
     args = parser.parse_args(argv)
@@ -133,6 +133,8 @@ def main(argv=None) -> int:
             cfg, agents = load_run(run)
         finally:
             evaluation.model_predict = original
+        if cfg.params != scenario_params(args.scenario):
+            print(f"warning: {run} was not trained on the suite's {args.scenario} (its simulator settings differ)")
         ref = OptimizationReference(cfg.params)
         slots, sure = [], {"agree": [], "disagree": []}
         for r in episode_slots(cfg.params, agents, args.episodes, SUITE["eval_seed"]):

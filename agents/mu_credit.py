@@ -95,15 +95,15 @@ def train_with_mu_credit(model: PPO, orders: np.ndarray, chunk: int = 4096, loss
             a, mask = actions[idx], present[idx]
             log_prob = _bernoulli_log_prob(logits, a)
             entropy = F.binary_cross_entropy_with_logits(logits, torch.sigmoid(logits), reduction="none").sum(-1)
-            adv = advantages[idx]
-            if model.normalize_advantage and mask.sum() > 1:
-                mean = adv[mask].mean()
-                adv = torch.where(mask, (adv - mean) / (adv[mask].std() + 1e-8), torch.zeros(()))
             log_ratio = log_prob - old[idx]
             ratio = torch.exp(log_ratio)
             if target:
                 policy_loss = _target_loss(logits, a, gain[idx], mask)
             else:
+                adv = advantages[idx]
+                if model.normalize_advantage and mask.sum() > 1:
+                    mean = adv[mask].mean()
+                    adv = torch.where(mask, (adv - mean) / (adv[mask].std() + 1e-8), torch.zeros(()))
                 surrogate = torch.min(adv * ratio, adv * torch.clamp(ratio, 1 - clip, 1 + clip))
                 policy_loss = -torch.where(mask, surrogate, torch.zeros(())).sum(-1).mean()
             value_loss = F.mse_loss(returns[idx], values)

@@ -61,15 +61,27 @@ class Job:
 
     @property
     def same_config(self) -> bool:
-        """Whether the run folder's ``config.yaml`` (keys it predates as they ran) is what the arguments give
-        now, keys that cannot act aside (:func:`agents.config.effective_config`)."""
-        from agents.train_args import config_from_args, parse_args
-        from agents.config import effective_config, run_config_from_dict
+        """Whether the run folder's ``config.yaml`` is what the arguments give now (:meth:`gives`)."""
         from thz_uav.params import ConfigError, read_yaml
 
         try:
-            ran = run_config_from_dict(read_yaml(self.run_dir / "config.yaml"))
+            return self.gives(read_yaml(self.run_dir / "config.yaml"))
         except (ConfigError, OSError, ValueError):
+            return False
+
+    def gives(self, config) -> bool:
+        """Whether a run's configuration (its ``config.yaml`` as data; keys it predates as they ran) is what the
+        arguments give now, keys that cannot act aside (:func:`agents.config.effective_config`); False for
+        ``None`` or a configuration that does not read."""
+        from agents.train_args import config_from_args, parse_args
+        from agents.config import effective_config, run_config_from_dict
+        from thz_uav.params import ConfigError
+
+        if config is None:
+            return False
+        try:
+            ran = run_config_from_dict(config)
+        except (ConfigError, ValueError, TypeError):
             return False
         return effective_config(ran) == effective_config(config_from_args(parse_args(self.args)))
 

@@ -199,10 +199,6 @@ def stale_runs(scenario: str, budget: str, runs: list[str], digests: dict | None
     finished (retraining in place), or it is not the run that was evaluated (its :func:`run_digest` is not the cached
     one in ``digests``). A folder that is present is judged by its ``config.yaml``; one that is not (a fresh clone)
     by the configuration recorded when it was evaluated (``configs``), and is stale where none was recorded."""
-    from agents.config import effective_config, run_config_from_dict
-    from agents.train_args import config_from_args, parse_args
-    from thz_uav.params import ConfigError
-
     stale = []
     for run in map(Path, runs):
         if "__s" not in run.name:
@@ -214,13 +210,7 @@ def stale_runs(scenario: str, budget: str, runs: list[str], digests: dict | None
             stale.append(run.name)
             continue
         if not (run / "config.yaml").exists():
-            recorded = (configs or {}).get(str(run))
-            try:
-                same = recorded is not None and (effective_config(run_config_from_dict(recorded))
-                                                 == effective_config(config_from_args(parse_args(job.args))))
-            except (ConfigError, ValueError, TypeError):
-                same = False
-            if not same:
+            if not job.gives((configs or {}).get(str(run))):
                 stale.append(run.name)
             continue
         replaced = digests is not None and str(run) in digests and digests[str(run)] != run_digest(run)

@@ -25,7 +25,7 @@ ALGOS = ("rmappo", "rmappo_opt", "gmappo", "fairness_w", "fairness_p", "fixed_al
 KERNELS = ("fast", "stacked", "reference")
 """Values of ``train.kernels``."""
 
-ALPHA_LOSSES = ("ppo", "target")
+ALPHA_LOSSES = ("ppo", "target", "polish")
 """Values of ``train.alpha_loss``."""
 
 
@@ -94,7 +94,10 @@ class TrainParams:
     :mod:`agents.mu_credit`): ``ppo``, PPO's clipped surrogate with each MU's exact advantage; ``target``, a
     cross-entropy of each MU's Bernoulli toward the better of its two choices (the sign of its flip gain), weighted
     by the gain's size. The surrogate's gradient on a logit fades as π(1 − π) when the policy is sure, wrong or
-    right; the target's does not fade where the policy is sure and wrong."""
+    right; the target's does not fade where the policy is sure and wrong. ``polish``, a cross-entropy toward the
+    rollout's α improved by greedy single flips to a local optimum of the UAV's cost
+    (:meth:`thz_uav.rewards.RewardModel.alpha_polish`): one target for the slot's MUs together, where each MU's own
+    better choice (``target``) ignores that the others' choices change with it."""
     kernels: str = "fast"
     """How the networks compute (the function, parameters and initialisation are the same): ``fast`` (attention
     from one QKV projection and two batched products, the per-MU head's UAV part computed once per row, fused

@@ -184,7 +184,11 @@ class Coordinator:
         self.sim_seconds += time.perf_counter() - start
         rewards, penalties = self.rewards(result, blocks, self.encoding_of)
         for name in self._mu_credit:
-            credit = self.rewards.alpha_flip_gain(result, blocks, self.encoding_of)
+            if self.cfg.train.alpha_loss == "polish":  # +1 where the polished α keeps the drawn choice, −1 where it flips
+                polished = self.rewards.alpha_polish(result, blocks, self.encoding_of) > 0.5
+                credit = np.where(result.mu_mask, np.where(polished == (np.asarray(result.alpha) > 0.5), 1.0, -1.0), 0.0)
+            else:
+                credit = self.rewards.alpha_flip_gain(result, blocks, self.encoding_of)
             sb3.store_mu_credit(self.models[name], credit.reshape(self.rows, -1).astype(np.float32))
         for name in rewards:
             rewards[name] = rewards[name].reshape(-1).astype(np.float32)

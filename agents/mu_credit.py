@@ -25,6 +25,13 @@ mean 1 over the minibatch's present MUs),
 Its gradient on MU u's logit is :math:`w_u (\pi(1) - a^*_u)`: where the policy is sure of the worse choice it is
 about :math:`w_u`, where the surrogate's expected gradient, :math:`\pi (1 - \pi) g_u`, has faded. Its fixed point is
 a Bernoulli that offloads with the |g|-weighted frequency of the draws where offloading was the better choice.
+
+``train.alpha_loss=polish`` trains the same cross-entropy toward the rollout's α improved by greedy single flips
+(:meth:`thz_uav.rewards.RewardModel.alpha_polish`), with unit weights: the coordinator stores the credit as +1 where
+the polished α keeps the drawn choice and −1 where it flips it. Each MU's better choice alone is a best response to
+the others' choices; many MUs' best responses taken together can cost more than none (on a trained paper run,
+flipping every MU whose single flip helps costs 4 % more, `experiments/alpha_credit_noise.py`), while the polished α
+is one consistent choice for the UAV's MUs.
 """
 from __future__ import annotations
 
@@ -82,7 +89,7 @@ def train_with_mu_credit(model: PPO, orders: np.ndarray, chunk: int = 4096, loss
     advantages = torch.where(present, (1.0 - torch.exp(old)) * gain, torch.zeros(()))
     model.policy.set_training_mode(True)
     optimizer = model.policy.optimizer
-    target = loss == "target"
+    target = loss in ("target", "polish")
     sums = torch.zeros(4)  # policy, value, entropy losses and clip fraction, summed over minibatches
     kl_sum, kl_count, count = torch.zeros(()), 0, 0
     last_loss = torch.zeros(())
@@ -124,4 +131,7 @@ def train_with_mu_credit(model: PPO, orders: np.ndarray, chunk: int = 4096, loss
     means = (sums / count).tolist()
     losses = {"policy_gradient_loss": means[0], "value_loss": means[1], "entropy_loss": means[2]}
     sb3.record_update(model, losses, (kl_sum / kl_count).item(), means[3], last_loss.item(), clip)
-    model.logger.record("train/mu_credit_abs", gain[present].abs().mean().item())
+    if loss == "polish":  # the credit is ±1: the share of the rollout's choices the polish flipped
+        model.logger.record("train/alpha_polish_flips", (gain[present] < 0).float().mean().item())
+    else:
+        model.logger.record("train/mu_credit_abs", gain[present].abs().mean().item())

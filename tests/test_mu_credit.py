@@ -40,6 +40,28 @@ def test_the_update_moves_each_mu_towards_its_better_choice(monkeypatch, sign, l
     assert torch.all(sign * change > 0), change
 
 
+@pytest.mark.parametrize("target", [1.0, 0.0])
+def test_the_polish_loss_moves_each_mu_towards_the_polished_alpha(monkeypatch, target):
+    """With a polish that offloads every MU (or none), every present MU's probability of offloading rises (or
+    falls)."""
+    from thz_uav.rewards import RewardModel
+
+    def polish(self, result, blocks, encoding_of, max_flips=None):
+        return np.where(result.mu_mask, target, 0.0)
+
+    monkeypatch.setattr(RewardModel, "alpha_polish", polish)
+    cfg = tiny(PER_MU, "train.total_steps=72", "train.learning_rate=0.003", "train.alpha_loss=polish")
+    c = Coordinator(cfg)
+    from stable_baselines3.common.utils import obs_as_tensor
+
+    obs = obs_as_tensor(c.normalizer(c._raw_obs), "cpu")
+    present = obs["mu_mask"] > 0.5
+    before = offload_probability(c, obs)
+    c.learn()
+    change = (offload_probability(c, obs) - before)[present]
+    assert torch.all((1.0 if target else -1.0) * change > 0), change
+
+
 def test_the_target_loss_is_the_weighted_cross_entropy_toward_the_better_choice():
     """By hand: the better choice is the taken one where the gain is positive and the other where it is negative,
     each present MU weighted by |g| over the mean |g|; absent MUs and zero gains weigh nothing. Its gradient on a

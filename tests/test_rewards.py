@@ -88,6 +88,41 @@ def test_alpha_flip_gain_equals_a_direct_resimulation_per_mu(extra):
         assert np.abs(gain[mask]).max() > 0
 
 
+@pytest.mark.parametrize("extra", [(), ("actions.allocation=optimal",), ("dynamic",)])
+def test_alpha_polish_is_a_local_optimum_no_worse_than_the_slot(extra):
+    """The polished α, re-simulated from the same state, costs at most what the slot's α costs (per UAV), no single
+    flip of it lowers c_v any further, it changes no padded slot, and one flip per UAV at most with max_flips=1:
+    the best single flip."""
+    p = load_params("dynamic", SMALL_DYNAMIC) if extra == ("dynamic",) else params(*extra)
+    rng = np.random.default_rng(7)
+    core = SimCore(p, K)
+    core.reset(seed=17)
+    model = RewardModel(p, {"alpha": ("alpha",)})
+    improved = 0
+    for _ in range(3):
+        blocks = random_blocks(p, rng)
+        before = copy.deepcopy(core)
+        result = core.step(views.physical_actions(core, blocks))
+        mask = result.mu_mask
+        alpha = model.alpha_polish(result, blocks, {})
+        assert alpha.shape == mask.shape and np.all(alpha[~mask] == 0.0) and set(np.unique(alpha)) <= {0.0, 1.0}
+        polished = dict(blocks, alpha=alpha)
+        again = copy.deepcopy(before).step(views.physical_actions(before, polished))
+        eta = p.objective.eta
+        assert np.all(again.mu_cost(eta) <= result.mu_cost(eta) * (1 + 1e-12))
+        improved += int(np.sum(again.mu_cost(eta) < result.mu_cost(eta) * (1 - 1e-9)))
+        gain = model.alpha_flip_gain(again, polished, {})
+        assert np.all(gain[mask] >= -1e-9 * np.abs(again.mu_cost(eta)).max() / p.reward.cost_scale)
+        one = model.alpha_polish(result, blocks, {}, max_flips=1)
+        changed = (one > 0.5) != (np.asarray(result.alpha) > 0.5)
+        assert np.all(changed.sum(axis=-1) <= 1)
+        best = np.maximum(-model.alpha_flip_gain(result, blocks, {}).min(axis=-1), 0.0)  # the best single flip's saving
+        once = copy.deepcopy(before).step(views.physical_actions(before, dict(blocks, alpha=one)))
+        np.testing.assert_allclose((result.mu_cost(eta) - once.mu_cost(eta)) / p.reward.cost_scale, best,
+                                   rtol=1e-9, atol=1e-12)
+    assert improved > 0  # random α is not a local optimum
+
+
 def test_alpha_flip_gain_needs_the_binary_map():
     from thz_uav.config_io import ConfigError
 

@@ -170,15 +170,64 @@ class RewardModel:
 
         Under the binary map the exact advantage of MU u's choice given the rest of the slot is then
         (1 − π(α_u)) times this (α acts on its own slot only), which :mod:`agents.mu_credit` trains on."""
+        cost_flipped = self._alpha_flip_costs(result.alpha, result.mu_mask, result.distance_m, result.task_bits,
+                                              result.extra, blocks, encoding_of)
+        gain = (np.moveaxis(cost_flipped, 0, -1) - result.mu_cost(self.params.objective.eta)[..., None]) / self.params.reward.cost_scale
+        return np.where(np.asarray(result.mu_mask, dtype=bool), gain, 0.0)
+
+    def alpha_polish(self, result: SlotResult, blocks: Mapping[str, np.ndarray], encoding_of: Mapping[str, str],
+                     max_flips: int | None = None) -> np.ndarray:
+        """The slot's binary α ``[K, V, M]`` improved by greedy single flips: in every UAV, the one MU flip that lowers
+        c_v the most (as :meth:`alpha_flip_gain` evaluates flips: everything else as it was), repeated until no flip
+        lowers it (by more than 1e-12 relative) or ``max_flips`` flips per UAV (default M). So the result is a local
+        optimum of c_v over α, one flip away from none better, that costs at most what ``result``'s α costs; 0 in
+        padded slots. The UAVs are independent given the slot, so each round evaluates only those the last one
+        changed."""
+        mask = np.asarray(result.mu_mask, dtype=bool)
+        K, V, M = mask.shape
+
+        def rows(x):  # [K, V, ...] -> [K·V, 1, ...]: one row per UAV
+            x = np.asarray(x)
+            return x.reshape(K * V, 1, *x.shape[2:])
+
+        uav = {"mask": rows(mask), "distance_m": rows(result.distance_m), "task_bits": rows(result.task_bits),
+               "extra": {name: rows(value) for name, value in result.extra.items()},
+               "blocks": {r: rows(block) for r, block in blocks.items()}}
+        alpha = np.where(uav["mask"], rows(result.alpha) > 0.5, False).astype(np.float64)
+        cost = rows(result.mu_cost(self.params.objective.eta))  # [K·V, 1]
+        active = np.flatnonzero(uav["mask"].any(axis=-1)[:, 0])
+        for _ in range(M if max_flips is None else max_flips):
+            if active.size == 0:
+                break
+            pick = {"mask": uav["mask"][active], "distance_m": uav["distance_m"][active],
+                    "task_bits": uav["task_bits"][active],
+                    "extra": {name: value[active] for name, value in uav["extra"].items()},
+                    "blocks": {r: block[active] for r, block in uav["blocks"].items()}}
+            flipped = self._alpha_flip_costs(alpha[active], encoding_of=encoding_of, **pick)[:, :, 0]  # [M, active]
+            flipped = np.where(pick["mask"][:, 0, :].T, flipped, np.inf)
+            best = np.argmin(flipped, axis=0)
+            best_cost = flipped[best, np.arange(active.size)]
+            better = best_cost < cost[active, 0] - 1e-12 * np.abs(cost[active, 0])
+            active, best, best_cost = active[better], best[better], best_cost[better]
+            alpha[active, 0, best] = 1.0 - alpha[active, 0, best]
+            cost[active, 0] = best_cost
+        return alpha.reshape(K, V, M)
+
+    def _alpha_flip_costs(self, alpha: np.ndarray, mask: np.ndarray, distance_m: np.ndarray, task_bits: np.ndarray,
+                          extra: Mapping[str, np.ndarray], blocks: Mapping[str, np.ndarray],
+                          encoding_of: Mapping[str, str] | None = None) -> np.ndarray:
+        """c_v ``[M, K, V]`` of a slot (its ``[K, V, M]`` mask, distances after the move, tasks and registered
+        resources' values, the agents' action blocks) under the binary α ``alpha`` ``[K, V, M]`` with MU u's choice
+        flipped, per u (padded u: ``alpha`` itself), everything else as :meth:`alpha_flip_gain` keeps it."""
         p = self.params
         enc = _encodings(p, encoding_of)
         if enc["alpha"] != "binary":
             raise ValueError("reward.alpha_credit=per_mu needs the binary α map: set actions.alpha=binary "
                              "(or auto under compute.delay_model=sequential), or reward.alpha_credit=slot")
-        mask = np.asarray(result.mu_mask, dtype=bool)
+        mask = np.asarray(mask, dtype=bool)
         m = mask.shape[-1]
         flip = np.eye(m, dtype=bool)[:, None, None, :] & mask  # [flipped MU, K, V, M]
-        alpha = np.where(flip, 1.0 - result.alpha, result.alpha).reshape(-1, *mask.shape[1:])
+        alpha = np.where(flip, 1.0 - alpha, alpha).reshape(-1, *mask.shape[1:])
 
         def tile(x: np.ndarray) -> np.ndarray:  # [K, ...] -> [M·K, ...], the slot once per flipped MU
             x = np.asarray(x)
@@ -190,13 +239,11 @@ class RewardModel:
         alloc = counterfactual_allocations(flipped, enc, p, mask_t, ())
         if p.actions.allocation == "optimal":  # the core solves the shares for the slot's α
             alloc.update(zip((key for _, key in _budget_fields()), allocation.allocate_given_alpha(
-                p, tile(result.distance_m), tile(result.task_bits), mask_t, alloc["alpha"])))
-        extra = {name: tile(value) for name, value in result.extra.items()}
-        q = mu_slot_quantities(p, tile(result.distance_m), tile(result.task_bits), mask_t, p11_solver=self._p11,
+                p, tile(distance_m), tile(task_bits), mask_t, alloc["alpha"])))
+        extra = {name: tile(value) for name, value in extra.items()}
+        q = mu_slot_quantities(p, tile(distance_m), tile(task_bits), mask_t, p11_solver=self._p11,
                                **alloc, **registry.physics_inputs(p, extra, mask_t))
-        cost_flipped = mu_slot_cost(p.objective.eta, q).reshape(m, *mask.shape[:-1])  # [M, K, V]
-        gain = (np.moveaxis(cost_flipped, 0, -1) - result.mu_cost(p.objective.eta)[..., None]) / p.reward.cost_scale
-        return np.where(mask, gain, 0.0)
+        return mu_slot_cost(p.objective.eta, q).reshape(m, *mask.shape[:-1])
 
     def __call__(self, result: SlotResult, blocks: Mapping[str, np.ndarray] | None = None,
                  encoding_of: Mapping[str, str] | None = None) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:

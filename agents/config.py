@@ -25,7 +25,7 @@ ALGOS = ("rmappo", "rmappo_opt", "gmappo", "fairness_w", "fairness_p", "fixed_al
 KERNELS = ("fast", "stacked", "reference")
 """Values of ``train.kernels``."""
 
-ALPHA_LOSSES = ("ppo", "target", "polish")
+ALPHA_LOSSES = ("ppo", "target", "polish", "polish_mean")
 """Values of ``train.alpha_loss``."""
 
 
@@ -97,7 +97,9 @@ class TrainParams:
     right; the target's does not fade where the policy is sure and wrong. ``polish``, a cross-entropy toward the
     rollout's α improved by greedy single flips to a local optimum of the UAV's cost
     (:meth:`thz_uav.rewards.RewardModel.alpha_polish`): one target for the slot's MUs together, where each MU's own
-    better choice (``target``) ignores that the others' choices change with it."""
+    better choice (``target``) ignores that the others' choices change with it. ``polish_mean``, the same toward
+    the α policy's mode polished with the other agents at their mean actions (the conditions of evaluation), at the
+    slot's positions and tasks: one more deterministic forward of the agents per tick."""
     kernels: str = "fast"
     """How the networks compute (the function, parameters and initialisation are the same): ``fast`` (attention
     from one QKV projection and two batched products, the per-MU head's UAV part computed once per row, fused

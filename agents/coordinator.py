@@ -184,8 +184,13 @@ class Coordinator:
         self.sim_seconds += time.perf_counter() - start
         rewards, penalties = self.rewards(result, blocks, self.encoding_of)
         for name in self._mu_credit:
-            if self.cfg.train.alpha_loss == "polish":  # +1 where the polished α keeps the drawn choice, −1 where it flips
-                polished = self.rewards.alpha_polish(result, blocks, self.encoding_of) > 0.5
+            if self.cfg.train.alpha_loss in ("polish", "polish_mean"):  # +1 where the polished α keeps the drawn
+                # choice, −1 where it flips it; polish_mean polishes the α policy's mode under the other agents' means
+                if self.cfg.train.alpha_loss == "polish":
+                    polished = self.rewards.alpha_polish(result, blocks, self.encoding_of) > 0.5
+                else:
+                    means, _ = self.act(self._raw_obs, deterministic=True, norm_obs=last_obs)  # draws no random number
+                    polished = self.rewards.alpha_polish(result, means, self.encoding_of, alpha=means["alpha"]) > 0.5
                 credit = np.where(result.mu_mask, np.where(polished == (np.asarray(result.alpha) > 0.5), 1.0, -1.0), 0.0)
             else:
                 credit = self.rewards.alpha_flip_gain(result, blocks, self.encoding_of)

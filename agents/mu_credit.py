@@ -31,7 +31,8 @@ a Bernoulli that offloads with the |g|-weighted frequency of the draws where off
 the polished α keeps the drawn choice and −1 where it flips it. Each MU's better choice alone is a best response to
 the others' choices; many MUs' best responses taken together can cost more than none (on a trained paper run,
 flipping every MU whose single flip helps costs 4 % more, `experiments/alpha_credit_noise.py`), while the polished α
-is one consistent choice for the UAV's MUs.
+is one consistent choice for the UAV's MUs. ``polish_mean`` polishes the α policy's mode instead of its draw, with
+the other agents at their mean actions: the α and the shares evaluation acts with.
 """
 from __future__ import annotations
 
@@ -89,7 +90,7 @@ def train_with_mu_credit(model: PPO, orders: np.ndarray, chunk: int = 4096, loss
     advantages = torch.where(present, (1.0 - torch.exp(old)) * gain, torch.zeros(()))
     model.policy.set_training_mode(True)
     optimizer = model.policy.optimizer
-    target = loss in ("target", "polish")
+    target = loss in ("target", "polish", "polish_mean")
     sums = torch.zeros(4)  # policy, value, entropy losses and clip fraction, summed over minibatches
     kl_sum, kl_count, count = torch.zeros(()), 0, 0
     last_loss = torch.zeros(())
@@ -131,7 +132,7 @@ def train_with_mu_credit(model: PPO, orders: np.ndarray, chunk: int = 4096, loss
     means = (sums / count).tolist()
     losses = {"policy_gradient_loss": means[0], "value_loss": means[1], "entropy_loss": means[2]}
     sb3.record_update(model, losses, (kl_sum / kl_count).item(), means[3], last_loss.item(), clip)
-    if loss == "polish":  # the credit is ±1: the share of the rollout's choices the polish flipped
+    if loss in ("polish", "polish_mean"):  # the credit is ±1: the share of the rollout's choices the polish flipped
         model.logger.record("train/alpha_polish_flips", (gain[present] < 0).float().mean().item())
     else:
         model.logger.record("train/mu_credit_abs", gain[present].abs().mean().item())

@@ -15,8 +15,10 @@ as evaluation does. On every slot, for every present MU u, the gain of offloadin
 Training under ``reward.alpha_credit=per_mu`` pushes each MU's choice toward the sign of the drawn ``d_u``;
 evaluation pays the choice at the mean. The script prints how often the policy's choice is the worse one at the
 mean, how often it is the worse one under the draws, how often the two signs differ, what flipping each MU that
-is wrong at the mean would save (one at a time, summed: a first-order estimate, in % of the MU cost), and how these
-relate to the MUs where the policy disagrees with the exact reference. Writes nothing.
+is wrong at the mean would save (one at a time, summed: a first-order estimate, in % of the MU cost), what the best
+single flip of each UAV, greedy flips to a local optimum (:meth:`~thz_uav.rewards.RewardModel.alpha_polish`) and
+all of those flips at once save when the slot is stepped with them, and how these relate to the MUs where the policy
+disagrees with the exact reference. Writes nothing.
 """
 from __future__ import annotations
 
@@ -99,7 +101,8 @@ def main(argv=None) -> int:
         encoding_of = {r: views.encoding(r, params, learned) for resources, _, _, learned in agents for r in resources}
         tallies = {k: 0.0 for k in ("mus", "wrong_mean", "wrong_draws", "signs_differ", "ref_disagree",
                                     "ref_disagree_wrong_mean", "ref_disagree_wrong_draws", "saving", "mu_cost",
-                                    "sure_wrong_mean", "joint_saving", "best_single", "best_single_stepped")}
+                                    "sure_wrong_mean", "joint_saving", "best_single", "best_single_stepped", "polish_stepped",
+                                    "polish_flips")}
         while not core.truncated:
             obs = views.rows(views.observe(core))
             tensors = {k: torch.as_tensor(v) for k, v in normalizer(obs).items()}
@@ -135,21 +138,25 @@ def main(argv=None) -> int:
             tallies["ref_disagree_wrong_draws"] += (disagree & wrong_draws).sum()
             tallies["saving"] += np.abs(np.where(wrong_mean, d_mean, 0.0)).sum() * params.reward.cost_scale
             tallies["mu_cost"] += result.mu_cost(params.objective.eta).sum()
+            tallies["sure_wrong_mean"] += (wrong_mean & ~wrong_draws).sum()
+            eta = params.objective.eta
+
+            def saving(flip: np.ndarray) -> float:
+                """What the slot saves, stepped from the same state with the MUs of ``flip`` flipped."""
+                alpha_block = np.where(offload != flip, 1.0, -1.0)  # the binary map reads a > 0
+                again = copy.deepcopy(twin)
+                stepped = again.step(views.physical_actions(
+                    again, dict(mean_blocks, alpha=alpha_block.reshape(mean_blocks["alpha"].shape)), encoding_of))
+                return float((result.mu_cost(eta) - stepped.mu_cost(eta)).sum())
+
             # the best single flip of each UAV (UAVs are independent given the positions): a saving one can have
             best = np.where(wrong_mean, np.abs(d_mean), 0.0)
             tallies["best_single"] += best.max(axis=-1).sum() * params.reward.cost_scale
-            single = (best == best.max(axis=-1, keepdims=True)) & (best > 0)
-            twin_single = copy.deepcopy(twin)
-            tallies["sure_wrong_mean"] += (wrong_mean & ~wrong_draws).sum()
-            # every MU wrong at the mean flipped at once (the binary map reads a > 0)
-            flipped = dict(mean_blocks)
-            alpha_block = np.where(offload, 1.0, -1.0)
-            flipped["alpha"] = np.where(wrong_mean, -alpha_block, alpha_block).reshape(mean_blocks["alpha"].shape)
-            joint = twin.step(views.physical_actions(twin, flipped, encoding_of))
-            flipped["alpha"] = np.where(single, -alpha_block, alpha_block).reshape(mean_blocks["alpha"].shape)
-            one = twin_single.step(views.physical_actions(twin_single, flipped, encoding_of))
-            tallies["best_single_stepped"] += (result.mu_cost(params.objective.eta) - one.mu_cost(params.objective.eta)).sum()
-            tallies["joint_saving"] += (result.mu_cost(params.objective.eta) - joint.mu_cost(params.objective.eta)).sum()
+            tallies["best_single_stepped"] += saving((best == best.max(axis=-1, keepdims=True)) & (best > 0))
+            polished = rewards.alpha_polish(result, mean_blocks, encoding_of) > 0.5
+            tallies["polish_stepped"] += saving(m & (polished != offload))
+            tallies["polish_flips"] += (m & (polished != offload)).sum()
+            tallies["joint_saving"] += saving(wrong_mean)  # every MU wrong at the mean flipped at once
         t = tallies
         print(f"{run}: {args.episodes} episodes, {int(t['mus'])} MU slots, {args.draws} draws per slot")
         print(f"  the policy's choice is the worse one at the mean:      {100 * t['wrong_mean'] / t['mus']:.2f} % of MUs")
@@ -163,6 +170,8 @@ def main(argv=None) -> int:
               "MU cost (first order)")
         print(f"  the best single flip of each UAV:                      {100 * t['best_single'] / t['mu_cost']:.3f} % (stepped: "
               f"{100 * t['best_single_stepped'] / t['mu_cost']:.3f} %)")
+        print(f"  greedy single flips to a local optimum (alpha_polish): {100 * t['polish_stepped'] / t['mu_cost']:.3f} %, "
+              f"flipping {100 * t['polish_flips'] / t['mus']:.2f} % of the MUs")
         print(f"  flipping them all at once:                             {100 * t['joint_saving'] / t['mu_cost']:.3f} %")
     return 0
 

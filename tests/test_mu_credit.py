@@ -40,17 +40,18 @@ def test_the_update_moves_each_mu_towards_its_better_choice(monkeypatch, sign, l
     assert torch.all(sign * change > 0), change
 
 
+@pytest.mark.parametrize("loss", ["polish", "polish_mean"])
 @pytest.mark.parametrize("target", [1.0, 0.0])
-def test_the_polish_loss_moves_each_mu_towards_the_polished_alpha(monkeypatch, target):
+def test_the_polish_loss_moves_each_mu_towards_the_polished_alpha(monkeypatch, target, loss):
     """With a polish that offloads every MU (or none), every present MU's probability of offloading rises (or
     falls)."""
     from thz_uav.rewards import RewardModel
 
-    def polish(self, result, blocks, encoding_of, max_flips=None):
+    def polish(self, result, blocks, encoding_of, max_flips=None, alpha=None):
         return np.where(result.mu_mask, target, 0.0)
 
     monkeypatch.setattr(RewardModel, "alpha_polish", polish)
-    cfg = tiny(PER_MU, "train.total_steps=72", "train.learning_rate=0.003", "train.alpha_loss=polish")
+    cfg = tiny(PER_MU, "train.total_steps=72", "train.learning_rate=0.003", f"train.alpha_loss={loss}")
     c = Coordinator(cfg)
     from stable_baselines3.common.utils import obs_as_tensor
 
@@ -135,3 +136,19 @@ def test_the_update_logs_sb3s_scalars_and_the_credit():
                 "train/clip_range", "train/learning_rate", "train/mu_credit_abs"):
         assert np.isfinite(logged[key]), key
     assert logged["train/mu_credit_abs"] > 0
+
+
+def test_polish_mean_draws_no_random_number():
+    """The extra deterministic forward of ``polish_mean`` leaves the rollout's draws alone: the same ticks sample the
+    same actions as under ``polish`` and leave torch's and numpy's generators in the same state."""
+    seen = []
+    for loss in ("polish", "polish_mean"):
+        c = Coordinator(tiny(PER_MU, f"train.alpha_loss={loss}"))  # seeds the generators
+        for _ in range(2):
+            c.tick()
+        seen.append(({name: m.rollout_buffer.actions.copy() for name, m in c.models.items()},
+                     torch.get_rng_state(), np.random.get_state()[1].copy()))
+    (first, torch_first, np_first), (second, torch_second, np_second) = seen
+    for name in first:
+        np.testing.assert_array_equal(first[name], second[name])
+    assert torch.equal(torch_first, torch_second) and np.array_equal(np_first, np_second)

@@ -92,7 +92,7 @@ def test_alpha_flip_gain_equals_a_direct_resimulation_per_mu(extra):
 def test_alpha_polish_is_a_local_optimum_no_worse_than_the_slot(extra):
     """The polished α, re-simulated from the same state, costs at most what the slot's α costs (per UAV), no single
     flip of it lowers c_v any further, it changes no padded slot, and one flip per UAV at most with max_flips=1:
-    the best single flip."""
+    the best single flip. From another α (``alpha=``) the same holds against that α's cost."""
     p = load_params("dynamic", SMALL_DYNAMIC) if extra == ("dynamic",) else params(*extra)
     rng = np.random.default_rng(7)
     core = SimCore(p, K)
@@ -120,6 +120,14 @@ def test_alpha_polish_is_a_local_optimum_no_worse_than_the_slot(extra):
         once = copy.deepcopy(before).step(views.physical_actions(before, dict(blocks, alpha=one)))
         np.testing.assert_allclose((result.mu_cost(eta) - once.mu_cost(eta)) / p.reward.cost_scale, best,
                                    rtol=1e-9, atol=1e-12)
+        start = (rng.random(mask.shape) < 0.5) & mask  # another α, judged with the same shares and powers
+        other = model.alpha_polish(result, blocks, {}, alpha=start.astype(float))
+        from_start = copy.deepcopy(before).step(views.physical_actions(before, dict(blocks, alpha=start.astype(float))))
+        polished_other = dict(blocks, alpha=other)
+        after = copy.deepcopy(before).step(views.physical_actions(before, polished_other))
+        assert np.all(after.mu_cost(eta) <= from_start.mu_cost(eta) * (1 + 1e-12)) and np.all(other[~mask] == 0.0)
+        gain = model.alpha_flip_gain(after, polished_other, {})
+        assert np.all(gain[mask] >= -1e-9 * np.abs(after.mu_cost(eta)).max() / p.reward.cost_scale)
     assert improved > 0  # random α is not a local optimum
 
 

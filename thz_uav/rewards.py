@@ -170,19 +170,22 @@ class RewardModel:
 
         Under the binary map the exact advantage of MU u's choice given the rest of the slot is then
         (1 − π(α_u)) times this (α acts on its own slot only), which :mod:`agents.mu_credit` trains on."""
-        cost_flipped = self._alpha_flip_costs(result.alpha, result.mu_mask, result.distance_m, result.task_bits,
-                                              result.extra, blocks, encoding_of)
+        mask = np.asarray(result.mu_mask, dtype=bool)
+        flip = np.eye(mask.shape[-1], dtype=bool)[:, None, None, :] & mask  # [flipped MU, K, V, M]
+        cost_flipped = self._alpha_costs(np.where(flip, 1.0 - result.alpha, result.alpha), mask, result.distance_m,
+                                         result.task_bits, result.extra, blocks, encoding_of)
         gain = (np.moveaxis(cost_flipped, 0, -1) - result.mu_cost(self.params.objective.eta)[..., None]) / self.params.reward.cost_scale
-        return np.where(np.asarray(result.mu_mask, dtype=bool), gain, 0.0)
+        return np.where(mask, gain, 0.0)
 
     def alpha_polish(self, result: SlotResult, blocks: Mapping[str, np.ndarray], encoding_of: Mapping[str, str],
-                     max_flips: int | None = None) -> np.ndarray:
+                     max_flips: int | None = None, alpha: np.ndarray | None = None) -> np.ndarray:
         """The slot's binary α ``[K, V, M]`` improved by greedy single flips: in every UAV, the one MU flip that lowers
         c_v the most (as :meth:`alpha_flip_gain` evaluates flips: everything else as it was), repeated until no flip
         lowers it (by more than 1e-12 relative) or ``max_flips`` flips per UAV (default M). So the result is a local
-        optimum of c_v over α, one flip away from none better, that costs at most what ``result``'s α costs; 0 in
-        padded slots. The UAVs are independent given the slot, so each round evaluates only those the last one
-        changed."""
+        optimum of c_v over α, one flip away from none better, that costs at most what the starting α costs; 0 in
+        padded slots. The start is ``result``'s α, or ``alpha`` (binary, ``[K, V, M]``) with ``blocks`` the shares
+        and powers to judge it with, at ``result``'s positions and tasks. The UAVs are independent given the slot, so
+        each round evaluates only those the last one changed."""
         mask = np.asarray(result.mu_mask, dtype=bool)
         K, V, M = mask.shape
 
@@ -193,9 +196,14 @@ class RewardModel:
         uav = {"mask": rows(mask), "distance_m": rows(result.distance_m), "task_bits": rows(result.task_bits),
                "extra": {name: rows(value) for name, value in result.extra.items()},
                "blocks": {r: rows(block) for r, block in blocks.items()}}
-        alpha = np.where(uav["mask"], rows(result.alpha) > 0.5, False).astype(np.float64)
-        cost = rows(result.mu_cost(self.params.objective.eta))  # [K·V, 1]
+        start = result.alpha if alpha is None else alpha
+        alpha = np.where(uav["mask"], rows(start) > 0.5, False).astype(np.float64)
+        if start is result.alpha:
+            cost = rows(result.mu_cost(self.params.objective.eta))  # [K·V, 1]
+        else:
+            cost = self._alpha_costs(alpha[None], encoding_of=encoding_of, **uav)[0]
         active = np.flatnonzero(uav["mask"].any(axis=-1)[:, 0])
+        flip = np.eye(M, dtype=bool)[:, None, None, :]  # [flipped MU, 1, 1, M]
         for _ in range(M if max_flips is None else max_flips):
             if active.size == 0:
                 break
@@ -203,7 +211,8 @@ class RewardModel:
                     "task_bits": uav["task_bits"][active],
                     "extra": {name: value[active] for name, value in uav["extra"].items()},
                     "blocks": {r: block[active] for r, block in uav["blocks"].items()}}
-            flipped = self._alpha_flip_costs(alpha[active], encoding_of=encoding_of, **pick)[:, :, 0]  # [M, active]
+            candidates = np.where(flip & pick["mask"], 1.0 - alpha[active], alpha[active])  # [M, active, 1, M]
+            flipped = self._alpha_costs(candidates, encoding_of=encoding_of, **pick)[:, :, 0]  # [M, active]
             flipped = np.where(pick["mask"][:, 0, :].T, flipped, np.inf)
             best = np.argmin(flipped, axis=0)
             best_cost = flipped[best, np.arange(active.size)]
@@ -213,37 +222,37 @@ class RewardModel:
             cost[active, 0] = best_cost
         return alpha.reshape(K, V, M)
 
-    def _alpha_flip_costs(self, alpha: np.ndarray, mask: np.ndarray, distance_m: np.ndarray, task_bits: np.ndarray,
-                          extra: Mapping[str, np.ndarray], blocks: Mapping[str, np.ndarray],
-                          encoding_of: Mapping[str, str] | None = None) -> np.ndarray:
-        """c_v ``[M, K, V]`` of a slot (its ``[K, V, M]`` mask, distances after the move, tasks and registered
-        resources' values, the agents' action blocks) under the binary α ``alpha`` ``[K, V, M]`` with MU u's choice
-        flipped, per u (padded u: ``alpha`` itself), everything else as :meth:`alpha_flip_gain` keeps it."""
+    def _alpha_costs(self, alphas: np.ndarray, mask: np.ndarray, distance_m: np.ndarray, task_bits: np.ndarray,
+                     extra: Mapping[str, np.ndarray], blocks: Mapping[str, np.ndarray],
+                     encoding_of: Mapping[str, str] | None = None) -> np.ndarray:
+        """c_v ``[C, K, V]`` of a slot (its ``[K, V, M]`` mask, distances after the move, tasks and registered
+        resources' values, the agents' action blocks) under each of C binary α's ``alphas`` ``[C, K, V, M]``: the
+        shares and powers of ``blocks`` mapped for each α as the core maps them (or solved for it under
+        ``actions.allocation=optimal``), the CPU by P1.1. The C candidates are evaluated in one batch."""
         p = self.params
         enc = _encodings(p, encoding_of)
         if enc["alpha"] != "binary":
             raise ValueError("reward.alpha_credit=per_mu needs the binary α map: set actions.alpha=binary "
                              "(or auto under compute.delay_model=sequential), or reward.alpha_credit=slot")
         mask = np.asarray(mask, dtype=bool)
-        m = mask.shape[-1]
-        flip = np.eye(m, dtype=bool)[:, None, None, :] & mask  # [flipped MU, K, V, M]
-        alpha = np.where(flip, 1.0 - alpha, alpha).reshape(-1, *mask.shape[1:])
+        c = alphas.shape[0]
+        alphas = np.asarray(alphas).reshape(-1, *mask.shape[1:])
 
-        def tile(x: np.ndarray) -> np.ndarray:  # [K, ...] -> [M·K, ...], the slot once per flipped MU
+        def tile(x: np.ndarray) -> np.ndarray:  # [K, ...] -> [C·K, ...], the slot once per candidate
             x = np.asarray(x)
-            return np.broadcast_to(x, (m,) + x.shape).reshape(-1, *x.shape[1:])
+            return np.broadcast_to(x, (c,) + x.shape).reshape(-1, *x.shape[1:])
 
         mask_t = tile(mask)
-        flipped = {r: tile(block) for r, block in blocks.items()}
-        flipped["alpha"] = np.where(alpha > 0.5, 1.0, -1.0)  # the binary map reads a > 0
-        alloc = counterfactual_allocations(flipped, enc, p, mask_t, ())
+        candidates = {r: tile(block) for r, block in blocks.items()}
+        candidates["alpha"] = np.where(alphas > 0.5, 1.0, -1.0)  # the binary map reads a > 0
+        alloc = counterfactual_allocations(candidates, enc, p, mask_t, ())
         if p.actions.allocation == "optimal":  # the core solves the shares for the slot's α
             alloc.update(zip((key for _, key in _budget_fields()), allocation.allocate_given_alpha(
                 p, tile(distance_m), tile(task_bits), mask_t, alloc["alpha"])))
         extra = {name: tile(value) for name, value in extra.items()}
         q = mu_slot_quantities(p, tile(distance_m), tile(task_bits), mask_t, p11_solver=self._p11,
                                **alloc, **registry.physics_inputs(p, extra, mask_t))
-        return mu_slot_cost(p.objective.eta, q).reshape(m, *mask.shape[:-1])
+        return mu_slot_cost(p.objective.eta, q).reshape(c, *mask.shape[:-1])
 
     def __call__(self, result: SlotResult, blocks: Mapping[str, np.ndarray] | None = None,
                  encoding_of: Mapping[str, str] | None = None) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:

@@ -17,6 +17,18 @@ def offload_probability(coordinator, obs):
         return torch.sigmoid(policy.action_net(latent_pi))
 
 
+def offload_change_after_learning(loss: str) -> torch.Tensor:
+    """How a short per-MU run under ``train.alpha_loss=loss`` changes each present MU's probability of offloading on
+    its first observation."""
+    from stable_baselines3.common.utils import obs_as_tensor
+
+    c = Coordinator(tiny(PER_MU, "train.total_steps=72", "train.learning_rate=0.003", f"train.alpha_loss={loss}"))
+    obs = obs_as_tensor(c.normalizer(c._raw_obs), "cpu")
+    before = offload_probability(c, obs)
+    c.learn()
+    return (offload_probability(c, obs) - before)[obs["mu_mask"] > 0.5]
+
+
 @pytest.mark.parametrize("loss", ["ppo", "target"])
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_the_update_moves_each_mu_towards_its_better_choice(monkeypatch, sign, loss):
@@ -28,15 +40,7 @@ def test_the_update_moves_each_mu_towards_its_better_choice(monkeypatch, sign, l
         return np.where(result.mu_mask, sign * np.where(result.alpha > 0.5, 1.0, -1.0), 0.0)
 
     monkeypatch.setattr(RewardModel, "alpha_flip_gain", gain)
-    cfg = tiny(PER_MU, "train.total_steps=72", "train.learning_rate=0.003", f"train.alpha_loss={loss}")
-    c = Coordinator(cfg)
-    from stable_baselines3.common.utils import obs_as_tensor
-
-    obs = obs_as_tensor(c.normalizer(c._raw_obs), "cpu")
-    present = obs["mu_mask"] > 0.5
-    before = offload_probability(c, obs)
-    c.learn()
-    change = (offload_probability(c, obs) - before)[present]
+    change = offload_change_after_learning(loss)
     assert torch.all(sign * change > 0), change
 
 
@@ -51,15 +55,7 @@ def test_the_polish_loss_moves_each_mu_towards_the_polished_alpha(monkeypatch, t
         return np.where(result.mu_mask, target, 0.0)
 
     monkeypatch.setattr(RewardModel, "alpha_polish", polish)
-    cfg = tiny(PER_MU, "train.total_steps=72", "train.learning_rate=0.003", f"train.alpha_loss={loss}")
-    c = Coordinator(cfg)
-    from stable_baselines3.common.utils import obs_as_tensor
-
-    obs = obs_as_tensor(c.normalizer(c._raw_obs), "cpu")
-    present = obs["mu_mask"] > 0.5
-    before = offload_probability(c, obs)
-    c.learn()
-    change = (offload_probability(c, obs) - before)[present]
+    change = offload_change_after_learning(loss)
     assert torch.all((1.0 if target else -1.0) * change > 0), change
 
 

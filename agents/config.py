@@ -25,7 +25,10 @@ ALGOS = ("rmappo", "rmappo_opt", "gmappo", "fairness_w", "fairness_p", "fixed_al
 KERNELS = ("fast", "stacked", "reference")
 """Values of ``train.kernels``."""
 
-ALPHA_LOSSES = ("ppo", "target", "polish", "polish_mean")
+POLISH_LOSSES = ("polish", "polish_mean")
+"""The values of ``train.alpha_loss`` whose target is the polished α (:meth:`thz_uav.rewards.RewardModel.alpha_polish`)."""
+
+ALPHA_LOSSES = ("ppo", "target") + POLISH_LOSSES
 """Values of ``train.alpha_loss``."""
 
 

@@ -31,7 +31,7 @@ from thz_uav.rewards import RewardModel
 
 from agents import sb3_bridge as sb3
 from agents.algorithms import AgentSpec, agent_specs
-from agents.config import RunConfig, run_config_from_dict, validate_run
+from agents.config import POLISH_LOSSES, RunConfig, run_config_from_dict, validate_run
 from agents.mu_credit import train_with_mu_credit
 from agents.normalize import ObsNormalizer, RewardScaler, save_normalizer
 from agents.safe_io import UnsafeFileError, read_file, write_bytes, write_file
@@ -184,16 +184,7 @@ class Coordinator:
         self.sim_seconds += time.perf_counter() - start
         rewards, penalties = self.rewards(result, blocks, self.encoding_of)
         for name in self._mu_credit:
-            if self.cfg.train.alpha_loss in ("polish", "polish_mean"):  # +1 where the polished α keeps the drawn
-                # choice, −1 where it flips it; polish_mean polishes the α policy's mode under the other agents' means
-                if self.cfg.train.alpha_loss == "polish":
-                    polished = self.rewards.alpha_polish(result, blocks, self.encoding_of) > 0.5
-                else:
-                    means, _ = self.act(self._raw_obs, deterministic=True, norm_obs=last_obs)  # draws no random number
-                    polished = self.rewards.alpha_polish(result, means, self.encoding_of, alpha=means["alpha"]) > 0.5
-                credit = np.where(result.mu_mask, np.where(polished == (np.asarray(result.alpha) > 0.5), 1.0, -1.0), 0.0)
-            else:
-                credit = self.rewards.alpha_flip_gain(result, blocks, self.encoding_of)
+            credit = self._alpha_credit(result, blocks, last_obs)
             sb3.store_mu_credit(self.models[name], credit.reshape(self.rows, -1).astype(np.float32))
         for name in rewards:
             rewards[name] = rewards[name].reshape(-1).astype(np.float32)
@@ -222,6 +213,21 @@ class Coordinator:
         for name, model in self.models.items():
             sb3.store_transition(model, rollout[name], rewards[name], new_obs, dones)
         self.num_timesteps += self.rows
+
+    def _alpha_credit(self, result, blocks, norm_obs) -> np.ndarray:
+        """The α agent's per-MU credit ``[K, V, M]`` of the slot just stepped: each MU's flip gain, or under a polish
+        loss +1 where the polished α keeps the drawn choice and −1 where it flips it (``polish_mean`` polishes the α
+        policy's mode under the other agents' mean actions, one deterministic forward that draws no random number)."""
+        loss = self.cfg.train.alpha_loss
+        if loss not in POLISH_LOSSES:
+            return self.rewards.alpha_flip_gain(result, blocks, self.encoding_of)
+        if loss == "polish":
+            polished = self.rewards.alpha_polish(result, blocks, self.encoding_of)
+        else:
+            means, _ = self.act(self._raw_obs, deterministic=True, norm_obs=norm_obs)
+            polished = self.rewards.alpha_polish(result, means, self.encoding_of, alpha=means["alpha"])
+        kept = (polished > 0.5) == (np.asarray(result.alpha) > 0.5)
+        return np.where(result.mu_mask, np.where(kept, 1.0, -1.0), 0.0)
 
     def _end_episode(self) -> None:
         self.episodes_done += 1

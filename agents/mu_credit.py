@@ -42,6 +42,7 @@ from stable_baselines3 import PPO
 from torch.nn import functional as F
 
 from agents import sb3_bridge as sb3
+from agents.config import POLISH_LOSSES
 
 __all__ = ["train_with_mu_credit"]
 
@@ -90,7 +91,7 @@ def train_with_mu_credit(model: PPO, orders: np.ndarray, chunk: int = 4096, loss
     advantages = torch.where(present, (1.0 - torch.exp(old)) * gain, torch.zeros(()))
     model.policy.set_training_mode(True)
     optimizer = model.policy.optimizer
-    target = loss in ("target", "polish", "polish_mean")
+    target = loss != "ppo"  # target and the polish losses: a cross-entropy toward the credit's better choice
     sums = torch.zeros(4)  # policy, value, entropy losses and clip fraction, summed over minibatches
     kl_sum, kl_count, count = torch.zeros(()), 0, 0
     last_loss = torch.zeros(())
@@ -132,7 +133,7 @@ def train_with_mu_credit(model: PPO, orders: np.ndarray, chunk: int = 4096, loss
     means = (sums / count).tolist()
     losses = {"policy_gradient_loss": means[0], "value_loss": means[1], "entropy_loss": means[2]}
     sb3.record_update(model, losses, (kl_sum / kl_count).item(), means[3], last_loss.item(), clip)
-    if loss in ("polish", "polish_mean"):  # the credit is ±1: the share of the rollout's choices the polish flipped
+    if loss in POLISH_LOSSES:  # the credit is ±1: the share of the rollout's choices the polish flipped
         model.logger.record("train/alpha_polish_flips", (gain[present] < 0).float().mean().item())
     else:
         model.logger.record("train/mu_credit_abs", gain[present].abs().mean().item())

@@ -196,12 +196,12 @@ class RewardModel:
         uav = {"mask": rows(mask), "distance_m": rows(result.distance_m), "task_bits": rows(result.task_bits),
                "extra": {name: rows(value) for name, value in result.extra.items()},
                "blocks": {r: rows(block) for r, block in blocks.items()}}
-        start = result.alpha if alpha is None else alpha
-        alpha = np.where(uav["mask"], rows(start) > 0.5, False).astype(np.float64)
-        if start is result.alpha:
-            cost = rows(result.mu_cost(self.params.objective.eta))  # [K·V, 1]
+        given = alpha is not None
+        alpha = np.where(uav["mask"], rows(alpha if given else result.alpha) > 0.5, False).astype(np.float64)
+        if given:
+            cost = self._alpha_costs(alpha[None], encoding_of=encoding_of, **uav)[0]  # [K·V, 1]
         else:
-            cost = self._alpha_costs(alpha[None], encoding_of=encoding_of, **uav)[0]
+            cost = rows(result.mu_cost(self.params.objective.eta))
         active = np.flatnonzero(uav["mask"].any(axis=-1)[:, 0])
         flip = np.eye(M, dtype=bool)[:, None, None, :]  # [flipped MU, 1, 1, M]
         for _ in range(M if max_flips is None else max_flips):

@@ -58,18 +58,48 @@ def _agent_triples(agents) -> list[tuple[tuple[str, ...], Predict, bool]]:
     return [tuple(a) if len(a) == 3 else (a[0], a[1], False) for a in agents]
 
 
-def episode_slots(params: Params, agents: Sequence[tuple], episodes: int, seed: int, core: SimCore | None = None):
+class DecisionPolish:
+    """α improved at decision time: the slot the agents' actions give is simulated on a copy of the core's state,
+    its α improved by greedy single flips per UAV (:meth:`thz_uav.rewards.RewardModel.alpha_polish`: the shares,
+    powers and the move as the agents chose them, the CPU by P1.1), and the slot then stepped with that α. A
+    hybrid of a learned α policy and a local search on the simulator's own cost model, which the learner does not
+    use when it acts; evaluation only. Needs a learned α under the binary map."""
+
+    def __init__(self, params: Params, encoding_of: Mapping[str, str]):
+        from thz_uav.rewards import RewardModel
+
+        if encoding_of.get("alpha") != "binary":
+            raise ConfigError("the decision-time α polish needs a learned α agent under the binary map "
+                              "(actions.alpha=binary, or auto under compute.delay_model=sequential)")
+        self.encoding_of = dict(encoding_of)
+        self.rewards = RewardModel(params, {})
+
+    def __call__(self, core: SimCore, blocks: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """``blocks`` with the α block replaced by the polished α's (its padded slots as they were); the core's
+        state is as before the call."""
+        state = core.state_dict()
+        result = core.step(views.physical_actions(core, blocks, self.encoding_of))
+        core.load_state_dict(state)
+        alpha = self.rewards.alpha_polish(result, blocks, self.encoding_of)
+        mask = np.asarray(result.mu_mask, dtype=bool)
+        return {**blocks, "alpha": np.where(mask, alpha, blocks["alpha"])}  # 0/1, the MultiBinary action
+
+
+def episode_slots(params: Params, agents: Sequence[tuple], episodes: int, seed: int, core: SimCore | None = None,
+                  alpha_polish: bool = False):
     """The act→step loop of every evaluation: ``episodes`` seeded episodes side by side (K = episodes) under fixed
     ``agents``, yielding each slot's :class:`~thz_uav.core.SlotResult` (the core is left at the episodes' end).
 
     ``agents``: (resources, predict) pairs of fixed policies (their actions in the ``linear`` encoding of
     :mod:`thz_uav.views`) or (resources, predict, learned) triples, covering every resource once; a learned
-    agent's actions are read with the configured maps (``actions`` section)."""
+    agent's actions are read with the configured maps (``actions`` section). ``alpha_polish``: the learned α
+    improved at decision time in every slot (:class:`DecisionPolish`)."""
     core = core if core is not None else SimCore(params, num_scenarios=episodes)
     core.reset(seed=seed)
     K, V = core.num_scenarios, params.scenario.num_uavs
     agents = _agent_triples(agents)
     encoding_of = {r: views.encoding(r, params, learned) for resources, _, learned in agents for r in resources}
+    polish = DecisionPolish(params, encoding_of) if alpha_polish else None
     with torch.no_grad():
         while not core.truncated:
             obs = views.rows(views.observe(core))
@@ -77,20 +107,23 @@ def episode_slots(params: Params, agents: Sequence[tuple], episodes: int, seed: 
             for resources, predict, _ in agents:
                 action = np.asarray(predict(obs)).reshape(K, V, -1)
                 blocks.update(views.split_action(action, resources, params))
+            if polish is not None:
+                blocks = polish(core, blocks)
             yield core.step(views.physical_actions(core, blocks, encoding_of))
 
 
 def run_episodes(params: Params, agents: Sequence[tuple[tuple[str, ...], Predict]], episodes: int, seed: int,
-                 trace_dir: str | Path | None = None, trace_episodes: int = 1) -> dict[str, np.ndarray]:
+                 trace_dir: str | Path | None = None, trace_episodes: int = 1,
+                 alpha_polish: bool = False) -> dict[str, np.ndarray]:
     """Run ``episodes`` seeded episodes side by side (K = episodes) under the given agents (see
-    :func:`episode_slots`). Returns per-slot metrics ``{name: [episodes, N]}`` (see :data:`thz_uav.metrics.METRICS`)
+    :func:`episode_slots`, also for ``alpha_polish``). Returns per-slot metrics ``{name: [episodes, N]}`` (see :data:`thz_uav.metrics.METRICS`)
     plus ``rate_ul_bps`` / ``rate_dl_bps`` ``[episodes, N, V, M]`` (NaN in padded slots) for the rate figures.
     """
     writer = (TraceWriter(trace_dir, params, scenarios=list(range(min(trace_episodes, episodes))))
               if trace_dir and trace_episodes > 0 else None)
     per_slot: dict[str, list[np.ndarray]] = {k: [] for k in METRICS}
     rates_ul, rates_dl = [], []
-    for result in episode_slots(params, agents, episodes, seed):
+    for result in episode_slots(params, agents, episodes, seed, alpha_polish=alpha_polish):
         for key, value in slot_metrics(result, params).items():
             per_slot.setdefault(key, []).append(value)  # METRICS, and NETWORK_METRICS under churn
         rates_ul.append(np.where(result.mu_mask, result.rate_ul_bps, np.nan))
@@ -341,10 +374,11 @@ def evaluate_coordinator(coordinator, episodes: int, seed: int, out_dir: str | P
 # ---------------------------------------------------------------------------------------------
 
 def collect_methods(runs: Sequence[str], overrides: Sequence[str] = (), baselines: Sequence[str] = (),
-                    config: str = "paper"):
-    """``({method: [(run name, params, agents)]}, the simulator parameters)`` for run folders (``NAME=DIR,DIR``
-    pools runs under NAME; otherwise runs of one algorithm are pooled under its label) and baselines; every run
-    must have the first run's physics."""
+                    config: str = "paper", alpha_polish: bool = False):
+    """``({method: [(run name, params, agents, alpha_polish)]}, the simulator parameters)`` for run folders
+    (``NAME=DIR,DIR`` pools runs under NAME; otherwise runs of one algorithm are pooled under its label) and
+    baselines; every run must have the first run's physics. ``alpha_polish``: every run's method also as
+    ``<method>+polish``, its α improved at decision time (:class:`DecisionPolish`)."""
     from agents.config import load_run_config
     from thz_uav.params import apply_overrides, parse_overrides, validate
 
@@ -357,12 +391,17 @@ def collect_methods(runs: Sequence[str], overrides: Sequence[str] = (), baseline
             params = params or cfg.params
             require_same_physics(run, cfg.params, params, "evaluate runs of one preset together (or align them with "
                                  "--set)")
-            methods.setdefault(name or method_label(cfg), []).append((str(run), cfg.params, agents))
+            methods.setdefault(name or method_label(cfg), []).append((str(run), cfg.params, agents, False))
+    if alpha_polish:
+        if not methods:
+            raise ConfigError("--alpha-polish improves trained runs' α: give run folders")
+        methods.update({f"{label}+polish": [(run, p, agents, True) for run, p, agents, _ in entries]
+                        for label, entries in list(methods.items())})
     if params is None:
         base = load_run_config(config)
         params = validate(apply_overrides(base.params, parse_overrides(list(overrides))))
     for name in baselines:
-        methods[name] = [(name, params, baseline_agents(name, params))]
+        methods[name] = [(name, params, baseline_agents(name, params), False)]
     if not methods:
         raise ConfigError("nothing to evaluate: give run folders and/or --baselines")
     return methods, params
@@ -370,10 +409,12 @@ def collect_methods(runs: Sequence[str], overrides: Sequence[str] = (), baseline
 
 def evaluate_runs(runs: Sequence[str], out: str | Path, episodes: int = 20, seeds: Sequence[int] | None = None,
                   baselines: Sequence[str] = ("fairness_all", "random"), paired_with: str | None = None,
-                  overrides: Sequence[str] = (), config: str = "paper", trace_episodes: int = 1) -> dict:
+                  overrides: Sequence[str] = (), config: str = "paper", trace_episodes: int = 1,
+                  alpha_polish: bool = False) -> dict:
     """Evaluate run folders and baselines on the same seeded episodes into ``out`` (``evaluate.py``'s outputs:
     ``summary.csv``/``summary.json``, ``per_slot.csv``, ``traces/``, and with ``paired_with`` ``paired.csv``).
-    ``seeds``: evaluation seeds (default the preset's ``eval.seed``). Returns the ``summary.json`` content."""
+    ``seeds``: evaluation seeds (default the preset's ``eval.seed``); ``alpha_polish``: see :func:`collect_methods`.
+    Returns the ``summary.json`` content."""
     from agents.config import load_run_config
 
     torch.set_num_threads(1)
@@ -381,7 +422,7 @@ def evaluate_runs(runs: Sequence[str], out: str | Path, episodes: int = 20, seed
         raise ConfigError(f"--episodes must be ≥ 1, got {episodes}")
     if trace_episodes < 0 or trace_episodes > episodes:
         raise ConfigError(f"--trace-episodes must lie in [0, --episodes = {episodes}], got {trace_episodes}")
-    methods, _ = collect_methods(runs, overrides, baselines, config)
+    methods, _ = collect_methods(runs, overrides, baselines, config, alpha_polish)
     seeds = list(seeds) if seeds else [load_run_config(config).eval.seed]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -401,12 +442,12 @@ def _evaluate_method(label, method_runs, seeds, episodes, out: Path, trace_episo
 
     per_run_means: dict[str, list[float]] = defaultdict(list)
     pooled: dict[str, list[np.ndarray]] = defaultdict(list)
-    for i, (run_name, run_params, agents) in enumerate(method_runs):
+    for i, (run_name, run_params, agents, alpha_polish) in enumerate(method_runs):
         run_values: dict[str, list[np.ndarray]] = defaultdict(list)
         for j, seed in enumerate(seeds):
             trace_dir = out / "traces" / label if (i == 0 and j == 0 and trace_episodes) else None
             per_slot = run_episodes(run_params, agents, episodes, seed, trace_dir=trace_dir,
-                                    trace_episodes=trace_episodes)
+                                    trace_episodes=trace_episodes, alpha_polish=alpha_polish)
             names = metric_names(per_slot)
             for key in names:
                 episode_means = per_slot[key].mean(axis=1)

@@ -3,6 +3,7 @@
     python evaluate.py runs/rmappo__s0__* runs/gmappo__s0__* [--episodes 20] [--seeds 10000]
                        [--baselines fairness_all random] [--set scenario.num_mus=35] [--out eval_out]
     python evaluate.py softmax=runs/a_s0,runs/a_s1 paper=runs/b_s0 --baselines optimization --paired-with optimization
+    python evaluate.py rmappo=runs/a_s0,runs/a_s1 --alpha-polish --baselines optimization --paired-with optimization
 
 Every method sees the same episodes (common random numbers: MU layouts, associations, UAV starts and
 tasks depend on the evaluation seed and the episode index only). Several runs of one algorithm (other
@@ -15,6 +16,11 @@ confidence half-widths over episodes (``ci95``) and over training runs (``ci95_s
 runs averaged per episode), mean and 95 % CI over episodes, absolute and relative to M's cost;
 ``per_slot.csv``: every method, run, episode and slot's metrics (for the utility-over-slots figures);
 ``traces/<method>/trace_mu.csv`` and ``trace_uav.csv``: the first run's first episodes, slot by slot.
+
+``--alpha-polish`` adds ``<method>+polish`` for every run's method: the same agents, with the learned α improved in
+every slot by greedy single flips per UAV on the simulator's own cost model (the slot simulated on a copy of the
+state first; :class:`agents.evaluation.DecisionPolish`). A hybrid of the policy and a local search, not the policy
+alone; its CPU time is about three times the plain evaluation's.
 """
 from __future__ import annotations
 
@@ -43,6 +49,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--config", default="paper", help="preset for the baselines when no run is given")
     parser.add_argument("--out", type=Path, help="output folder (default runs/eval__{time})")
     parser.add_argument("--trace-episodes", type=int, default=1, help="episodes traced per method (default 1)")
+    parser.add_argument("--alpha-polish", action="store_true",
+                        help="also evaluate every run as <method>+polish: its learned α improved in every slot by "
+                             "greedy single flips on the simulator's cost model (a decision-time local search; the "
+                             "shares, powers and flight as the agents chose them)")
     return parser.parse_args(argv)
 
 
@@ -51,7 +61,7 @@ def evaluate(args: argparse.Namespace) -> dict:
     out = args.out or Path("runs") / f"eval__{time.strftime('%Y%m%d-%H%M%S')}"
     return evaluate_runs(args.runs, out, episodes=args.episodes, seeds=args.seeds, baselines=args.baselines,
                          paired_with=args.paired_with, overrides=args.set, config=args.config,
-                         trace_episodes=args.trace_episodes)
+                         trace_episodes=args.trace_episodes, alpha_polish=args.alpha_polish)
 
 
 def main(argv=None) -> int:

@@ -148,13 +148,40 @@ def test_a_run_retrained_in_its_folder_is_evaluated_again(tmp_path, monkeypatch)
     calls = []
     monkeypatch.setattr(suite, "evaluate_yardsticks", lambda name, budget: {"scenario": name, "methods": {}})
     monkeypatch.setattr(suite, "evaluate_bound", lambda name, budget: [1.0])
-    monkeypatch.setattr(suite, "evaluate_runs", lambda name, budget, runs: calls.append(list(runs)) or {"cost": [1.0]})
+    monkeypatch.setattr(suite, "evaluate_runs", lambda name, budget, runs, alpha_polish=False:
+                        calls.append((list(runs), alpha_polish)) or {"cost": [1.0]})
     monkeypatch.setattr(suite, "scenario_summary", lambda result: {"best_yardstick": "optimization"})
     job = SimpleNamespace(name="u20__s0", run_dir=run, finished=True)
     out = tmp_path / "out"
     for _ in range(2):
         suite.summaries_for(out, "smoke", [job], ["u20"])
-    assert len(calls) == 1
+    assert calls == [([run], False), ([run], True)]  # the runs, and the same runs with α polished at decision time
     (run / "eval" / "summary.json").write_text('{"new": 2}')
     suite.summaries_for(out, "smoke", [job], ["u20"])
-    assert len(calls) == 2
+    assert calls[2:] == [([run], False), ([run], True)]
+    cached = out / "scenarios" / "u20.json"  # cached before the polish existed: the polish alone is added
+    old = json.loads(cached.read_text())
+    del old["rmappo_polish"]
+    cached.write_text(json.dumps(old))
+    suite.summaries_for(out, "smoke", [job], ["u20"])
+    assert calls[4:] == [([run], True)]
+
+
+def test_the_report_shows_the_polished_runs_beside_the_policy(tmp_path):
+    episodes = 4
+    cost = lambda base: {"cost": [base + 0.01 * i for i in range(episodes)]}  # noqa: E731
+    result = {"scenario": "paper", "about": "the paper preset", "budget": "smoke", "bound": [9.0] * episodes,
+              "methods": {"optimization": cost(10.0), "random": cost(14.0)}, "constant_speeds_mps": {},
+              "seconds": {"optimization": 1.0}, "runs": [],
+              "rmappo": {**cost(10.2), "seeds_cost": [10.2]}, "rmappo_polish": {**cost(10.05), "seeds_cost": [10.05]}}
+    row = suite.scenario_summary(result)
+    assert row["best_yardstick"] == "optimization"  # the hybrid is not a yardstick
+    assert row["rmappo_polish_vs_best"][0] == pytest.approx(0.5, rel=1e-2)
+    assert row["rmappo_polish_vs_rmappo"][0] < 0
+    suite.write_suite_results(tmp_path, [row], "smoke", "python reproduce.py --suite", 1.0, [])
+    text = (tmp_path / "RESULTS.md").read_text()
+    assert "| rmappo | rmappo_polish | optimization |" in text and "10.06 (+11.8 %)" in text
+    assert "| +2.00 % ± 0.00 | +2.00 % ± 0.00 | no | +0.50 % ± 0.00 | 11.3 % |" in text
+    del result["rmappo_polish"]
+    suite.write_suite_results(tmp_path, [suite.scenario_summary(result)], "smoke", "c", 1.0, [])
+    assert "| no | — | 11.3 % |" in (tmp_path / "RESULTS.md").read_text()

@@ -144,16 +144,18 @@ def evaluate_method(name: str, budget: str, method: str) -> tuple[dict[str, list
     return means, time.perf_counter() - t0
 
 
-def evaluate_runs(name: str, budget: str, run_dirs: list[Path]) -> dict | None:
+def evaluate_runs(name: str, budget: str, run_dirs: list[Path], alpha_polish: bool = False) -> dict | None:
     """The trained runs' per-episode means on the scenario's evaluation episodes, averaged over the runs (and each
-    run's mean cost), or None without runs."""
+    run's mean cost), or None without runs. ``alpha_polish``: with the learned α improved at decision time
+    (:class:`agents.evaluation.DecisionPolish`)."""
     from agents.evaluation import load_run, run_episodes
 
     b = BUDGETS[budget]
     runs = []
     for run_dir in run_dirs:
         cfg, agents = load_run(run_dir)
-        runs.append(_episode_means(run_episodes(cfg.params, agents, b["eval_episodes"], SUITE["eval_seed"])))
+        runs.append(_episode_means(run_episodes(cfg.params, agents, b["eval_episodes"], SUITE["eval_seed"],
+                                                alpha_polish=alpha_polish)))
     if not runs:
         return None
     out = {k: np.mean([r[k] for r in runs], axis=0).tolist() for k in runs[0]}
@@ -228,8 +230,9 @@ def run_configs(runs: list[str]) -> dict[str, dict]:
 def scenario_summary(result: dict) -> dict:
     """Means, brackets (above the bound; above the best feasible method) and RMAPPO against the best yardstick."""
     m = dict(result["methods"])
-    if result.get("rmappo"):
-        m["rmappo"] = result["rmappo"]
+    for learned in ("rmappo", "rmappo_polish"):
+        if result.get(learned):
+            m[learned] = result[learned]
     bound = result.get("bound")
     means = {k: float(np.mean(v["cost"])) for k, v in m.items()}
     feasible = {k: v for k, v in means.items() if k in FEASIBLE}
@@ -244,6 +247,9 @@ def scenario_summary(result: dict) -> dict:
         out["rmappo_vs_best"] = paired_percent(m["rmappo"]["cost"], m[best]["cost"])
         out["rmappo_vs_optimization"] = paired_percent(m["rmappo"]["cost"], m["optimization"]["cost"])
         out["rmappo_seed_costs"] = m["rmappo"]["seeds_cost"]
+    if "rmappo_polish" in m:
+        out["rmappo_polish_vs_best"] = paired_percent(m["rmappo_polish"]["cost"], m[best]["cost"])
+        out["rmappo_polish_vs_rmappo"] = paired_percent(m["rmappo_polish"]["cost"], m["rmappo"]["cost"])
         out["rmappo_stale_runs"] = stale_runs(result["scenario"], result.get("budget", "paper"), out["runs"],
                                               result.get("run_digests"), result.get("run_configs"))
     return out
@@ -272,7 +278,7 @@ def _cell(s: dict, method: str) -> str:
 
 
 def _report_lines(summaries, budget, command, minutes, jobs, figure) -> list[str]:
-    cols = ["rmappo", "optimization", "optimization_orbit", "optimization_orbit_const", "optimization_hover",
+    cols = ["rmappo", "rmappo_polish", "optimization", "optimization_orbit", "optimization_orbit_const", "optimization_hover",
             "fairness_all", "fairness_all_const", "fairness_all_orbit", "random"]
     lines = ["# The scenario suite", "", f"`{command}` ({minutes:.0f} min). Budget `{budget}`; every scenario's methods "
              "face the same evaluation episodes (common random numbers). Cost per slot (lower is better); in brackets "
@@ -280,7 +286,10 @@ def _report_lines(summaries, budget, command, minutes, jobs, figure) -> list[str
              "(the yardstick).", "",
              "RMAPPO: the default configuration, unchanged on every scenario; its training seeds per scenario are the "
              "runs in `summary.json` (" + ", ".join(sorted({str(len(s.get('runs', []))) for s in summaries})) + " here), "
-             "each evaluated on the same episodes and averaged per episode.", "",
+             "each evaluated on the same episodes and averaged per episode. `rmappo_polish`: the same runs with their "
+             "learned α improved in every slot by greedy single flips on the simulator's cost model (a decision-time "
+             "local search, `evaluate.py --alpha-polish`; the shares, powers and flight as learned): a hybrid, not the "
+             "policy alone.", "",
              f"![suite]({Path(figure).name})", "",
              "| scenario | bound | " + " | ".join(cols) + " |", "|---|---|" + "---|" * len(cols)]
     for s in summaries:
@@ -288,7 +297,7 @@ def _report_lines(summaries, budget, command, minutes, jobs, figure) -> list[str
         lines.append(f"| {s['scenario']} | {lb} | " + " | ".join(_cell(s, c) for c in cols) + " |")
     lines += ["", "## RMAPPO against the best yardstick", "",
               "| scenario | best yardstick | RMAPPO vs it (paired, 95 % CI) | RMAPPO vs `optimization` | within +1 %? | "
-              "best yardstick above the bound |", "|---|---|---|---|---|---|"]
+              "rmappo_polish vs it | best yardstick above the bound |", "|---|---|---|---|---|---|---|"]
     for s in summaries:
         gap = s["above_bound_pct"][s["best_yardstick"]] if s["above_bound_pct"] else None
         gap_text = "—" if gap is None else f"{gap:.1f} %"
@@ -296,10 +305,11 @@ def _report_lines(summaries, budget, command, minutes, jobs, figure) -> list[str
             mean, half = s["rmappo_vs_best"]
             m2, h2 = s["rmappo_vs_optimization"]
             ok = ("yes" if m2 + h2 <= 1.0 else "no") + (" †" if s.get("rmappo_stale_runs") else "")
+            polish = "{:+.2f} % ± {:.2f}".format(*s["rmappo_polish_vs_best"]) if "rmappo_polish_vs_best" in s else "—"
             lines.append(f"| {s['scenario']} | {s['best_yardstick']} | {mean:+.2f} % ± {half:.2f} | {m2:+.2f} % ± {h2:.2f} "
-                         f"| {ok} | {gap_text} |")
+                         f"| {ok} | {polish} | {gap_text} |")
         else:
-            lines.append(f"| {s['scenario']} | {s['best_yardstick']} | not trained | — | — | {gap_text} |")
+            lines.append(f"| {s['scenario']} | {s['best_yardstick']} | not trained | — | — | — | {gap_text} |")
     stale = [f"{s['scenario']} ({', '.join(s['rmappo_stale_runs'])})" for s in summaries if s.get("rmappo_stale_runs")]
     if stale:
         lines += ["", "† RMAPPO's numbers stand for runs trained under an earlier default (their configuration is not "
@@ -326,7 +336,8 @@ def plot_suite(summaries: list[dict], path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    methods = ["rmappo", "optimization", "optimization_orbit", "optimization_hover", "fairness_all_const", "fairness_all"]
+    methods = ["rmappo", "rmappo_polish", "optimization", "optimization_orbit", "optimization_hover",
+               "fairness_all_const", "fairness_all"]
     names = [s["scenario"] for s in summaries]
     key = "above_bound_pct" if all(s["above_bound_pct"] for s in summaries) else "above_best_pct"
     fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(names)), 4.0))
@@ -378,6 +389,9 @@ def summaries_for(out: Path, budget: str, jobs: list[Job], scenarios: list[str])
         if result.get("runs") != runs or result.get("run_digests") != digests:  # other runs, or retrained in place
             result["rmappo"], result["runs"] = evaluate_runs(name, budget, [Path(r) for r in runs]), runs
             result["run_digests"] = digests
+            result.pop("rmappo_polish", None)
+        if runs and result.get("rmappo_polish") is None:  # the same runs with α polished at decision time
+            result["rmappo_polish"] = evaluate_runs(name, budget, [Path(r) for r in runs], alpha_polish=True)
         result["run_configs"] = run_configs(runs)  # the runs are here: what they were trained under, recorded
         path.write_text(json.dumps(result))
         summary = scenario_summary(result)

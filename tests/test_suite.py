@@ -185,3 +185,22 @@ def test_the_report_shows_the_polished_runs_beside_the_policy(tmp_path):
     del result["rmappo_polish"]
     suite.write_suite_results(tmp_path, [suite.scenario_summary(result)], "smoke", "c", 1.0, [])
     assert "| no | — | 11.3 % |" in (tmp_path / "RESULTS.md").read_text()
+
+
+def test_a_clone_without_the_runs_keeps_the_cached_rmappo_row(tmp_path, monkeypatch):
+    """``--evaluate-only`` (or any run of the suite) in a checkout without the scenario's run folders leaves its
+    cached RMAPPO row, runs and recorded configs as they were, rather than replacing them by nothing."""
+    from types import SimpleNamespace
+
+    out = tmp_path / "out"
+    (out / "scenarios").mkdir(parents=True)
+    cached = {"scenario": "u20", "budget": "smoke", "methods": {}, "bound": [1.0], "optimization_planner": suite.PLANNER,
+              "runs": ["runs/suite_smoke/u20__s0"], "run_digests": {"runs/suite_smoke/u20__s0": "d"},
+              "rmappo": {"cost": [2.0]}, "rmappo_polish": {"cost": [1.5]},
+              "run_configs": {"runs/suite_smoke/u20__s0": {"seed": 0}}}
+    (out / "scenarios" / "u20.json").write_text(json.dumps(cached))
+    monkeypatch.setattr(suite, "evaluate_runs", lambda *a, **k: pytest.fail("no run to evaluate"))
+    monkeypatch.setattr(suite, "scenario_summary", lambda result: {"best_yardstick": "optimization"})
+    job = SimpleNamespace(name="u20__s0", run_dir=tmp_path / "runs" / "u20__s0", finished=False)
+    suite.summaries_for(out, "smoke", [job], ["u20"])
+    assert json.loads((out / "scenarios" / "u20.json").read_text()) == cached

@@ -289,7 +289,8 @@ def _report_lines(summaries, budget, command, minutes, jobs, figure) -> list[str
              "each evaluated on the same episodes and averaged per episode. `rmappo_polish`: the same runs with their "
              "learned α improved in every slot by greedy single flips on the simulator's cost model (a decision-time "
              "local search, `evaluate.py --alpha-polish`; the shares, powers and flight as learned): a hybrid, not the "
-             "policy alone.", "",
+             "policy alone; — where the runs were not at hand when it was added (it is evaluated whenever they are).",
+             "",
              f"![suite]({Path(figure).name})", "",
              "| scenario | bound | " + " | ".join(cols) + " |", "|---|---|" + "---|" * len(cols)]
     for s in summaries:
@@ -385,14 +386,15 @@ def summaries_for(out: Path, budget: str, jobs: list[Job], scenarios: list[str])
         result["optimization_planner"] = PLANNER
         if result.get("bound") is None:
             result["bound"] = evaluate_bound(name, budget)
-        digests = {run: run_digest(Path(run)) for run in runs}
-        if result.get("runs") != runs or result.get("run_digests") != digests:  # other runs, or retrained in place
-            result["rmappo"], result["runs"] = evaluate_runs(name, budget, [Path(r) for r in runs]), runs
-            result["run_digests"] = digests
-            result.pop("rmappo_polish", None)
-        if runs and result.get("rmappo_polish") is None:  # the same runs with α polished at decision time
-            result["rmappo_polish"] = evaluate_runs(name, budget, [Path(r) for r in runs], alpha_polish=True)
-        result["run_configs"] = run_configs(runs)  # the runs are here: what they were trained under, recorded
+        if runs:  # with no run at hand (a clone, --evaluate-only) the cached row stays, judged by its recorded configs
+            digests = {run: run_digest(Path(run)) for run in runs}
+            if result.get("runs") != runs or result.get("run_digests") != digests:  # other runs, or retrained in place
+                result["rmappo"], result["runs"] = evaluate_runs(name, budget, [Path(r) for r in runs]), runs
+                result["run_digests"] = digests
+                result.pop("rmappo_polish", None)
+            if result.get("rmappo_polish") is None:  # the same runs with α polished at decision time
+                result["rmappo_polish"] = evaluate_runs(name, budget, [Path(r) for r in runs], alpha_polish=True)
+            result["run_configs"] = run_configs(runs)  # the runs are here: what they were trained under, recorded
         path.write_text(json.dumps(result))
         summary = scenario_summary(result)
         summaries.append(summary)

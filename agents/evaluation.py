@@ -116,7 +116,8 @@ def run_episodes(params: Params, agents: Sequence[tuple[tuple[str, ...], Predict
                  trace_dir: str | Path | None = None, trace_episodes: int = 1,
                  alpha_polish: bool = False) -> dict[str, np.ndarray]:
     """Run ``episodes`` seeded episodes side by side (K = episodes) under the given agents (see
-    :func:`episode_slots`, also for ``alpha_polish``). Returns per-slot metrics ``{name: [episodes, N]}`` (see :data:`thz_uav.metrics.METRICS`)
+    :func:`episode_slots`, also for ``alpha_polish``). Returns per-slot metrics ``{name: [episodes, N]}`` (see
+    :data:`thz_uav.metrics.METRICS`)
     plus ``rate_ul_bps`` / ``rate_dl_bps`` ``[episodes, N, V, M]`` (NaN in padded slots) for the rate figures.
     """
     writer = (TraceWriter(trace_dir, params, scenarios=list(range(min(trace_episodes, episodes))))

@@ -16,6 +16,19 @@ SMALL_DYNAMIC = ["scenario.num_slots=8", "scenario.num_mus=9", "scenario.max_mus
 5 slots per UAV (so arrivals get blocked)."""
 
 
+def random_blocks(p, rng, K=3):
+    """Random action blocks ``{resource: [K, V, size]}`` for every resource of ``p`` in the learned encodings, α as
+    a MultiBinary draw (the reward, credit and polish tests)."""
+    import numpy as np
+
+    from thz_uav import views
+
+    V = p.scenario.num_uavs
+    blocks = {r: rng.uniform(-1, 1, size=(K, V, views.resource_size(r, p))) for r in views.RESOURCES}
+    blocks["alpha"] = (rng.random((K, V, p.scenario.max_mus_per_uav)) < 0.5).astype(float)  # MultiBinary
+    return blocks
+
+
 def small_params(*extra):
     """The paper preset on :data:`SMALL_SCENARIO` with extra ``key=value`` overrides (cached)."""
     return _small_params(tuple(extra))

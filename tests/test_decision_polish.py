@@ -11,20 +11,13 @@ from thz_uav.core import SimCore
 from thz_uav.params import ConfigError, load_params
 from thz_uav.rewards import RewardModel
 
-from conftest import SMALL_DYNAMIC, SMALL_MAPS
+from conftest import SMALL_DYNAMIC, SMALL_MAPS, random_blocks
 
 K = 3
 
 
 def _params(preset):
     return load_params("dynamic", SMALL_DYNAMIC) if preset == "dynamic" else load_params("paper", SMALL_MAPS)
-
-
-def _random_blocks(p, rng):
-    V = p.scenario.num_uavs
-    blocks = {r: rng.uniform(-1, 1, size=(K, V, views.resource_size(r, p))) for r in views.RESOURCES}
-    blocks["alpha"] = (rng.random((K, V, p.scenario.max_mus_per_uav)) < 0.5).astype(float)  # MultiBinary
-    return blocks
 
 
 def _state_equal(a, b):
@@ -50,7 +43,7 @@ def test_the_polished_slot_costs_at_most_the_agents_and_no_flip_improves_it(pres
     core.reset(seed=11)
     improved = 0
     for _ in range(4):
-        blocks = _random_blocks(p, rng)
+        blocks = random_blocks(p, rng, K)
         before = copy.deepcopy(core)
         state = core.state_dict()
         polished = polish(core, blocks)

@@ -9,19 +9,12 @@ from thz_uav.core import SimCore
 from thz_uav.params import load_params
 from thz_uav.rewards import RewardModel
 
-from conftest import SMALL_DYNAMIC, SMALL_MAPS as SMALL  # noqa: E402
+from conftest import SMALL_DYNAMIC, SMALL_MAPS as SMALL, random_blocks  # noqa: E402
 K = 3
 
 
 def params(*extra):
     return load_params("paper", SMALL + list(extra))
-
-
-def random_blocks(p, rng, K=K):
-    V = p.scenario.num_uavs
-    blocks = {r: rng.uniform(-1, 1, size=(K, V, views.resource_size(r, p))) for r in views.RESOURCES}
-    blocks["alpha"] = (rng.random((K, V, p.scenario.max_mus_per_uav)) < 0.5).astype(float)  # MultiBinary
-    return blocks
 
 
 def resimulated_cost(core_before, p, blocks, idle):

@@ -278,8 +278,8 @@ def _cell(s: dict, method: str) -> str:
 
 
 def _report_lines(summaries, budget, command, minutes, jobs, figure) -> list[str]:
-    cols = ["rmappo", "rmappo_polish", "optimization", "optimization_orbit", "optimization_orbit_const", "optimization_hover",
-            "fairness_all", "fairness_all_const", "fairness_all_orbit", "random"]
+    cols = ["rmappo", "rmappo_polish", "optimization", "optimization_orbit", "optimization_orbit_const",
+            "optimization_hover", "fairness_all", "fairness_all_const", "fairness_all_orbit", "random"]
     lines = ["# The scenario suite", "", f"`{command}` ({minutes:.0f} min). Budget `{budget}`; every scenario's methods "
              "face the same evaluation episodes (common random numbers). Cost per slot (lower is better); in brackets "
              "each method's cost above the lower bound (`thz_uav/bound.py`). Bold: the best non-learning method "

@@ -106,6 +106,17 @@ def test_repeated_grid_skips_finished_jobs(smoke):
 
 
 @SMOKE
+def test_repeated_grid_runs_no_evaluation_again(smoke, capsys):
+    """Every study's evaluation is held by its folder, so the repeated grid only redraws and rewrites the report."""
+    _, out, runs = smoke
+    before = {p: p.read_text() for p in out.rglob("summary.json")}
+    capsys.readouterr()
+    assert reproduce.main(["--budget", "smoke", "--jobs", "2", "--out", str(out), "--runs-root", str(runs)]) == 0
+    assert re.search(r"studies: 0 evaluation\(s\) run, \d+ already held", capsys.readouterr().out)
+    assert {p: p.read_text() for p in out.rglob("summary.json")} == before
+
+
+@SMOKE
 def test_a_changed_default_reruns_only_the_jobs_it_acts_on(smoke, tmp_path):
     """A run folder whose config differs from what its arguments give today is not finished, unless the key cannot
     act on it (the network section of a static-network run)."""

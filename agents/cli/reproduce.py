@@ -27,6 +27,11 @@ and a failed job is reported (its log kept) without stopping the others. Then:
 5. every figure (``plots/``) and ``RESULTS.md`` (our numbers beside each of the paper's claims, with
    95 % confidence intervals) into ``results/<budget>/``.
 
+The studies' evaluations run in ``--jobs`` processes. One whose folder already holds it (the same runs, not
+retrained since; the same baselines, episodes and overrides; the same reference planner and package version) is
+not run again, so a repeated or interrupted grid resumes its studies too; ``--re-evaluate`` runs them all again
+(after a change to the simulator's or a baseline's code).
+
 The Ray backend (``pip install -e ".[ray]"``) submits the same job commands as Ray tasks; every node must
 see this repository at the same path (a shared file system), and ``RAY_ADDRESS`` selects the cluster
 (unset: a local Ray instance is started). Each job is ``train.py --resume-or-start <its folder>``, so a task
@@ -55,7 +60,7 @@ from agents.reproduce.grid import BASELINES, BUDGETS, GRID  # noqa: F401 - part 
 from agents.reproduce.jobs import Job, make_jobs, run_jobs  # noqa: F401
 from agents.reproduce.report import PAPER_CLAIMS, write_results  # noqa: F401
 from agents.reproduce.grid import POOLED, PRESETS, RETRAINED
-from agents.reproduce.studies import CHURN_TRAINED, churn, evaluate, generalisation, tradeoff
+from agents.reproduce.studies import CHURN_TRAINED, Evaluations, churn, evaluate, generalisation, tradeoff
 
 
 def main(argv=None) -> int:
@@ -71,6 +76,9 @@ def main(argv=None) -> int:
     parser.add_argument("--suite", action="store_true",
                         help="run the scenario suite (agents/reproduce/suite.yaml) instead of the paper grid")
     parser.add_argument("--scenarios", nargs="+", metavar="NAME", help="with --suite: only these scenarios")
+    parser.add_argument("--re-evaluate", action="store_true",
+                        help="run every evaluation of the grid's studies again, even where its folder already holds "
+                             "it (e.g. after changing the simulator or a baseline's code)")
     parser.add_argument("--evaluate-only", action="store_true",
                         help="with --suite: train nothing; evaluate the yardsticks, the bound and the finished runs")
     args = parser.parse_args(argv)
@@ -133,11 +141,14 @@ def _grid(args, budget: dict, seeds: int, out: Path, jobs: list[Job], command: s
     paper_methods = [label for label, preset in PRESETS.items()
                      if preset == "paper" and label not in POOLED and label not in RETRAINED]
     main_runs = [j.run_dir for j in done if j.name.rsplit("__", 1)[0] in paper_methods]
-    eval_summary = evaluate(main_runs, out / "eval", budget["eval_episodes"], [])
-    generalisation(jobs, out / "generalisation", budget["eval_episodes"], budget["num_mus"], sim_overrides)
-    tradeoff(out / "tradeoff", budget["eval_episodes"], budget["etas"], sim_overrides)
+    episodes = budget["eval_episodes"]
+    studies = [lambda ev: ev.submit(main_runs, out / "eval", episodes, []).result(),
+               lambda ev: generalisation(jobs, out / "generalisation", episodes, budget["num_mus"], sim_overrides, ev),
+               lambda ev: tradeoff(out / "tradeoff", episodes, budget["etas"], sim_overrides, ev)]
     if any(j.name.rsplit("__", 1)[0] in POOLED + CHURN_TRAINED for j in done):  # the dynamic network's learners
-        churn(jobs, out / "churn", budget["eval_episodes"], budget["arrival_rates"], budget["mu_speeds_mps"], sim_overrides)
+        studies.append(lambda ev: churn(jobs, out / "churn", episodes, budget["arrival_rates"],
+                                        budget["mu_speeds_mps"], sim_overrides, ev))
+    run_studies(studies, args.jobs, args.re_evaluate)
     from plots import all as all_plots
 
     with writing(out / "figures"):
@@ -149,6 +160,26 @@ def _grid(args, budget: dict, seeds: int, out: Path, jobs: list[Job], command: s
                              [Path(f) for f in figures], command, (time.perf_counter() - start) / 60)
     print(f"wrote {path}")
     return 0 if not failed and path.exists() else 1
+
+
+def run_studies(studies, workers: int, again: bool = False) -> None:
+    """Run the studies (each a function of an :class:`~agents.reproduce.studies.Evaluations`) with their evaluations
+    spread over ``workers`` processes: each study submits all of its evaluations before it waits for any, and the
+    studies wait side by side, so the processes stay busy until the last evaluation (one worker: one after another,
+    in this process). Evaluations their folders already hold are not run again unless ``again``."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    start = time.perf_counter()
+    with Evaluations(workers, again) as ev:
+        if workers > 1:
+            with ThreadPoolExecutor(len(studies)) as waiting:
+                for done in [waiting.submit(study, ev) for study in studies]:
+                    done.result()
+        else:
+            for study in studies:
+                study(ev)
+    print(f"studies: {ev.run} evaluation(s) run, {ev.cached} already held by their folders "
+          f"({time.perf_counter() - start:.0f} s)", flush=True)
 
 
 def suite_main(args, argv) -> int:

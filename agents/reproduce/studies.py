@@ -1,9 +1,16 @@
 """The evaluation studies of the grid: every run against the baselines, generalisation over U, the
-energy–delay trade-off over η, and the dynamic network against the arrival rate and the MU speed."""
+energy–delay trade-off over η, and the dynamic network against the arrival rate and the MU speed.
+
+Every study's ``evaluate.py`` calls go through :class:`Evaluations`: they run in parallel processes, and a call
+whose folder already holds exactly that evaluation (the same runs, unretrained; the same baselines, episodes and
+overrides; the same reference planner and package version) is not run again, so an interrupted grid resumes its
+studies too."""
 from __future__ import annotations
 
 import dataclasses
 import json
+import multiprocessing
+from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 
 from agents.reproduce.grid import BASELINES, METHODS, POOLED, PRESETS, RETRAINED, loss_pairs, mus_slots_for
@@ -25,11 +32,94 @@ def evaluate(run_dirs: list[Path | str], out: Path, episodes: int, overrides: li
     return json.loads((out / "summary.json").read_text())
 
 
-def generalisation(jobs: list[Job], out: Path, episodes: int, num_mus: list[int], base_overrides: list[str]) -> Path:
+def evaluation_request(run_dirs, episodes: int, overrides, baselines, paired_with) -> dict:
+    """What an evaluation folder holds, recorded in its ``summary.json`` under ``request``: the run arguments with
+    each folder's :func:`~agents.reproduce.suite.run_digest` (it changes when a run is retrained in place), the
+    baselines, episodes and overrides, the reference's planner and the package version."""
+    import thz_uav
+    from agents.reproduce.suite import PLANNER, run_digest
+
+    runs = []
+    for arg in map(str, run_dirs):
+        dirs = arg.rpartition("=")[2] if "=" in arg else arg
+        runs.append({"arg": arg, "digests": [run_digest(Path(d)) for d in dirs.split(",")]})
+    return {"runs": runs, "baselines": list(baselines), "episodes": int(episodes), "overrides": list(overrides),
+            "paired_with": paired_with, "planner": PLANNER, "version": thz_uav.__version__}
+
+
+def cached_evaluation(out: Path, request: dict) -> dict | None:
+    """The ``summary.json`` content of ``out`` if the folder holds exactly the evaluation ``request`` asks for
+    (every file of it: the per-slot table too, which a clone lacks), else None."""
+    files = ["summary.json", "summary.csv", "per_slot.csv"] + (["paired.csv"] if request["paired_with"] else [])
+    if not all((out / f).is_file() for f in files):
+        return None
+    try:
+        meta = json.loads((out / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return meta if meta.get("request") == request else None
+
+
+def _evaluate_recorded(run_dirs, out: Path, episodes: int, overrides, baselines, paired_with, request: dict) -> dict:
+    """:func:`evaluate`, then ``request`` recorded in the folder's ``summary.json`` (what makes it a cache)."""
+    import torch
+
+    torch.set_num_threads(1)
+    meta = evaluate(run_dirs, out, episodes, overrides, baselines, paired_with)
+    meta["request"] = request
+    (out / "summary.json").write_text(json.dumps(meta, indent=2))
+    return meta
+
+
+class Evaluations:
+    """The studies' evaluations, each run in one of ``workers`` processes (``spawn``ed; with one worker, in this
+    process) and skipped where its folder already holds it (:func:`cached_evaluation`; ``again``: never skipped).
+
+    Every evaluation is seeded and writes its own folder, so its numbers do not depend on the process it ran in or
+    the order. Use it as a context manager; :meth:`submit` returns a future of the ``summary.json`` content."""
+
+    def __init__(self, workers: int = 1, again: bool = False):
+        self.workers, self.again = max(1, int(workers)), bool(again)
+        self.cached = self.run = 0
+        self._pool: ProcessPoolExecutor | None = None
+
+    def __enter__(self) -> "Evaluations":
+        if self.workers > 1:
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=exc[0] is not None)
+            self._pool = None
+
+    def submit(self, run_dirs, out: Path, episodes: int, overrides, baselines=BASELINES,
+               paired_with: str | None = None) -> Future:
+        args = ([str(r) for r in run_dirs], Path(out), int(episodes), list(overrides), list(baselines), paired_with)
+        request = evaluation_request(args[0], episodes, overrides, baselines, paired_with)
+        cached = None if self.again else cached_evaluation(Path(out), request)
+        if cached is not None or self._pool is None:
+            future: Future = Future()
+            if cached is not None:
+                self.cached += 1
+            else:
+                self.run += 1
+            future.set_result(cached if cached is not None else _evaluate_recorded(*args, request))
+            return future
+        self.run += 1
+        return self._pool.submit(_evaluate_recorded, *args, request)
+
+
+def generalisation(jobs: list[Job], out: Path, episodes: int, num_mus: list[int], base_overrides: list[str],
+                   ev: Evaluations | None = None) -> Path:
+    """The set-encoder models (and the concat ones where their M allows) at each U, the baselines there, and each
+    model's generalisation loss against the same model trained at U (paired); ``generalisation.csv`` and
+    ``generalisation_loss.csv``. ``ev``: where the evaluations run (default: one at a time in this process)."""
     from agents.config import load_run_config
 
+    ev = ev or Evaluations()
     scenario = load_run_config("paper", base_overrides).scenario
-    rows = []
+    pending = []  # (label, U, future): the rows, in the order they are written
     for u in num_mus:
         m = mus_slots_for(u, scenario)
         sets = [f"scenario.num_mus={u}", f"scenario.max_mus_per_uav={m}"]
@@ -42,35 +132,38 @@ def generalisation(jobs: list[Job], out: Path, episodes: int, num_mus: list[int]
         if m == scenario.max_mus_per_uav:  # the concat encoder's M is fixed at training time
             groups["rmappo"] = ([j.run_dir for j in jobs if j.name.startswith("rmappo__") and j.finished], sets)
         for label, (dirs, run_sets) in groups.items():
-            if not dirs:
-                continue
-            summary = evaluate(dirs, out / f"U{u}_{label}", episodes, run_sets, baselines=[])
-            body = next(iter(summary["methods"].values()))
-            rows.append({"method": label, "num_mus": u, "utility_mean": body["utility"]["mean"],
-                         "utility_ci95": body["utility"]["ci95"], "cost_per_mu": body["cost"]["mean"] / u})
-        summary = evaluate([], out / f"U{u}_baselines", episodes, base_overrides + sets,
-                           baselines=["fairness_all", "optimization"])
-        for label, body in summary["methods"].items():
-            rows.append({"method": label, "num_mus": u, "utility_mean": body["utility"]["mean"],
-                         "utility_ci95": body["utility"]["ci95"], "cost_per_mu": body["cost"]["mean"] / u})
-    import pandas as pd
-
-    losses, yardstick_rows = [], set()
+            if dirs:
+                pending.append((label, u, ev.submit(dirs, out / f"U{u}_{label}", episodes, run_sets, baselines=[])))
+        pending.append((None, u, ev.submit([], out / f"U{u}_baselines", episodes, base_overrides + sets,
+                                           baselines=["fairness_all", "optimization"])))
+    pairs = []
     for label, against, u in loss_pairs(scenario.num_mus):  # a model against its yardstick trained at U
         model = [str(j.run_dir) for j in jobs if j.name.startswith(f"{label}__") and j.finished]
         trained_u = [str(j.run_dir) for j in jobs if j.name.startswith(f"{against}__") and j.finished]
         if u not in num_mus or not model or not trained_u:
             continue
-        summary = evaluate([f"{label}={','.join(model)}", f"{against}={','.join(trained_u)}"],
-                           out / f"U{u}_{label}_vs_{against}", episodes, [f"scenario.num_mus={u}"], baselines=[],
-                           paired_with=against)
+        folder = out / f"U{u}_{label}_vs_{against}"
+        pairs.append((label, against, u, model, trained_u, folder,
+                      ev.submit([f"{label}={','.join(model)}", f"{against}={','.join(trained_u)}"], folder, episodes,
+                                [f"scenario.num_mus={u}"], baselines=[], paired_with=against)))
+    rows = []
+    for label, u, future in pending:
+        methods = future.result()["methods"]
+        for name, body in (methods.items() if label is None else [(label, next(iter(methods.values())))]):
+            rows.append({"method": name, "num_mus": u, "utility_mean": body["utility"]["mean"],
+                         "utility_ci95": body["utility"]["ci95"], "cost_per_mu": body["cost"]["mean"] / u})
+    import pandas as pd
+
+    losses, yardstick_rows = [], set()
+    for label, against, u, model, trained_u, folder, future in pairs:
+        summary = future.result()
         body = summary["methods"][against]
         if against in RETRAINED and against not in yardstick_rows:  # the retrained model's own row, once
             yardstick_rows.add(against)
             rows.append({"method": f"{RETRAINED[against][0]}_retrained", "num_mus": u,
                          "utility_mean": body["utility"]["mean"], "utility_ci95": body["utility"]["ci95"],
                          "cost_per_mu": body["cost"]["mean"] / u})
-        paired = pd.read_csv(out / f"U{u}_{label}_vs_{against}" / "paired.csv").set_index("method").loc[label]
+        paired = pd.read_csv(folder / "paired.csv").set_index("method").loc[label]
         losses.append({"method": label, "against": against, "num_mus": u, "runs_model": len(model),
                        "runs_trained_at_u": len(trained_u),
                        "utility_model": summary["methods"][label]["utility"]["mean"],
@@ -83,12 +176,15 @@ def generalisation(jobs: list[Job], out: Path, episodes: int, num_mus: list[int]
     return path
 
 
-def tradeoff(out: Path, episodes: int, etas: list[float], base_overrides: list[str]) -> Path:
+def tradeoff(out: Path, episodes: int, etas: list[float], base_overrides: list[str],
+             ev: Evaluations | None = None) -> Path:
+    """Fairness_All and the optimisation reference at each η: ``tradeoff.csv`` (energy and delay per slot)."""
+    ev = ev or Evaluations()
+    pending = [(eta, ev.submit([], out / f"eta{eta:g}", episodes, base_overrides + [f"objective.eta={eta}"],
+                               baselines=["fairness_all", "optimization"])) for eta in etas]
     rows = []
-    for eta in etas:
-        summary = evaluate([], out / f"eta{eta:g}", episodes, base_overrides + [f"objective.eta={eta}"],
-                           baselines=["fairness_all", "optimization"])
-        for label, body in summary["methods"].items():
+    for eta, future in pending:
+        for label, body in future.result()["methods"].items():
             rows.append({"method": label, "eta": eta, "energy_j_mean": body["energy_j"]["mean"],
                          "energy_j_ci95": body["energy_j"]["ci95"], "delay_s_mean": body["delay_s"]["mean"],
                          "delay_s_ci95": body["delay_s"]["ci95"]})
@@ -119,7 +215,7 @@ def dynamic_overrides() -> list[str]:
 
 
 def churn(jobs: list[Job], out: Path, episodes: int, rates: list[float], speeds: list[float],
-          base_overrides: list[str] = ()) -> Path:
+          base_overrides: list[str] = (), ev: Evaluations | None = None) -> Path:
     """The dynamic network (preset ``dynamic``): the churn-trained set model, the static-trained ones (no churn; the
     pooled methods, whose weights do not depend on M: ``rmappo_mean`` as ``rmappo_static``, ``rmappo_range``), the
     baselines and the optimisation reference, against the arrival rate λ (MU lifetime 100 slots: λ × 100 MUs in the steady state) and against
@@ -130,18 +226,20 @@ def churn(jobs: list[Job], out: Path, episodes: int, rates: list[float], speeds:
         dirs = [str(j.run_dir) for j in jobs if j.name.startswith(f"{label}__") and j.finished]
         if dirs:
             groups.append(f"{name}={','.join(dirs)}")
-    rows = []
+    ev = ev or Evaluations()
     base = dynamic_overrides() + list(base_overrides)  # the budget's settings (e.g. fewer slots) win
-    for study, key, values in (("arrival_rate", "network.arrival_rate_per_slot", rates),
-                               ("mu_speed", "scenario.gm_mean_speed_mps", speeds)):
-        for value in values:
-            summary = evaluate(groups, out / f"{study}_{value:g}", episodes, base + [f"{key}={value}"],
-                               baselines=CHURN_BASELINES)
-            for label, body in summary["methods"].items():
-                rows.append({"study": study, "value": value, "method": label, "runs": len(body["runs"]),
-                             **{f"{m}_{part}": body[m][part] for m in ("utility", "cost", "served_mus", "blocked", "handovers",
-                                                                       "unserved_mus", "cost_per_mu")
-                                for part in ("mean", "ci95")}})
+    pending = [(study, value, ev.submit(groups, out / f"{study}_{value:g}", episodes, base + [f"{key}={value}"],
+                                        baselines=CHURN_BASELINES))
+               for study, key, values in (("arrival_rate", "network.arrival_rate_per_slot", rates),
+                                          ("mu_speed", "scenario.gm_mean_speed_mps", speeds))
+               for value in values]
+    rows = []
+    for study, value, future in pending:
+        for label, body in future.result()["methods"].items():
+            rows.append({"study": study, "value": value, "method": label, "runs": len(body["runs"]),
+                         **{f"{m}_{part}": body[m][part] for m in ("utility", "cost", "served_mus", "blocked", "handovers",
+                                                                   "unserved_mus", "cost_per_mu")
+                            for part in ("mean", "ci95")}})
     import pandas as pd
 
     path = out / "churn.csv"

@@ -1,7 +1,7 @@
 """Reproduce §V of the paper and go past it: train the grid, evaluate, draw every figure, write RESULTS.md.
 
     python reproduce.py --budget smoke                 # a few minutes (what CI runs)
-    python reproduce.py --budget quick --jobs 2        # the whole grid, 3 seeds, 100,000 steps, under an hour on 2 cores
+    python reproduce.py --budget quick --jobs 2        # the whole grid, 3 seeds, 100,000 steps per run
     python reproduce.py --budget paper --seeds 5       # the paper's 200,000-step budget
     python reproduce.py --budget quick --backend ray   # the same jobs on a Ray cluster (RAY_ADDRESS)
     python reproduce.py --budget paper --methods rmappo gmappo   # a subset of the grid (its studies follow)

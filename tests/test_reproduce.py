@@ -46,6 +46,9 @@ def test_smoke_budget_end_to_end(smoke):
     churn = pd.read_csv(out / "churn" / "churn.csv")
     assert set(churn.study) == {"arrival_rate", "mu_speed"}
     assert {"rmappo_dynamic", "rmappo_static", "fairness_all", "optimization"} <= set(churn.method)
+    reference = churn[churn.method == "optimization"]
+    assert (reference.vs_reference_pct == 0).all() and churn.vs_reference_ci95_pct.notna().all()
+    assert "Cost above `optimization` against the MU arrival rate" in text
     assert "main" not in summary["methods"] and "rmappo_dynamic" not in summary["methods"]
     assert (out / "figures" / "fig_churn_arrivals.png").exists() and (out / "figures" / "fig_churn_speed.png").exists()
     assert "Dynamic network" in text

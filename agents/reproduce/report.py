@@ -5,8 +5,9 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.reproduce.grid import BUDGETS
+from agents.reproduce.grid import BASELINES, BUDGETS
 from agents.reproduce.jobs import Job
+from agents.reproduce.studies import CHURN_REFERENCE
 
 PAPER_CLAIMS = {
     "utility": "RMAPPO's network utility beats the benchmarks by 2.22 %, 15.55 % and 17.77 %",
@@ -217,6 +218,16 @@ def _study_lines(out) -> list[str]:
                                   f"{r.unserved_mus_mean:.1f}; {-r.cost_per_mu_mean:.3f} per MU)"
                          for r in rows.itertuples()}
                 lines.append(f"| {label} | " + " | ".join(cells.get(v, "—") for v in values) + " |")
+            if "vs_reference_pct" in body:
+                learned = body[~body.method.isin(BASELINES)]
+                lines += ["", f"Cost above `{CHURN_REFERENCE}` against {title}, paired over the same episodes "
+                          "(95 % CI; negative: below it):", "",
+                          "| method | " + " | ".join(f"{symbol} = {v:g}" for v in values) + " |",
+                          "|---|" + "---|" * len(values)]
+                for label, rows in learned.groupby("method", sort=False):
+                    cells = {r.value: f"{r.vs_reference_pct:+.2f} % ± {r.vs_reference_ci95_pct:.2f}"
+                             for r in rows.itertuples()}
+                    lines.append(f"| {label} | " + " | ".join(cells.get(v, "—") for v in values) + " |")
     return lines
 
 

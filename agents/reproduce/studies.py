@@ -200,6 +200,10 @@ CHURN_TRAINED = [label for label, preset in PRESETS.items() if preset == "dynami
 
 CHURN_BASELINES = ["fairness_all", "fairness_all_orbit", "optimization"]
 
+CHURN_REFERENCE = "optimization"
+"""The method every other one of the churn study is paired against (``vs_reference_pct`` in ``churn.csv``: the
+cost above it per episode over its cost, mean and 95 % CI over the episodes)."""
+
 STATIC_LABELS = {"rmappo_mean": "rmappo_static"}
 """The churn study's name for a pooled method trained on a static network (the others keep their label)."""
 
@@ -219,7 +223,8 @@ def churn(jobs: list[Job], out: Path, episodes: int, rates: list[float], speeds:
     """The dynamic network (preset ``dynamic``): the churn-trained set model, the static-trained ones (no churn; the
     pooled methods, whose weights do not depend on M: ``rmappo_mean`` as ``rmappo_static``, ``rmappo_range``), the
     baselines and the optimisation reference, against the arrival rate λ (MU lifetime 100 slots: λ × 100 MUs in the steady state) and against
-    the MUs' Gauss–Markov mean speed, on the same episodes."""
+    the MUs' Gauss–Markov mean speed, on the same episodes; each method's cost is also paired against
+    :data:`CHURN_REFERENCE`'s."""
     groups = []
     for label, name in [(label, label) for label in CHURN_TRAINED] + [(label, STATIC_LABELS.get(label, label))
                                                                        for label in POOLED]:
@@ -229,18 +234,23 @@ def churn(jobs: list[Job], out: Path, episodes: int, rates: list[float], speeds:
     ev = ev or Evaluations()
     base = dynamic_overrides() + list(base_overrides)  # the budget's settings (e.g. fewer slots) win
     pending = [(study, value, ev.submit(groups, out / f"{study}_{value:g}", episodes, base + [f"{key}={value}"],
-                                        baselines=CHURN_BASELINES))
+                                        baselines=CHURN_BASELINES, paired_with=CHURN_REFERENCE))
                for study, key, values in (("arrival_rate", "network.arrival_rate_per_slot", rates),
                                           ("mu_speed", "scenario.gm_mean_speed_mps", speeds))
                for value in values]
+    import pandas as pd
+
     rows = []
     for study, value, future in pending:
-        for label, body in future.result()["methods"].items():
+        methods = future.result()["methods"]
+        paired = pd.read_csv(out / f"{study}_{value:g}" / "paired.csv").set_index("method")
+        for label, body in methods.items():
             rows.append({"study": study, "value": value, "method": label, "runs": len(body["runs"]),
                          **{f"{m}_{part}": body[m][part] for m in ("utility", "cost", "served_mus", "blocked", "handovers",
                                                                    "unserved_mus", "cost_per_mu")
-                            for part in ("mean", "ci95")}})
-    import pandas as pd
+                            for part in ("mean", "ci95")},
+                         "vs_reference_pct": 100 * paired.loc[label, "rel"],
+                         "vs_reference_ci95_pct": 100 * paired.loc[label, "rel_ci95"]})
 
     path = out / "churn.csv"
     pd.DataFrame(rows).to_csv(path, index=False)

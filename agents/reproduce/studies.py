@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import multiprocessing
+import threading
 from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 
@@ -82,6 +83,7 @@ class Evaluations:
         self.workers, self.again = max(1, int(workers)), bool(again)
         self.cached = self.run = 0
         self._pool: ProcessPoolExecutor | None = None
+        self._count = threading.Lock()  # the studies submit from their own threads
 
     def __enter__(self) -> "Evaluations":
         if self.workers > 1:
@@ -98,15 +100,15 @@ class Evaluations:
         args = ([str(r) for r in run_dirs], Path(out), int(episodes), list(overrides), list(baselines), paired_with)
         request = evaluation_request(args[0], episodes, overrides, baselines, paired_with)
         cached = None if self.again else cached_evaluation(Path(out), request)
-        if cached is not None or self._pool is None:
-            future: Future = Future()
+        with self._count:
             if cached is not None:
                 self.cached += 1
             else:
                 self.run += 1
+        if cached is not None or self._pool is None:
+            future: Future = Future()
             future.set_result(cached if cached is not None else _evaluate_recorded(*args, request))
             return future
-        self.run += 1
         return self._pool.submit(_evaluate_recorded, *args, request)
 
 

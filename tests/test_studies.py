@@ -49,10 +49,17 @@ def test_an_evaluation_its_folder_holds_is_not_run_again(tmp_path):
     with Evaluations(again=True) as ev:  # --re-evaluate
         _submit(ev, out, TINY + ["objective.eta=0.5"], ["fairness_all"])
     assert (ev.run, ev.cached) == (1, 0)
-    (out / "per_slot.csv").unlink()  # a clone: the summaries are committed, the per-slot table is not
-    with Evaluations() as ev:
-        _submit(ev, out, TINY + ["objective.eta=0.5"], ["fairness_all"])
-    assert (ev.run, ev.cached) == (1, 0) and (out / "per_slot.csv").exists()
+    import shutil
+
+    for generated in ("per_slot.csv", "traces"):  # a clone: the summaries are committed, these are not
+        path = out / generated
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
+        with Evaluations() as ev:
+            _submit(ev, out, TINY + ["objective.eta=0.5"], ["fairness_all"])
+        assert (ev.run, ev.cached) == (1, 0) and path.exists()
 
 
 def test_a_run_retrained_in_place_is_evaluated_again(tmp_path):
@@ -68,6 +75,7 @@ def test_a_run_retrained_in_place_is_evaluated_again(tmp_path):
     out.mkdir()
     for name in ("summary.csv", "per_slot.csv"):
         (out / name).write_text("")
+    (out / "traces").mkdir()
     (out / "summary.json").write_text(json.dumps({"methods": {}, "request": request}))
     assert cached_evaluation(out, request) is not None
     assert cached_evaluation(out, {**request, "paired_with": "rmappo"}) is None  # no paired.csv, another request

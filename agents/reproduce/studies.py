@@ -50,9 +50,9 @@ def evaluation_request(run_dirs, episodes: int, overrides, baselines, paired_wit
 
 def cached_evaluation(out: Path, request: dict) -> dict | None:
     """The ``summary.json`` content of ``out`` if the folder holds exactly the evaluation ``request`` asks for
-    (every file of it: the per-slot table too, which a clone lacks), else None."""
+    (every file of it: the per-slot table and the traces too, which a clone lacks), else None."""
     files = ["summary.json", "summary.csv", "per_slot.csv"] + (["paired.csv"] if request["paired_with"] else [])
-    if not all((out / f).is_file() for f in files):
+    if not all((out / f).is_file() for f in files) or not (out / "traces").is_dir():
         return None
     try:
         meta = json.loads((out / "summary.json").read_text())

@@ -67,7 +67,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--budget", choices=list(BUDGETS), default="smoke")
     parser.add_argument("--seeds", type=int, help="training seeds per algorithm (default: the budget's)")
-    parser.add_argument("--jobs", type=int, default=2, help="parallel training processes (local backend), and the studies' evaluation processes")
+    parser.add_argument("--jobs", type=int, default=2,
+                        help="parallel training processes (local backend), and the studies' evaluation processes")
     parser.add_argument("--backend", choices=("local", "ray"), default="local")
     parser.add_argument("--out", type=Path, help="results folder (default results/<budget>)")
     parser.add_argument("--runs-root", type=Path, help="training runs (default runs/reproduce_<budget>)")

@@ -63,9 +63,6 @@ def cached_evaluation(out: Path, request: dict) -> dict | None:
 
 def _evaluate_recorded(run_dirs, out: Path, episodes: int, overrides, baselines, paired_with, request: dict) -> dict:
     """:func:`evaluate`, then ``request`` recorded in the folder's ``summary.json`` (what makes it a cache)."""
-    import torch
-
-    torch.set_num_threads(1)
     meta = evaluate(run_dirs, out, episodes, overrides, baselines, paired_with)
     meta["request"] = request
     (out / "summary.json").write_text(json.dumps(meta, indent=2))
@@ -97,9 +94,10 @@ class Evaluations:
 
     def submit(self, run_dirs, out: Path, episodes: int, overrides, baselines=BASELINES,
                paired_with: str | None = None) -> Future:
-        args = ([str(r) for r in run_dirs], Path(out), int(episodes), list(overrides), list(baselines), paired_with)
-        request = evaluation_request(args[0], episodes, overrides, baselines, paired_with)
-        cached = None if self.again else cached_evaluation(Path(out), request)
+        runs, out = [str(r) for r in run_dirs], Path(out)
+        args = (runs, out, int(episodes), list(overrides), list(baselines), paired_with)
+        request = evaluation_request(runs, episodes, overrides, baselines, paired_with)
+        cached = None if self.again else cached_evaluation(out, request)
         with self._count:
             if cached is not None:
                 self.cached += 1

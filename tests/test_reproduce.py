@@ -117,6 +117,8 @@ def test_repeated_grid_runs_no_evaluation_again(smoke, capsys):
     assert reproduce.main(["--budget", "smoke", "--jobs", "2", "--out", str(out), "--runs-root", str(runs)]) == 0
     assert re.search(r"studies: 0 evaluation\(s\) run, \d+ already held", capsys.readouterr().out)
     assert {p: p.read_text() for p in out.rglob("summary.json")} == before
+    runs_table = (out / "RESULTS.md").read_text().split("## Runs", 1)[1]
+    assert "| rmappo__s0 | done (cached) | " in runs_table and "| — |" not in runs_table  # the first run's times
 
 
 @SMOKE
@@ -198,6 +200,27 @@ def test_a_job_that_exits_0_without_its_run_says_why(tmp_path):
     _finish(job, 0, 1.0)
     assert job.status.startswith("FAILED (train.py exited 0") and str(job.run_dir) in job.status
     assert "The same command" in job.status
+
+
+def test_a_jobs_training_time_adds_up_over_its_attempts(tmp_path):
+    """Each attempt the grid sees end adds its wall seconds to the folder's job_time.json, so a job found done
+    by a later invocation still reports how long it trained; a folder without the record says so."""
+    from agents.reproduce.jobs import JOB_TIME, _finish, training_time_text
+
+    a, b = _tiny_jobs(tmp_path, [("a", []), ("b", [])])
+    assert a.training_seconds is None and training_time_text([a]) == "no training time recorded"
+    a.run_dir.mkdir(parents=True)
+    _finish(a, 130, 100.0)  # stopped at a checkpoint
+    _finish(a, 0, 50.25)  # resumed to the end
+    assert a.training_seconds == pytest.approx(150.2, abs=0.1)
+    assert json.loads((a.run_dir / JOB_TIME).read_text())["attempts"] == 2
+    assert training_time_text([a, b]) == ("the training jobs ran 0.0 h of train.py wall time in all, one core each "
+                                          "(1 of 2 jobs recorded)")
+    b.run_dir.mkdir(parents=True)
+    (b.run_dir / JOB_TIME).write_text(json.dumps({"seconds": 1.0, "attempts": 1, "pad": "x" * 5000}))
+    assert b.training_seconds is None  # over 4 KiB: never written by the grid, not read
+    (b.run_dir / JOB_TIME).write_text(json.dumps({"seconds": float("nan"), "attempts": 1}))
+    assert b.training_seconds is None
 
 
 @pytest.mark.xdist_group("ray")  # one Ray cluster at a time under pytest -n

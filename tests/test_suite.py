@@ -187,6 +187,29 @@ def test_the_report_shows_the_polished_runs_beside_the_policy(tmp_path):
     assert "| no | — | 11.3 % |" in (tmp_path / "RESULTS.md").read_text()
 
 
+def test_the_report_states_every_rows_training_time_and_a_partial_invocation(tmp_path):
+    """A suite run in parts (``--scenarios``) says which rows that invocation wrote, and states the training time
+    of every row's jobs, not only of the jobs it ran; ``summary.json`` holds each job's seconds."""
+    from agents.reproduce.jobs import JOB_TIME
+
+    episodes = 4
+    cost = lambda base: {"cost": [base + 0.01 * i for i in range(episodes)]}  # noqa: E731
+    result = {"scenario": "paper", "about": "the paper preset", "budget": "smoke", "bound": [9.0] * episodes,
+              "methods": {"optimization": cost(10.0)}, "constant_speeds_mps": {}, "seconds": {"optimization": 1.0},
+              "runs": []}
+    timed = suite.make_suite_jobs("smoke", 2, tmp_path / "runs", tmp_path / "logs", ["paper", "u20"])
+    for job, seconds in zip(timed, (1800.0, 3600.0, 5400.0)):
+        job.run_dir.mkdir(parents=True)
+        (job.run_dir / JOB_TIME).write_text(json.dumps({"seconds": seconds, "attempts": 1}))
+    command = "python reproduce.py --suite --scenarios u20"
+    suite.write_suite_results(tmp_path / "out", [suite.scenario_summary(result)], "smoke", command, 2.0, timed[2:], timed)
+    text = (tmp_path / "out" / "RESULTS.md").read_text()
+    assert "ran 3.0 h of train.py wall time in all, one core each (3 of 4 jobs recorded)" in text
+    assert "wrote only the rows of the scenarios it names" in text
+    seconds = json.loads((tmp_path / "out" / "summary.json").read_text())["training_seconds"]
+    assert seconds == {"paper__s0": 1800.0, "paper__s1": 3600.0, "u20__s0": 5400.0, "u20__s1": None}
+
+
 def test_a_clone_without_the_runs_keeps_the_cached_rmappo_row(tmp_path, monkeypatch):
     """``--evaluate-only`` (or any run of the suite) in a checkout without the scenario's run folders leaves its
     cached RMAPPO row, runs and recorded configs as they were, rather than replacing them by nothing."""

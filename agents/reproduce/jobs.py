@@ -9,6 +9,7 @@ more; the same command resumes them."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -28,6 +29,9 @@ RAY_MAX_RETRIES = 3
 STOPPED_EXIT = 130
 """train.py's exit code when a signal stopped it after a checkpoint."""
 
+JOB_TIME = "job_time.json"
+"""In a job's folder: ``{"seconds": …, "attempts": …}``, the wall time of its attempts (:attr:`Job.training_seconds`)."""
+
 
 @dataclass
 class Job:
@@ -41,6 +45,13 @@ class Job:
 
     resume: bool = False
     """Whether its folder held a checkpoint when the grid started (the job then resumes it)."""
+
+    @property
+    def training_seconds(self) -> float | None:
+        """Wall seconds its ``train.py`` attempts ran, summed over every grid invocation that saw one end
+        (``job_time.json`` in its folder, added to by :func:`_finish`); None when none was recorded (a
+        folder trained before this was kept, or by hand). An attempt killed with its grid is not counted."""
+        return _job_time(self.run_dir)[0]
 
     def command(self, threads: int) -> list[str]:
         """train.py's arguments: the job's own with ``--resume-or-start <folder>`` for ``--run-dir``, so that
@@ -161,12 +172,14 @@ class TrainKilled(RuntimeError):
     """train.py ended by a signal it did not handle (e.g. SIGKILL from the OOM killer): Ray retries it."""
 
 
-def _ray_job(args: list[str], log: str, cwd: str) -> int:
-    """The body of a Ray task: one attempt of a job, raising :class:`TrainKilled` for Ray to retry."""
+def _ray_job(args: list[str], log: str, cwd: str) -> tuple[int, float]:
+    """The body of a Ray task: one attempt of a job, raising :class:`TrainKilled` for Ray to retry; its exit
+    code and wall seconds."""
+    start = time.perf_counter()
     code = _run_command(args, log, cwd, die_with_parent=True)
     if code < 0:
         raise TrainKilled(f"train.py was killed by {signal.Signals(-code).name}")
-    return code
+    return code, time.perf_counter() - start
 
 
 def _has_checkpoint(job: "Job") -> bool:
@@ -226,6 +239,42 @@ def run_jobs(jobs: list[Job], workers: int, backend: str) -> None:
             _run_local(pending, workers, threads)
 
 
+def training_time_text(jobs: list[Job]) -> str:
+    """How long the jobs trained, for a report: their ``train.py`` wall seconds summed (each ran on its own
+    core), and for how many of them a time was recorded."""
+    known = [j.training_seconds for j in jobs if j.training_seconds is not None]
+    if not known:
+        return "no training time recorded"
+    return (f"the training jobs ran {sum(known) / 3600:.1f} h of train.py wall time in all, one core each "
+            f"({len(known)} of {len(jobs)} jobs recorded)")
+
+
+def _job_time(run_dir: Path) -> tuple[float | None, int]:
+    """``job_time.json``'s seconds (None when absent or unreadable) and attempts; a file over 4 KiB, which
+    :func:`_add_job_time` never writes, is not read."""
+    try:
+        with open(run_dir / JOB_TIME, "rb") as fh:
+            data = json.loads(fh.read(4097)) if os.fstat(fh.fileno()).st_size <= 4096 else None
+        seconds, attempts = float(data["seconds"]), int(data["attempts"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None, 0
+    return (seconds, attempts) if math.isfinite(seconds) and seconds >= 0 else (None, 0)
+
+
+def _add_job_time(job: Job, seconds: float) -> None:
+    """Add one attempt's wall seconds to the job folder's ``job_time.json`` (written atomically)."""
+    from agents.safe_io import write_bytes
+
+    if not job.run_dir.is_dir():
+        return
+    before, attempts = _job_time(job.run_dir)
+    record = {"seconds": round((before or 0.0) + seconds, 1), "attempts": attempts + 1}
+    try:
+        write_bytes(job.run_dir / JOB_TIME, json.dumps(record).encode())
+    except OSError as exc:  # only the report's time column lacks it; the job's own outcome stands
+        print(f"  {job.name}: its training time was not recorded ({exc})", file=sys.stderr, flush=True)
+
+
 class _stop_on_signals:
     """SIGTERM and SIGINT call :meth:`_Stop.request` while the jobs run (main thread only: signals are
     delivered there)."""
@@ -264,7 +313,7 @@ def _run_ray(pending: list[Job]) -> None:
     ray.init(address=os.environ.get("RAY_ADDRESS") or None, ignore_reinit_error=True, log_to_driver=False)
     task = ray.remote(num_cpus=1, max_retries=RAY_MAX_RETRIES, retry_exceptions=[TrainKilled])(_ray_job)
     refs = {task.remote(j.command(1), str(j.log), str(Path.cwd())): j for j in pending}
-    start, cancelled = time.perf_counter(), False
+    start, cancelled = time.perf_counter(), False  # a task that raised: its time since all were started
     while refs:
         if _Stop.event.is_set() and not cancelled:
             for ref in refs:
@@ -275,14 +324,16 @@ def _run_ray(pending: list[Job]) -> None:
             continue
         job = refs.pop(ready[0])
         try:
-            code = ray.get(ready[0])
+            code, seconds = ray.get(ready[0])
         except Exception as exc:  # noqa: BLE001 - a failed task must not lose the others
             code = STOPPED_EXIT if cancelled else f"ray error: {str(exc).splitlines()[0][:300]}"
-        _finish(job, code, time.perf_counter() - start)
+            seconds = time.perf_counter() - start
+        _finish(job, code, seconds)
 
 
 def _finish(job: Job, code, seconds: float) -> None:
     job.seconds = seconds
+    _add_job_time(job, seconds)
     if code == 0 and job.finished:
         job.status = "done"
     elif code == IN_USE_EXIT:

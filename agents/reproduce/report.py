@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.reproduce.grid import BASELINES, BUDGETS
-from agents.reproduce.jobs import Job
+from agents.reproduce.jobs import Job, training_time_text
 from agents.reproduce.studies import CHURN_REFERENCE
 
 PAPER_CLAIMS = {
@@ -67,7 +67,8 @@ def write_results(out: Path, budget: str, seeds: int, eval_summary: dict, jobs: 
 def _header_lines(budget, seeds, eval_summary, jobs, command, minutes, methods) -> list[str]:
     """The command, the evaluation, failed jobs and every method's table."""
     lines = [f"# Results ({budget} budget, {seeds} training seed(s))", "",
-             f"Produced by `{command}` in {minutes:.0f} minutes on a 2-core CPU machine, "
+             f"Produced by `{command}` on a 2-core CPU machine (its last invocation took {minutes:.0f} minutes; "
+             f"{training_time_text(jobs)}), "
              f"{_budget_steps(budget)} training steps per run (the paper: 200,000). "
              f"Evaluation: {eval_summary['episodes_per_seed']} episodes × seeds {eval_summary['seeds']}, the same "
              "episodes for every method (common random numbers). ± is a 95 % confidence half-width over "
@@ -260,6 +261,7 @@ def _figure_and_job_lines(figures, jobs) -> list[str]:
     for fig in figures:
         if fig.suffix == ".png":
             lines.append(f"![{fig.stem}](figures/{fig.name})")
-    lines += ["", "## Runs", "", "| job | status | seconds |", "|---|---|---|"]
-    lines += [f"| {j.name} | {j.status} | {j.seconds:.0f} |" for j in jobs]
+    lines += ["", "## Runs", "", "| job | status | training seconds (all attempts) |", "|---|---|---|"]
+    lines += [f"| {j.name} | {j.status} | " + ("—" if j.training_seconds is None else f"{j.training_seconds:.0f}")
+              + " |" for j in jobs]
     return lines

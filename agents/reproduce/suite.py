@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.reproduce.jobs import Job
+from agents.reproduce.jobs import Job, training_time_text
 from thz_uav import resources as registry
 from thz_uav import views
 from thz_uav.metrics import ci95
@@ -256,13 +256,18 @@ def scenario_summary(result: dict) -> dict:
 
 
 def write_suite_results(out: Path, summaries: list[dict], budget: str, command: str, minutes: float,
-                        jobs: list[Job]) -> Path:
-    """``RESULTS.md``, ``summary.json`` and ``suite.png`` into ``out``."""
+                        jobs: list[Job], timed: list[Job] | None = None) -> Path:
+    """``RESULTS.md``, ``summary.json`` and ``suite.png`` into ``out``: ``jobs`` this invocation ran (the
+    unfinished ones are named), ``timed`` the jobs of every row (their training time is stated; ``jobs`` when
+    not given)."""
+    timed = jobs if timed is None else timed
     out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").write_text(json.dumps({"budget": budget, "command": command, "minutes": minutes,
-                                                  "scenarios": summaries}, indent=2))
+    seconds = [j.training_seconds for j in timed]
+    (out / "summary.json").write_text(json.dumps({
+        "budget": budget, "command": command, "minutes": minutes,
+        "training_seconds": {j.name: t for j, t in zip(timed, seconds)}, "scenarios": summaries}, indent=2))
     figure = plot_suite(summaries, out / "suite.png")
-    lines = _report_lines(summaries, budget, command, minutes, jobs, figure)
+    lines = _report_lines(summaries, budget, command, minutes, jobs, figure, timed)
     path = out / "RESULTS.md"
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -277,13 +282,16 @@ def _cell(s: dict, method: str) -> str:
     return f"**{text}**" if method == s["best_yardstick"] else text
 
 
-def _report_lines(summaries, budget, command, minutes, jobs, figure) -> list[str]:
+def _report_lines(summaries, budget, command, minutes, jobs, figure, timed) -> list[str]:
     cols = ["rmappo", "rmappo_polish", "optimization", "optimization_orbit", "optimization_orbit_const",
             "optimization_hover", "fairness_all", "fairness_all_const", "fairness_all_orbit", "random"]
-    lines = ["# The scenario suite", "", f"`{command}` ({minutes:.0f} min). Budget `{budget}`; every scenario's methods "
+    lines = ["# The scenario suite", "", f"`{command}` (its last invocation took {minutes:.0f} min; "
+             f"{training_time_text(timed)}). Budget `{budget}`; every scenario's methods "
              "face the same evaluation episodes (common random numbers). Cost per slot (lower is better); in brackets "
              "each method's cost above the lower bound (`thz_uav/bound.py`). Bold: the best non-learning method "
-             "(the yardstick).", "",
+             "(the yardstick)." + (" That invocation wrote only the rows of the scenarios it names; the other rows are "
+                                   "as earlier invocations left them (`python reproduce.py --suite` runs them all)."
+                                   if "--scenarios" in command else ""), "",
              "RMAPPO: the default configuration, unchanged on every scenario; its training seeds per scenario are the "
              "runs in `summary.json` (" + ", ".join(sorted({str(len(s.get('runs', []))) for s in summaries})) + " here), "
              "each evaluated on the same episodes and averaged per episode. `rmappo_polish`: the same runs with their "

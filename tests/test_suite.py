@@ -210,6 +210,27 @@ def test_the_report_states_every_rows_training_time_and_a_partial_invocation(tmp
     assert seconds == {"paper__s0": 1800.0, "paper__s1": 3600.0, "u20__s0": 5400.0, "u20__s1": None}
 
 
+def test_the_report_brackets_every_method_and_names_a_loose_bracket(tmp_path):
+    """Each method's cost above the best feasible method is tabled, and a scenario whose best feasible method is
+    more than 10 % above the bound is named."""
+    episodes = 4
+    cost = lambda base: {"cost": [base + 0.01 * i for i in range(episodes)]}  # noqa: E731
+
+    def row(name, bound):
+        return suite.scenario_summary({
+            "scenario": name, "about": name, "budget": "smoke", "bound": [bound] * episodes,
+            "methods": {"optimization": cost(10.0), "optimization_orbit": cost(11.0)}, "constant_speeds_mps": {},
+            "seconds": {"optimization": 1.0}, "runs": []})
+
+    suite.write_suite_results(tmp_path, [row("paper", 9.9), row("u20", 8.0)], "smoke", "c", 1.0, [])
+    text = (tmp_path / "RESULTS.md").read_text()
+    table = text.split("## Each method's bracket", 1)[1]
+    assert "| paper | — | — | +0.0 % | +10.0 % |" in table
+    assert "is 1.2–25.2 % over the 2 scenarios with a bound; wider than 10 %: u20 (25.2 %)" in table
+    suite.write_suite_results(tmp_path, [row("paper", 9.9)], "smoke", "c", 1.0, [])
+    assert "none is wider than 10 %" in (tmp_path / "RESULTS.md").read_text()
+
+
 def test_a_clone_without_the_runs_keeps_the_cached_rmappo_row(tmp_path, monkeypatch):
     """``--evaluate-only`` (or any run of the suite) in a checkout without the scenario's run folders leaves its
     cached RMAPPO row, runs and recorded configs as they were, rather than replacing them by nothing."""

@@ -304,6 +304,7 @@ def _report_lines(summaries, budget, command, minutes, jobs, figure, timed) -> l
     for s in summaries:
         lb = "—" if s["bound"] is None else f"{s['bound']:.2f}"
         lines.append(f"| {s['scenario']} | {lb} | " + " | ".join(_cell(s, c) for c in cols) + " |")
+    lines += _bracket_lines(summaries, cols)
     lines += ["", "## RMAPPO against the best yardstick", "",
               "| scenario | best yardstick | RMAPPO vs it (paired, 95 % CI) | RMAPPO vs `optimization` | within +1 %? | "
               "rmappo_polish vs it | best yardstick above the bound |", "|---|---|---|---|---|---|---|"]
@@ -335,6 +336,32 @@ def _report_lines(summaries, budget, command, minutes, jobs, figure, timed) -> l
     failed = [j for j in jobs if not j.finished]
     if failed:
         lines += ["", "**Jobs not finished:** " + ", ".join(f"{j.name} ({j.status})" for j in failed)]
+    return lines
+
+
+BRACKET_LOOSE_PCT = 10.0
+"""A scenario whose best feasible method is more than this above the bound is named as loosely bracketed."""
+
+
+def _bracket_lines(summaries: list[dict], cols: list[str]) -> list[str]:
+    """Each method's cost above the best feasible method per scenario, and how tight each scenario's bracket of the
+    optimum is (the best feasible method above the bound)."""
+    lines = ["", "## Each method's bracket", "",
+             "Above the best feasible method (the bold yardstick; a negative number is a method below it). With the "
+             "table above, each method's cost lies this far above the best we can fly, and that far above a cost no "
+             "method can reach.", "", "| scenario | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    for s in summaries:
+        cells = ["—" if c not in s["above_best_pct"] else f"{s['above_best_pct'][c]:+.1f} %" for c in cols]
+        lines.append(f"| {s['scenario']} | " + " | ".join(cells) + " |")
+    gaps = {s["scenario"]: s["above_bound_pct"][s["best_yardstick"]] for s in summaries if s["above_bound_pct"]}
+    if gaps:
+        loose = [f"{name} ({gap:.1f} %)" for name, gap in gaps.items() if gap > BRACKET_LOOSE_PCT]
+        lines += ["", f"The optimum's bracket (best feasible above the bound) is {min(gaps.values()):.1f}–"
+                  f"{max(gaps.values()):.1f} % over the {len(gaps)} scenarios with a bound; "
+                  + ("none is wider than 10 %." if not loose else
+                     "wider than 10 %: " + ", ".join(loose) + ". The bound relaxes the flight to its least power in "
+                     "every slot, each UAV to anywhere it can reach, and the budgets to their Lagrangian dual "
+                     "(`thz_uav/bound.py`); which of these is loose there is not measured by this report.")]
     return lines
 
 

@@ -1,8 +1,10 @@
-r"""Optimisation reference: per-slot allocation by block-coordinate descent (BCD) on the centroid trajectory.
+r"""Optimisation reference: per-slot allocation by block-coordinate descent (BCD) on a given flight.
 
-The yardstick RMAPPO's optimality gap is measured against (SPEC, "Benchmarks ... ours"). The trajectory
-is the ``centroid`` move of :class:`thz_uav.baselines.BaselinePolicy` (straight to the centroid of the
-UAV's MUs at V_max, then hover), so the flight energy is fixed and each UAV's slot problem is
+The yardstick RMAPPO's optimality gap is measured against (SPEC, "Benchmarks ... ours"). Its flight is
+planned first and the allocation solved for it slot by slot: by default the flight searched against the
+episode's cost (:mod:`thz_uav.trajectory`, ``trajectory="optimized"``); ``orbit`` and ``centroid`` are the
+fixed paths of :class:`thz_uav.baselines.BaselinePolicy`. Given the slot's positions the flight energy is
+fixed, and each UAV's slot problem is
 
 .. math::
     \min_{\omega_{ul}, \omega_{dl}, p, \alpha, c}\ c_v - \eta E_{fly}

@@ -240,12 +240,14 @@ def _ablation_lines() -> list[str]:
     ablation = Path(__file__).resolve().parents[2] / "experiments" / "ablation.csv"
     if ablation.exists():  # measured by the learning experiments, not by this grid: quoted with their source
         a = pd.read_csv(ablation)
-        lines += ["", "## Ablation: from the paper's setting to the default, lever by lever", "",
+        lines += ["", "## Ablation: from the paper's setting to the orbit residual, lever by lever", "",
                   "From [experiments/EXPERIMENTS.md](../../experiments/EXPERIMENTS.md) (`experiments/ablation.csv`): "
                   "3 training seeds of 200,000 steps a row, the same 10 episodes (evaluation seed 10000), cost above the "
-                  "flying optimisation reference with its 95 % CI over the episodes (negative: below it). Each row adds its "
-                  "lever to the row above, except the last two (variants of HM).", "",
-                  "| row | lever | utility | energy [J] | delay [s] | UL rate [Gbit/s] | cost above the reference |",
+                  "optimisation reference on the orbit (`optimization_orbit`, the yardstick when these rows were "
+                  "measured) with its 95 % CI over the episodes (negative: below it). Each row adds its lever to the row "
+                  "above, except the last two (variants of HM). The levers since ORB (the move's frame and range, the "
+                  "per-MU α credit, the MU count) are measured against `optimization` in the lab notebook.", "",
+                  "| row | lever | utility | energy [J] | delay [s] | UL rate [Gbit/s] | cost above `optimization_orbit` |",
                   "|---|---|---|---|---|---|---|"]
         for r in a.itertuples():
             rate = "—" if pd.isna(r.ul_rate_gbps) else f"{r.ul_rate_gbps:.1f}"

@@ -59,7 +59,8 @@ def test_smoke_budget_end_to_end(smoke):
     assert set(loss[loss.method == "rmappo_range"].against) == {"rmappo_mean_at20", "rmappo_mean", "rmappo_mean_at80"}
     assert "rmappo_range" in set(churn.method)  # pooled methods keep apart in the churn study
     assert "Generalisation loss" in text
-    assert "## Ablation" in text and "| ORB | + the move as a residual on the economical orbit (the default until the cruise frame)" in text
+    assert "## Ablation" in text
+    assert "| ORB | + the move as a residual on the economical orbit (the default until the cruise frame)" in text
     assert "Fairness_All flown on the economical orbit" in text
     assert "What the power agent can gain at most" in text
     pngs = list((out / "figures").glob("*.png"))

@@ -202,7 +202,8 @@ def test_the_report_states_every_rows_training_time_and_a_partial_invocation(tmp
         job.run_dir.mkdir(parents=True)
         (job.run_dir / JOB_TIME).write_text(json.dumps({"seconds": seconds, "attempts": 1}))
     command = "python reproduce.py --suite --scenarios u20"
-    suite.write_suite_results(tmp_path / "out", [suite.scenario_summary(result)], "smoke", command, 2.0, timed[2:], timed)
+    suite.write_suite_results(tmp_path / "out", [suite.scenario_summary(result)], "smoke", command, 2.0, timed[2:],
+                              timed)
     text = (tmp_path / "out" / "RESULTS.md").read_text()
     assert "ran 3.0 h of train.py wall time in all, one core each (3 of 4 jobs recorded)" in text
     assert "wrote only the rows of the scenarios it names" in text

@@ -207,9 +207,10 @@ def suite_main(args, argv) -> int:
                 print(f"stopped: the same command resumes the suite: {command}", file=sys.stderr)
                 return 130
         summaries = suite.report_summaries(out, args.budget, suite.summaries_for(out, args.budget, jobs, scenarios))
-        rows = suite.make_suite_jobs(args.budget, seeds, runs_root, runs_root / "logs", [s["scenario"] for s in summaries])
+        every_row = suite.make_suite_jobs(args.budget, seeds, runs_root, runs_root / "logs",
+                                          [s["scenario"] for s in summaries])
         path = suite.write_suite_results(out, summaries, args.budget, command, (time.perf_counter() - start) / 60, jobs,
-                                         timed=rows)
+                                         timed=every_row)
         print(f"wrote {path}")
         unfinished = [j for j in jobs if not j.finished]
         return 1 if unfinished and not args.evaluate_only else 0

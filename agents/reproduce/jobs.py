@@ -30,7 +30,8 @@ STOPPED_EXIT = 130
 """train.py's exit code when a signal stopped it after a checkpoint."""
 
 JOB_TIME = "job_time.json"
-"""In a job's folder: ``{"seconds": …, "attempts": …}``, the wall time of its attempts (:attr:`Job.training_seconds`)."""
+"""In a job's folder: ``{"seconds": …, "attempts": …}``, the wall time of its attempts
+(:attr:`Job.training_seconds`)."""
 
 
 @dataclass
@@ -242,7 +243,7 @@ def run_jobs(jobs: list[Job], workers: int, backend: str) -> None:
 def training_time_text(jobs: list[Job]) -> str:
     """How long the jobs trained, for a report: their ``train.py`` wall seconds summed (each ran on its own
     core), and for how many of them a time was recorded."""
-    known = [j.training_seconds for j in jobs if j.training_seconds is not None]
+    known = [t for t in (j.training_seconds for j in jobs) if t is not None]
     if not known:
         return "no training time recorded"
     return (f"the training jobs ran {sum(known) / 3600:.1f} h of train.py wall time in all, one core each "

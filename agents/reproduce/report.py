@@ -244,10 +244,11 @@ def _ablation_lines() -> list[str]:
                   "From [experiments/EXPERIMENTS.md](../../experiments/EXPERIMENTS.md) (`experiments/ablation.csv`): "
                   "3 training seeds of 200,000 steps a row, the same 10 episodes (evaluation seed 10000), cost above the "
                   "optimisation reference on the orbit (`optimization_orbit`, the yardstick when these rows were "
-                  "measured) with its 95 % CI over the episodes (negative: below it). Each row adds its lever to the row "
-                  "above, except the last two (variants of HM). The levers since ORB (the move's frame and range, the "
-                  "per-MU α credit, the MU count) are measured against `optimization` in the lab notebook.", "",
-                  "| row | lever | utility | energy [J] | delay [s] | UL rate [Gbit/s] | cost above `optimization_orbit` |",
+                  "measured) with its 95 % CI over the episodes (negative: below it). Each row adds its lever to the "
+                  "row above, except the last two (variants of HM). The levers since ORB (the move's frame and range, "
+                  "the per-MU α credit, the MU count) are measured against `optimization` in the lab notebook.", "",
+                  "| row | lever | utility | energy [J] | delay [s] | UL rate [Gbit/s] | "
+                  "cost above `optimization_orbit` |",
                   "|---|---|---|---|---|---|---|"]
         for r in a.itertuples():
             rate = "—" if pd.isna(r.ul_rate_gbps) else f"{r.ul_rate_gbps:.1f}"

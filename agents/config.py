@@ -264,11 +264,12 @@ def load_run_config(preset: str | Path = "paper", overrides: Mapping[str, Any] |
 
 
 LEGACY_DEFAULTS = {
-    "actions": {"budget": "penalty", "alpha": "box", "share_weight": "equal", "move_frame": "world"},
+    **LEGACY_PARAMS,
+    "actions": {"budget": "penalty", "alpha": "box", "share_weight": "equal", "move_frame": "world",
+                **LEGACY_PARAMS["actions"]},
     "reward": {"credit": "shared", "move_credit": "basis", "alpha_credit": "slot"},
     "observation": {"motion": False, "mu_count": False},
     "train": {"head": "mlp", "kernels": "reference"},
-    **LEGACY_PARAMS,
 }
 """What a run folder written before a key existed ran with (the paper's maps, rewards and heads), so that
 its models are evaluated and resumed as they were trained, not under today's defaults."""

@@ -208,8 +208,8 @@ def test_orbit_move_map_zero_action_is_the_economical_orbit():
 
 
 def test_cruise_move_map_zero_action_is_the_cruise_step_and_a_residual_adds_to_it():
-    """Under ``move_frame=cruise`` the zero action flies :func:`thz_uav.trajectory.cruise_step_m` around the current
-    centroid, a residual (scaled by ``move_residual_scale``) adds to it in the centroid frame, within V_max τ."""
+    """Under ``move_frame=cruise`` the zero action flies :func:`thz_uav.trajectory.cruise_step_m` around the frame's
+    current centre, a residual (scaled by ``move_residual_scale``) adds to it in the centroid frame, within V_max τ."""
     from thz_uav import trajectory
     from thz_uav.core import SimCore
 
@@ -221,9 +221,9 @@ def test_cruise_move_map_zero_action_is_the_cruise_step_and_a_residual_adds_to_i
     zero = {r: np.zeros((2, V, views.resource_size(r, p))) for r in views.RESOURCES}
     rng = np.random.default_rng(1)
     for _ in range(8):
-        rel = views.centroid_offset_m(core)
-        has_mus = core.mu_mask.any(axis=-1)[..., None]
-        want = np.where(has_mus, trajectory.cruise_step_m(rel, p), 0.0)
+        rel = views.frame_offset_m(core)  # the frame's centre (``move_centre``, its own test below)
+        centred = (core.mu_mask.any(axis=-1) | (rel != 0).any(axis=-1))[..., None]
+        want = np.where(centred, trajectory.cruise_step_m(rel, p), 0.0)
         np.testing.assert_allclose(views.physical_actions(core, zero).move_m, want, atol=1e-9)
         a = rng.uniform(-1, 1, size=(2, V, 2))
         frame = views.centroid_frame(core, rel)
@@ -231,3 +231,89 @@ def test_cruise_move_map_zero_action_is_the_cruise_step_and_a_residual_adds_to_i
         moved = views.physical_actions(core, dict(zero, move=a)).move_m
         np.testing.assert_allclose(moved, mobility.limit_move_m(want + residual, 20.0), atol=1e-9)
         core.step(views.physical_actions(core, zero))
+
+
+def _demand_centre_by_hand(core):
+    """:func:`thz_uav.views.frame_offset_m` under ``move_centre=demand``, one MU at a time."""
+    K, V, M = core.mu_mask.shape
+    points = [[[core.padded_mu_xy_m[k, v, m] for m in range(M) if core.mu_mask[k, v, m]] for v in range(V)]
+              for k in range(K)]
+    free = M - core.mu_mask.sum(axis=-1)
+    everyone = [[] for _ in range(K)]
+    for k in range(K):
+        for u in range(core.mu_xy_m.shape[1]):
+            blocked = core.mu_blocked_by[k, u] >= 0 and core.mu_leave_slot[k, u] > core.slot
+            if core.mu_uav[k, u] >= 0 or blocked:
+                everyone[k].append(core.mu_xy_m[k, u])
+            if blocked and (free[k] > 0).any():
+                dist = [np.hypot(*(core.mu_xy_m[k, u] - core.uav_xy_m[k, v])) if free[k, v] > 0 else np.inf
+                        for v in range(V)]
+                points[k][int(np.argmin(dist))].append(core.mu_xy_m[k, u])
+    want = np.zeros((K, V, 2))
+    for k in range(K):
+        for v in range(V):
+            if points[k][v]:
+                want[k, v] = np.mean(points[k][v], axis=0) - core.uav_xy_m[k, v]
+            elif everyone[k]:
+                want[k, v] = np.mean(everyone[k], axis=0) - core.uav_xy_m[k, v]
+    return want
+
+
+def test_the_demand_centre_by_hand_and_the_own_centroid_where_nobody_is_blocked():
+    """``actions.move_centre=demand``: a blocked MU still present counts towards the nearest UAV with a free slot,
+    a UAV with nothing to serve flies to the centroid of the network's MUs; where nobody is blocked and every UAV
+    has MUs it is the own centroid, and outside a dynamic network it is always the own centroid."""
+    from conftest import SMALL_DYNAMIC
+    from thz_uav.core import SimCore
+
+    paper = load_params("paper", ["actions.move_centre=demand"])
+    core = SimCore(paper, 2)
+    core.reset(seed=3)
+    np.testing.assert_array_equal(views.frame_offset_m(core), views.centroid_offset_m(core))
+
+    p = load_params("dynamic", [*SMALL_DYNAMIC, "actions.move_centre=demand", "scenario.num_slots=30"])
+    core = SimCore(p, 3)
+    V = p.scenario.num_uavs
+    rng = np.random.default_rng(0)
+    seen = {"blocked": 0, "idle": 0, "same": 0}
+    for seed in range(4):
+        core.reset(seed=seed)
+        for _ in range(p.scenario.num_slots):
+            got = views.frame_offset_m(core)
+            assert np.isfinite(got).all()
+            np.testing.assert_allclose(got, _demand_centre_by_hand(core), atol=1e-9)
+            blocked = ((core.mu_blocked_by >= 0) & (core.mu_leave_slot > core.slot)).any(axis=1)  # [K]
+            idle = (~core.mu_mask.any(axis=-1)).any(axis=1)
+            seen["blocked"] += int(blocked.sum())
+            seen["idle"] += int(idle.sum())
+            same = ~blocked & ~idle
+            seen["same"] += int(same.sum())
+            np.testing.assert_array_equal(got[same], views.centroid_offset_m(core)[same])
+            blocks = {r: rng.uniform(-1, 1, (3, V, views.resource_size(r, p))) for r in views.RESOURCES}
+            core.step(views.physical_actions(core, blocks))
+    assert min(seen.values()) > 0, seen  # every case was exercised
+
+
+def test_under_the_demand_centre_an_idle_uav_flies_and_under_the_own_centroid_it_does_not():
+    """A UAV without MUs: the zero action of the cruise frame is a v* τ step towards the network's MUs under
+    ``demand``, and no move under ``own``."""
+    from thz_uav import trajectory
+    from thz_uav.core import SimCore
+
+    for centre in ("own", "demand"):
+        p = load_params("dynamic", [f"actions.move_centre={centre}"])
+        core = SimCore(p, 1)
+        core.reset(seed=0)
+        core.slot_mu[0, 0] = -1  # UAV 0 loses its MUs (the others keep theirs)
+        core.mu_uav[0, core.mu_uav[0] == 0] = -1
+        core._refresh_mus()
+        V = p.scenario.num_uavs
+        zero = {r: np.zeros((1, V, views.resource_size(r, p))) for r in views.RESOURCES}
+        move = views.physical_actions(core, zero).move_m[0, 0]
+        if centre == "own":
+            np.testing.assert_array_equal(move, 0.0)
+        else:
+            v_star, _ = trajectory.economical_flight(p)
+            assert np.hypot(*move) == pytest.approx(v_star * p.scenario.slot_s)
+            towards = views.frame_offset_m(core)[0, 0]
+            assert move @ towards > 0

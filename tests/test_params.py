@@ -281,3 +281,21 @@ def test_yaml_file_is_validated(tmp_path):
     path.write_text("objective:\n  eta: 3\n")
     with pytest.raises(ConfigError, match=r"η = 3\.0 must lie in \[0, 1\]"):
         load_params(path)
+
+
+def test_the_move_centre_cannot_act_without_churn_and_a_run_before_it_flew_its_own_centroid():
+    """``actions.move_centre`` changes nothing where no MU arrives, leaves or hands over (:func:`effective` makes two
+    such parameter sets equal, so cached static runs stay cached), and a run folder or checkpoint written before the
+    key existed is read as ``own``, what it flew."""
+    from agents.config import run_config_from_dict
+    from thz_uav.params import churns, effective
+
+    for preset, extra in (("paper", []), ("paper", ["scenario.mobility=gauss_markov"])):
+        own, demand = (load_params(preset, [*extra, f"actions.move_centre={c}"]) for c in ("own", "demand"))
+        assert not churns(own) and effective(own) == effective(demand)
+    own, demand = (load_params("dynamic", [f"actions.move_centre={c}"]) for c in ("own", "demand"))
+    assert churns(own) and effective(own) != effective(demand)
+    data = run_config_from_dict({}).to_dict()  # stands for a config.yaml without the key
+    del data["actions"]["move_centre"]
+    assert run_config_from_dict(data).params.actions.move_centre == "own"
+    assert load_params("dynamic").actions.move_centre == "demand"

@@ -252,6 +252,12 @@ class ActionParams:
     acceleration limit allow), the flight the trajectory-optimising reference converges to; or ``cruise`` (ours, the
     default): the same at exactly v* every slot (:func:`thz_uav.trajectory.cruise_step_m`), so that a centroid that jumps or
     drifts (churn, handover, MU mobility) makes the zero action neither sprint nor slow down."""
+    move_centre: str = "demand"
+    """The centre the ``orbit``, ``flight`` and ``cruise`` frames fly around: ``own``, the centroid of the UAV's present
+    MUs; or ``demand`` (ours, the default): where MUs arrive, leave or hand over, that centroid with the MUs refused for capacity
+    (blocked, still present) added to the nearest UAV that has a free slot, and for a UAV with nothing to serve the
+    centroid of the network's MUs (:func:`thz_uav.views.frame_offset_m`). Where nobody is blocked and every UAV has
+    MUs the two are the same, and in a network without churn ``demand`` is ``own`` (:func:`effective`)."""
     move_residual_scale: float = 0.25
     """Under the ``orbit``, ``flight`` and ``cruise`` frames, the residual's largest displacement as a fraction of V_max τ
     (1: a residual can reach any move; smaller: the frame's step carries the path and the residual trims it; the
@@ -289,7 +295,7 @@ class NetworkParams:
     (unserved MUs are free, which a learner exploits by blocking arrivals)."""
 
 
-LEGACY_PARAMS = {"network": {"unserved_cost": "none"}}
+LEGACY_PARAMS = {"network": {"unserved_cost": "none"}, "actions": {"move_centre": "own"}}
 """What parameters written before a key existed ran with, where that differs from today's default (the
 objective priced unserved MUs at nothing): checkpoints and run folders are resumed and evaluated as they ran."""
 
@@ -306,9 +312,17 @@ def with_legacy(data: Mapping[str, Any], legacy: Mapping[str, Mapping[str, Any]]
 def effective(params: "Params") -> "Params":
     """``params`` with the keys that cannot act at their defaults (the ``network`` section of a static network):
     two parameter sets that simulate the same thing compare equal (checkpoints, cached grid jobs)."""
+    if not churns(params):  # the move frame's centre is the own centroid whatever actions.move_centre says
+        params = replace(params, actions=replace(params.actions, move_centre=ActionParams().move_centre))
     if is_dynamic(params):
         return params
     return replace(params, network=NetworkParams())
+
+
+def churns(params: "Params") -> bool:
+    """True when a UAV's set of MUs can change within an episode: MUs arrive, leave or hand over."""
+    n = params.network
+    return n.arrival_rate_per_slot > 0 or n.mean_lifetime_slots > 0 or n.handover
 
 
 def is_dynamic(params: "Params") -> bool:

@@ -44,7 +44,7 @@ from gymnasium import spaces
 from thz_uav import channel, mobility, trajectory
 from thz_uav import resources as registry
 from thz_uav.core import PhysicalActions, SimCore, SlotResult
-from thz_uav.params import Params
+from thz_uav.params import Params, churns
 
 from thz_uav.resources import Resource
 
@@ -306,7 +306,9 @@ def block_to_physical(resource: str, block: np.ndarray, enc: str, params: Params
             orbit = trajectory.cruise_step_m(centroid_m, params)
         else:
             orbit = mobility.orbit_step_m(centroid_m, *mobility.orbit_geometry(params), step_m, s.slot_s, u.accel_max_mps2)
-        orbit = np.where(np.asarray(mask).any(axis=-1)[..., None], orbit, 0.0)  # no MUs: no orbit
+        # no MUs and no demand to fly to (``move_centre=demand``, :func:`frame_offset_m`): no orbit
+        centred = np.asarray(mask).any(axis=-1) | np.any(np.asarray(centroid_m) != 0.0, axis=-1)
+        orbit = np.where(centred[..., None], orbit, 0.0)
         return mobility.limit_move_m(orbit + move, step_m)
     if enc == "binary":
         return (a > 0).astype(np.float64)
@@ -350,6 +352,43 @@ def centroid_offset_m(core: SimCore) -> np.ndarray:
     return np.where(mask.any(axis=-1)[..., None], rel, 0.0)
 
 
+def frame_offset_m(core: SimCore) -> np.ndarray:
+    """The centre the move frames fly around, relative to each UAV ``[K, V, 2]`` in m (``actions.move_centre``).
+
+    ``own``: :func:`centroid_offset_m` (0 for a UAV without MUs: it circles where it is). ``demand``, where MUs
+    arrive, leave or hand over (:func:`thz_uav.params.churns`; elsewhere it is ``own``): the centroid of what the UAV
+    could serve. Each MU the network refused for
+    capacity and that is still present (an arrival blocked at a full UAV) also counts towards the centroid of the
+    nearest UAV with a free slot, so a UAV with room flies towards the demand its neighbours cannot serve: where
+    the next arrivals will be, and where their MUs can hand over to it. A UAV left with neither MUs nor such
+    demand flies towards the centroid of every MU in the network (served or blocked) instead of idling where it
+    is. Where nobody is blocked and every UAV has MUs, ``demand`` is ``own``."""
+    rel = centroid_offset_m(core)
+    if core.params.actions.move_centre == "own" or not churns(core.params):
+        return rel
+    mask = core.mu_mask
+    K, V, M = mask.shape
+    blocked = (core.mu_blocked_by >= 0) & (core.mu_leave_slot > core.slot)  # [K, U]
+    total = np.where(mask[..., None], core.padded_mu_xy_m, 0.0).sum(axis=2).reshape(K * V, 2)
+    count = mask.sum(axis=-1).reshape(K * V).astype(np.float64)
+    kk, uu = np.nonzero(blocked)
+    room = (M - mask.sum(axis=-1))[kk] > 0  # [C, V]
+    ok = room.any(axis=-1)
+    if ok.any():
+        demand_xy = core.mu_xy_m[kk[ok], uu[ok]]  # [C', 2]
+        dist = mobility.norm_xy(demand_xy[:, None, :] - core.uav_xy_m[kk[ok]])
+        flat = kk[ok] * V + np.argmin(np.where(room[ok], dist, np.inf), axis=-1)
+        total += np.stack([np.bincount(flat, demand_xy[:, i], minlength=K * V) for i in range(2)], axis=-1)
+        count += np.bincount(flat, minlength=K * V)
+    centre = (total / np.maximum(count, 1.0)[:, None]).reshape(K, V, 2)
+    # a UAV with nothing to serve: the centroid of the network's MUs (its own position if there are none)
+    everyone = (core.mu_uav >= 0) | blocked
+    network_xy = np.where(everyone[..., None], core.mu_xy_m, 0.0).sum(axis=1) / np.maximum(everyone.sum(axis=1), 1)[:, None]
+    idle = (count == 0).reshape(K, V)
+    centre = np.where(idle[..., None], network_xy[:, None, :], centre)
+    return np.where((idle & ~everyone.any(axis=1)[:, None])[..., None], 0.0, centre - core.uav_xy_m)
+
+
 def centroid_frame(core: SimCore, rel: np.ndarray | None = None) -> np.ndarray:
     """Unit vectors ``[K, V, 2]`` from each UAV towards the centroid of its present MUs ((1, 0) where the UAV
     is at the centroid or has no MU); ``rel``: :func:`centroid_offset_m`, if already computed."""
@@ -363,7 +402,7 @@ def physical_actions(core: SimCore, blocks: Mapping[str, np.ndarray],
     """:func:`to_physical` for the current slot of ``core`` (its MU mask and the centroid frame)."""
     enc = {r: encoding(r, core.params) for r in registry.names()}
     enc.update(encoding_of or {})
-    rel = centroid_offset_m(core) if enc["move"] in MOVE_ENCODINGS[1:] else None
+    rel = frame_offset_m(core) if enc["move"] in MOVE_ENCODINGS[1:] else None
     frame = None if rel is None else centroid_frame(core, rel)
     return to_physical(blocks, core.params, core.mu_mask, enc, frame, rel)
 

@@ -82,6 +82,7 @@ actions:
   share_weight: offload       # equal | offload (softmax weighted by α: zero action = equal split among offloaders)   ours
   alpha: auto                 # binary (Bernoulli) under the sequential delay model, box under the parallel one   ours (paper: box)
   move_frame: cruise          # learned move axes: world (Δx, Δy) | centroid (radial, tangential to its MUs' centroid) | orbit (centroid, added to the economical orbit's step) | flight (the same on the economical flight) | cruise (the same at exactly v* every slot)   ours
+  move_centre: demand         # the frames' centre: own (its MUs' centroid) | demand (with the blocked MUs at the nearest UAV with room; an idle UAV to the network's MUs; = own without churn)   ours
   move_residual_scale: 0.25   # orbit / flight / cruise frames: the residual's largest move over V_max τ (1: any move)   ours
   allocation: agents          # agents | optimal (the hybrid rmappo_opt: shares/powers solved for the slot's α)   ours
 

@@ -36,12 +36,8 @@ def evaluate(run_dirs: list[Path | str], out: Path, episodes: int, overrides: li
 def evaluation_request(run_dirs, episodes: int, overrides, baselines, paired_with) -> dict:
     """What an evaluation folder holds, recorded in its ``summary.json`` under ``request``: the run arguments with
     each folder's :func:`~agents.reproduce.suite.run_digest` (it changes when a run is retrained in place), the
-    baselines, episodes and overrides, the reference's planner, the package version and a digest of the simulator's
-    defaults (a changed default changes what a run evaluates under an override, without a retrain or a release)."""
-    import hashlib
-
+    baselines, episodes and overrides, the reference's planner and the package version."""
     import thz_uav
-    from thz_uav.params import Params
     from agents.reproduce.suite import PLANNER, run_digest
 
     runs = []
@@ -49,8 +45,7 @@ def evaluation_request(run_dirs, episodes: int, overrides, baselines, paired_wit
         dirs = arg.rpartition("=")[2] if "=" in arg else arg
         runs.append({"arg": arg, "digests": [run_digest(Path(d)) for d in dirs.split(",")]})
     return {"runs": runs, "baselines": list(baselines), "episodes": int(episodes), "overrides": list(overrides),
-            "paired_with": paired_with, "planner": PLANNER, "version": thz_uav.__version__,
-            "defaults": hashlib.sha256(json.dumps(Params().to_dict(), sort_keys=True).encode()).hexdigest()[:16]}
+            "paired_with": paired_with, "planner": PLANNER, "version": thz_uav.__version__}
 
 
 def cached_evaluation(out: Path, request: dict) -> dict | None:

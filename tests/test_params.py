@@ -295,6 +295,12 @@ def test_the_move_centre_cannot_act_without_churn_and_a_run_before_it_flew_its_o
         assert not churns(own) and effective(own) == effective(demand)
     own, demand = (load_params("dynamic", [f"actions.move_centre={c}"]) for c in ("own", "demand"))
     assert churns(own) and effective(own) != effective(demand)
+    from agents.config import effective_config, load_run_config
+
+    for preset, same in (("paper", True), ("dynamic", False)):  # a cached job's config.yaml against its arguments
+        own, demand = (effective_config(load_run_config(preset, [f"actions.move_centre={c}"]))
+                       for c in ("own", "demand"))
+        assert (own == demand) is same
     data = run_config_from_dict({}).to_dict()  # stands for a config.yaml without the key
     del data["actions"]["move_centre"]
     assert run_config_from_dict(data).params.actions.move_centre == "own"

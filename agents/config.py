@@ -277,8 +277,9 @@ its models are evaluated and resumed as they were trained, not under today's def
 
 def effective_config(cfg: RunConfig) -> RunConfig:
     """``cfg`` with the simulator keys that cannot act at their defaults (:func:`thz_uav.params.effective`: the
-    network section of a static network, the move frame's centre without churn) and ``reward.alpha_credit=auto`` resolved to what it means for this
-    config (:func:`thz_uav.views.alpha_credit`), so that two configs that train the same run compare equal."""
+    network section of a static network, the move frame's centre without churn) and ``reward.alpha_credit=auto``
+    resolved to what it means for this config (:func:`thz_uav.views.alpha_credit`), so that two configs that train
+    the same run compare equal."""
     from thz_uav.views import alpha_credit
 
     reward = dataclasses.replace(cfg.reward, alpha_credit=alpha_credit(cfg.params))

@@ -254,10 +254,11 @@ class ActionParams:
     drifts (churn, handover, MU mobility) makes the zero action neither sprint nor slow down."""
     move_centre: str = "demand"
     """The centre the ``orbit``, ``flight`` and ``cruise`` frames fly around: ``own``, the centroid of the UAV's present
-    MUs; or ``demand`` (ours, the default): where MUs arrive, leave or hand over, that centroid with the MUs refused for capacity
-    (blocked, still present) added to the nearest UAV that has a free slot, and for a UAV with nothing to serve the
-    centroid of the network's MUs (:func:`thz_uav.views.frame_offset_m`). Where nobody is blocked and every UAV has
-    MUs the two are the same, and in a network without churn ``demand`` is ``own`` (:func:`effective`)."""
+    MUs; or ``demand`` (ours, the default): where MUs arrive, leave or hand over, that centroid with the MUs refused
+    for capacity (blocked, still present) added to the nearest UAV that has a free slot, and for a UAV with nothing
+    to serve the centroid of the network's MUs (:func:`thz_uav.views.frame_offset_m`). Where nobody is blocked and
+    every UAV has MUs the two are the same, and in a network without churn ``demand`` is ``own``
+    (:func:`effective`)."""
     move_residual_scale: float = 0.25
     """Under the ``orbit``, ``flight`` and ``cruise`` frames, the residual's largest displacement as a fraction of V_max τ
     (1: a residual can reach any move; smaller: the frame's step carries the path and the residual trims it; the
@@ -310,8 +311,9 @@ def with_legacy(data: Mapping[str, Any], legacy: Mapping[str, Mapping[str, Any]]
 
 
 def effective(params: "Params") -> "Params":
-    """``params`` with the keys that cannot act at their defaults (the ``network`` section of a static network):
-    two parameter sets that simulate the same thing compare equal (checkpoints, cached grid jobs)."""
+    """``params`` with the keys that cannot act at their defaults (the ``network`` section of a static network,
+    ``actions.move_centre`` where no MU arrives, leaves or hands over): two parameter sets that simulate the same
+    thing compare equal (checkpoints, cached grid jobs)."""
     if not churns(params):  # the move frame's centre is the own centroid whatever actions.move_centre says
         params = replace(params, actions=replace(params.actions, move_centre=ActionParams().move_centre))
     if is_dynamic(params):

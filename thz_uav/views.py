@@ -357,12 +357,12 @@ def frame_offset_m(core: SimCore) -> np.ndarray:
 
     ``own``: :func:`centroid_offset_m` (0 for a UAV without MUs: it circles where it is). ``demand``, where MUs
     arrive, leave or hand over (:func:`thz_uav.params.churns`; elsewhere it is ``own``): the centroid of what the UAV
-    could serve. Each MU the network refused for
-    capacity and that is still present (an arrival blocked at a full UAV) also counts towards the centroid of the
-    nearest UAV with a free slot, so a UAV with room flies towards the demand its neighbours cannot serve: where
-    the next arrivals will be, and where their MUs can hand over to it. A UAV left with neither MUs nor such
-    demand flies towards the centroid of every MU in the network (served or blocked) instead of idling where it
-    is. Where nobody is blocked and every UAV has MUs, ``demand`` is ``own``."""
+    could serve. Each MU the network refused for capacity and that is still present (an arrival blocked at a full
+    UAV) also counts towards the centroid of the nearest UAV with a free slot, so a UAV with room flies towards the
+    demand its neighbours cannot serve: where the next arrivals will be, and where their MUs can hand over to it. A
+    UAV left with neither MUs nor such demand flies towards the centroid of every MU in the network (served or
+    blocked) instead of idling where it is. Where nobody is blocked and every UAV has MUs, ``demand`` is ``own``.
+    The observation's centroid (``observation.motion``) stays the own one."""
     rel = centroid_offset_m(core)
     if core.params.actions.move_centre == "own" or not churns(core.params):
         return rel
@@ -383,15 +383,16 @@ def frame_offset_m(core: SimCore) -> np.ndarray:
     centre = (total / np.maximum(count, 1.0)[:, None]).reshape(K, V, 2)
     # a UAV with nothing to serve: the centroid of the network's MUs (its own position if there are none)
     everyone = (core.mu_uav >= 0) | blocked
-    network_xy = np.where(everyone[..., None], core.mu_xy_m, 0.0).sum(axis=1) / np.maximum(everyone.sum(axis=1), 1)[:, None]
+    network_xy = (np.where(everyone[..., None], core.mu_xy_m, 0.0).sum(axis=1)
+                  / np.maximum(everyone.sum(axis=1), 1)[:, None])
     idle = (count == 0).reshape(K, V)
     centre = np.where(idle[..., None], network_xy[:, None, :], centre)
     return np.where((idle & ~everyone.any(axis=1)[:, None])[..., None], 0.0, centre - core.uav_xy_m)
 
 
 def centroid_frame(core: SimCore, rel: np.ndarray | None = None) -> np.ndarray:
-    """Unit vectors ``[K, V, 2]`` from each UAV towards the centroid of its present MUs ((1, 0) where the UAV
-    is at the centroid or has no MU); ``rel``: :func:`centroid_offset_m`, if already computed."""
+    """Unit vectors ``[K, V, 2]`` from each UAV towards the centroid of its present MUs, or towards ``rel`` where given
+    (the frame's centre, :func:`frame_offset_m`); (1, 0) where the UAV is at that centre or has none."""
     rel = centroid_offset_m(core) if rel is None else rel
     norm = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)[..., None]
     return np.where(norm > 1e-9, rel / np.where(norm > 1e-9, norm, 1.0), np.array([1.0, 0.0]))
@@ -399,7 +400,8 @@ def centroid_frame(core: SimCore, rel: np.ndarray | None = None) -> np.ndarray:
 
 def physical_actions(core: SimCore, blocks: Mapping[str, np.ndarray],
                      encoding_of: Mapping[str, str] | None = None) -> PhysicalActions:
-    """:func:`to_physical` for the current slot of ``core`` (its MU mask and the centroid frame)."""
+    """:func:`to_physical` for the current slot of ``core`` (its MU mask and the frame around its centre,
+    :func:`frame_offset_m`)."""
     enc = {r: encoding(r, core.params) for r in registry.names()}
     enc.update(encoding_of or {})
     rel = frame_offset_m(core) if enc["move"] in MOVE_ENCODINGS[1:] else None

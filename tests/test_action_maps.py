@@ -262,7 +262,7 @@ def _demand_centre_by_hand(core):
 def test_the_demand_centre_by_hand_and_the_own_centroid_where_nobody_is_blocked():
     """``actions.move_centre=demand``: a blocked MU still present counts towards the nearest UAV with a free slot,
     a UAV with nothing to serve flies to the centroid of the network's MUs; where nobody is blocked and every UAV
-    has MUs it is the own centroid, and outside a dynamic network it is always the own centroid."""
+    has MUs it is the own centroid, and where no MU arrives, leaves or hands over it is always the own centroid."""
     from conftest import SMALL_DYNAMIC
     from thz_uav.core import SimCore
 

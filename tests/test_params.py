@@ -287,7 +287,7 @@ def test_the_move_centre_cannot_act_without_churn_and_a_run_before_it_flew_its_o
     """``actions.move_centre`` changes nothing where no MU arrives, leaves or hands over (:func:`effective` makes two
     such parameter sets equal, so cached static runs stay cached), and a run folder or checkpoint written before the
     key existed is read as ``own``, what it flew."""
-    from agents.config import run_config_from_dict
+    from agents.config import effective_config, load_run_config, run_config_from_dict
     from thz_uav.params import churns, effective
 
     for preset, extra in (("paper", []), ("paper", ["scenario.mobility=gauss_markov"])):
@@ -295,8 +295,6 @@ def test_the_move_centre_cannot_act_without_churn_and_a_run_before_it_flew_its_o
         assert not churns(own) and effective(own) == effective(demand)
     own, demand = (load_params("dynamic", [f"actions.move_centre={c}"]) for c in ("own", "demand"))
     assert churns(own) and effective(own) != effective(demand)
-    from agents.config import effective_config, load_run_config
-
     for preset, same in (("paper", True), ("dynamic", False)):  # a cached job's config.yaml against its arguments
         own, demand = (effective_config(load_run_config(preset, [f"actions.move_centre={c}"]))
                        for c in ("own", "demand"))

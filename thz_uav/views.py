@@ -363,31 +363,34 @@ def frame_offset_m(core: SimCore) -> np.ndarray:
     UAV left with neither MUs nor such demand flies towards the centroid of every MU in the network (served or
     blocked) instead of idling where it is. Where nobody is blocked and every UAV has MUs, ``demand`` is ``own``.
     The observation's centroid (``observation.motion``) stays the own one."""
-    rel = centroid_offset_m(core)
     if core.params.actions.move_centre == "own" or not churns(core.params):
-        return rel
+        return centroid_offset_m(core)
     mask = core.mu_mask
     K, V, M = mask.shape
+    served = mask.sum(axis=-1)  # [K, V]
+    total = np.where(mask[..., None], core.padded_mu_xy_m, 0.0).sum(axis=2)  # [K, V, 2]
+    count = served.astype(np.float64)
     blocked = (core.mu_blocked_by >= 0) & (core.mu_leave_slot > core.slot)  # [K, U]
-    total = np.where(mask[..., None], core.padded_mu_xy_m, 0.0).sum(axis=2).reshape(K * V, 2)
-    count = mask.sum(axis=-1).reshape(K * V).astype(np.float64)
     kk, uu = np.nonzero(blocked)
-    room = (M - mask.sum(axis=-1))[kk] > 0  # [C, V]
+    room = (served < M)[kk]  # [C, V]
     ok = room.any(axis=-1)
-    if ok.any():
-        demand_xy = core.mu_xy_m[kk[ok], uu[ok]]  # [C', 2]
-        dist = mobility.norm_xy(demand_xy[:, None, :] - core.uav_xy_m[kk[ok]])
-        flat = kk[ok] * V + np.argmin(np.where(room[ok], dist, np.inf), axis=-1)
-        total += np.stack([np.bincount(flat, demand_xy[:, i], minlength=K * V) for i in range(2)], axis=-1)
-        count += np.bincount(flat, minlength=K * V)
-    centre = (total / np.maximum(count, 1.0)[:, None]).reshape(K, V, 2)
-    # a UAV with nothing to serve: the centroid of the network's MUs (its own position if there are none)
-    everyone = (core.mu_uav >= 0) | blocked
-    network_xy = (np.where(everyone[..., None], core.mu_xy_m, 0.0).sum(axis=1)
-                  / np.maximum(everyone.sum(axis=1), 1)[:, None])
-    idle = (count == 0).reshape(K, V)
-    centre = np.where(idle[..., None], network_xy[:, None, :], centre)
-    return np.where((idle & ~everyone.any(axis=1)[:, None])[..., None], 0.0, centre - core.uav_xy_m)
+    if ok.any():  # each blocked MU to the nearest UAV with a free slot
+        kk, uu, room = kk[ok], uu[ok], room[ok]
+        demand_xy = core.mu_xy_m[kk, uu]  # [C', 2]
+        dist = mobility.norm_xy(demand_xy[:, None, :] - core.uav_xy_m[kk])
+        flat = kk * V + np.argmin(np.where(room, dist, np.inf), axis=-1)
+        total += np.stack([np.bincount(flat, demand_xy[:, i], minlength=K * V) for i in range(2)],
+                          axis=-1).reshape(K, V, 2)
+        count += np.bincount(flat, minlength=K * V).reshape(K, V)
+    centre = total / np.maximum(count, 1.0)[..., None]
+    idle = count == 0
+    if idle.any():  # a UAV with nothing to serve: the centroid of the network's MUs (none: where it is)
+        everyone = (core.mu_uav >= 0) | blocked
+        network_xy = (np.where(everyone[..., None], core.mu_xy_m, 0.0).sum(axis=1)
+                      / np.maximum(everyone.sum(axis=1), 1)[:, None])
+        centre = np.where(idle[..., None], network_xy[:, None, :], centre)
+        idle &= ~everyone.any(axis=1)[:, None]
+    return np.where(idle[..., None], 0.0, centre - core.uav_xy_m)
 
 
 def centroid_frame(core: SimCore, rel: np.ndarray | None = None) -> np.ndarray:

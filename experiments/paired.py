@@ -1,6 +1,10 @@
 """Paired cost differences across several evaluate.py outputs on the same episodes.
 
     python experiments/paired.py runs/exp/eval_L3 runs/exp/eval_T1 --reference optimization
+    python experiments/paired.py runs/exp/DEM_l0.5=new results/paper/churn/arrival_rate_0.5 --reference optimization
+
+A folder given as ``DIR=TAG`` has its methods renamed ``METHOD@TAG``, so that new runs of a method can be paired
+with an older folder's runs of the same name (``--reference rmappo_dynamic``) and with its cached reference.
 
 Reads each folder's ``per_slot.csv`` (written by ``evaluate.py`` with the same ``--episodes`` and
 ``--seeds``), so that the expensive baselines (the optimisation reference) are evaluated once and the
@@ -23,13 +27,19 @@ from agents.evaluation import paired_differences  # noqa: E402
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("folders", nargs="+", type=Path)
+    parser.add_argument("folders", nargs="+", help="evaluate.py output folders; DIR=TAG renames its methods METHOD@TAG")
     parser.add_argument("--reference", default="optimization")
     parser.add_argument("--markdown", action="store_true")
     parser.add_argument("--per-run", action="store_true",
                         help="also each run's mean cost, delay and flight energy per slot (the spread over training seeds)")
     args = parser.parse_args(argv)
-    frames = [pd.read_csv(f / "per_slot.csv") for f in args.folders]
+    frames = []
+    for arg in args.folders:
+        folder, _, tag = arg.partition("=")
+        frame = pd.read_csv(Path(folder) / "per_slot.csv")
+        if tag:
+            frame["method"] = frame["method"] + "@" + tag
+        frames.append(frame)
     frame = pd.concat(frames, ignore_index=True).drop_duplicates(["method", "run", "eval_seed", "episode", "slot"])
     keys = frame.groupby("method")[["eval_seed", "episode"]].apply(lambda g: frozenset(map(tuple, g.drop_duplicates().values)))
     if len(set(keys)) != 1:

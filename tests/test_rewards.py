@@ -81,6 +81,41 @@ def test_alpha_flip_gain_equals_a_direct_resimulation_per_mu(extra):
         assert np.abs(gain[mask]).max() > 0
 
 
+@pytest.mark.parametrize("dynamic", [False, True])
+def test_alpha_flip_gain_with_exact_shares_equals_both_choices_resimulated_with_solved_shares(dynamic):
+    """With exact_shares MU u's flip gain is the slot re-simulated with u's α flipped minus the slot with its own α,
+    both with the shares and powers solved for their α (the core's actions.allocation=optimal), whatever the agents'
+    share blocks; under churn too. It differs from the agents' credit."""
+    import dataclasses
+
+    p = load_params("dynamic", SMALL_DYNAMIC) if dynamic else params()
+    solved = dataclasses.replace(p, actions=dataclasses.replace(p.actions, allocation="optimal"))
+    rng = np.random.default_rng(9)
+    core = SimCore(p, K)
+    core.reset(seed=19)
+    model = RewardModel(p, {"alpha": ("alpha",)})
+    for _ in range(4):
+        blocks = random_blocks(p, rng)
+        before = copy.deepcopy(core)
+        result = core.step(views.physical_actions(core, blocks))
+        gain = model.alpha_flip_gain(result, blocks, {}, exact_shares=True)
+        mask = result.mu_mask
+        assert gain.shape == mask.shape and np.all(gain[~mask] == 0.0) and np.isfinite(gain).all()
+
+        def cost_solved(alpha_block):
+            twin = copy.deepcopy(before)
+            twin.params = solved
+            return twin.step(views.physical_actions(twin, dict(blocks, alpha=alpha_block))).cost
+
+        base = cost_solved(blocks["alpha"])
+        for u in range(mask.shape[-1]):
+            flipped = blocks["alpha"].copy()
+            flipped[..., u] = 1.0 - (blocks["alpha"][..., u] > 0)
+            want = (cost_solved(flipped) - base) / p.reward.cost_scale
+            np.testing.assert_allclose(gain[..., u], np.where(mask[..., u], want, 0.0), rtol=1e-9, atol=1e-12)
+        assert np.abs(gain - model.alpha_flip_gain(result, blocks, {}))[mask].max() > 1e-6
+
+
 @pytest.mark.parametrize("extra", [(), ("actions.allocation=optimal",), ("dynamic",)])
 def test_alpha_polish_is_a_local_optimum_no_worse_than_the_slot(extra):
     """The polished α, re-simulated from the same state, costs at most what the slot's α costs (per UAV), no single

@@ -162,19 +162,28 @@ class RewardModel:
         return views.alpha_credit(self.params) == "per_mu" and self.agents[name] == ("alpha",)
 
     def alpha_flip_gain(self, result: SlotResult, blocks: Mapping[str, np.ndarray],
-                        encoding_of: Mapping[str, str]) -> np.ndarray:
+                        encoding_of: Mapping[str, str], exact_shares: bool = False) -> np.ndarray:
         """(c_v with MU u's α flipped − c_v) / cost_scale ``[K, V, M]`` per MU u of the slot of ``result``, 0 in padded
         slots: Q(α_u) − Q(1 − α_u) of MU u's choice, with Q = −c_v / cost_scale and everything else as it was (the
         positions, the tasks, every other MU's α, the agents' blocks of the shares and powers, mapped again for the
-        flipped α as the core maps them, the CPU by P1.1). The M flipped slots are evaluated in one batch.
+        flipped α as the core maps them, the CPU by P1.1). The M flipped slots are evaluated in one batch. With
+        ``exact_shares`` the shares and powers are instead solved for the slot's α and for each flipped α alike
+        (:func:`thz_uav.allocation.allocate_given_alpha`), and the gain is the difference of those two costs: the
+        flip judged with the shares following it, as the reference's BCD judges it
+        (``experiments/alpha_exact_credit.py``).
 
         Under the binary map the exact advantage of MU u's choice given the rest of the slot is then
         (1 − π(α_u)) times this (α acts on its own slot only), which :mod:`agents.mu_credit` trains on."""
         mask = np.asarray(result.mu_mask, dtype=bool)
         flip = np.eye(mask.shape[-1], dtype=bool)[:, None, None, :] & mask  # [flipped MU, K, V, M]
-        cost_flipped = self._alpha_costs(np.where(flip, 1.0 - result.alpha, result.alpha), mask, result.distance_m,
-                                         result.task_bits, result.extra, blocks, encoding_of)
-        gain = (np.moveaxis(cost_flipped, 0, -1) - result.mu_cost(self.params.objective.eta)[..., None]) / self.params.reward.cost_scale
+        alphas = np.where(flip, 1.0 - result.alpha, result.alpha)
+        if exact_shares:  # the slot's own α last, judged with the shares solved for it as the flips are
+            alphas = np.concatenate([alphas, np.asarray(result.alpha, dtype=np.float64)[None]])
+        costs = self._alpha_costs(alphas, mask, result.distance_m, result.task_bits, result.extra, blocks,
+                                  encoding_of, exact_shares=exact_shares)
+        actual = costs[-1] if exact_shares else result.mu_cost(self.params.objective.eta)
+        cost_flipped = costs[:-1] if exact_shares else costs
+        gain = (np.moveaxis(cost_flipped, 0, -1) - actual[..., None]) / self.params.reward.cost_scale
         return np.where(mask, gain, 0.0)
 
     def alpha_polish(self, result: SlotResult, blocks: Mapping[str, np.ndarray], encoding_of: Mapping[str, str],
@@ -224,11 +233,12 @@ class RewardModel:
 
     def _alpha_costs(self, alphas: np.ndarray, mask: np.ndarray, distance_m: np.ndarray, task_bits: np.ndarray,
                      extra: Mapping[str, np.ndarray], blocks: Mapping[str, np.ndarray],
-                     encoding_of: Mapping[str, str] | None = None) -> np.ndarray:
+                     encoding_of: Mapping[str, str] | None = None, exact_shares: bool = False) -> np.ndarray:
         """c_v ``[C, K, V]`` of a slot (its ``[K, V, M]`` mask, distances after the move, tasks and registered
         resources' values, the agents' action blocks) under each of C binary α's ``alphas`` ``[C, K, V, M]``: the
         shares and powers of ``blocks`` mapped for each α as the core maps them (or solved for it under
-        ``actions.allocation=optimal``), the CPU by P1.1. The C candidates are evaluated in one batch."""
+        ``actions.allocation=optimal``, or ``exact_shares``), the CPU by P1.1. The C candidates are evaluated in one
+        batch."""
         p = self.params
         enc = _encodings(p, encoding_of)
         if enc["alpha"] != "binary":
@@ -246,7 +256,7 @@ class RewardModel:
         candidates = {r: tile(block) for r, block in blocks.items()}
         candidates["alpha"] = np.where(alphas > 0.5, 1.0, -1.0)  # the binary map reads a > 0
         alloc = counterfactual_allocations(candidates, enc, p, mask_t, ())
-        if p.actions.allocation == "optimal":  # the core solves the shares for the slot's α
+        if exact_shares or p.actions.allocation == "optimal":  # the shares solved for each candidate's α
             alloc.update(zip((key for _, key in _budget_fields()), allocation.allocate_given_alpha(
                 p, tile(distance_m), tile(task_bits), mask_t, alloc["alpha"])))
         extra = {name: tile(value) for name, value in extra.items()}

@@ -317,3 +317,37 @@ def test_under_the_demand_centre_an_idle_uav_flies_and_under_the_own_centroid_it
             assert np.hypot(*move) == pytest.approx(v_star * p.scenario.slot_s)
             towards = views.frame_offset_m(core)[0, 0]
             assert move @ towards > 0
+
+
+def test_the_observed_centre_is_the_frames_under_frame_and_the_own_centroid_elsewhere():
+    """``observation.centre=frame``: the ``uav`` features' centroid is the move frame's centre over the area, which
+    differs from the own centroid while an MU is blocked or a UAV has none; under ``own``, or without churn, the
+    features are those of today bit for bit."""
+    from conftest import SMALL_DYNAMIC
+    from thz_uav.core import SimCore
+
+    V = load_params("paper").scenario.num_uavs
+    at = slice(2 + 2 * (V - 1) + 1, 2 + 2 * (V - 1) + 3)  # the centroid's two features
+    for preset, extra in (("paper", []), ("dynamic", SMALL_DYNAMIC)):
+        own, frame = (load_params(preset, [*extra, f"observation.centre={c}"]) for c in ("own", "frame"))
+        cores = [SimCore(q, 3) for q in (own, frame)]
+        rng = np.random.default_rng(1)
+        differ = 0
+        for core in cores:
+            core.reset(seed=5)
+        for _ in range(own.scenario.num_slots if preset == "dynamic" else 5):
+            obs_own, obs_frame = (views.observe(core) for core in cores)
+            np.testing.assert_array_equal(obs_own["mus"], obs_frame["mus"])
+            rest = np.ones(obs_own["uav"].shape[-1], dtype=bool)
+            rest[at] = False
+            np.testing.assert_array_equal(obs_own["uav"][..., rest], obs_frame["uav"][..., rest])
+            if preset == "paper":
+                np.testing.assert_array_equal(obs_own["uav"], obs_frame["uav"])
+            else:
+                want = views.frame_offset_m(cores[1]) / own.scenario.area_side_m
+                np.testing.assert_allclose(obs_frame["uav"][..., at], want, rtol=1e-6, atol=1e-7)
+                differ += int(np.any(np.abs(obs_own["uav"][..., at] - obs_frame["uav"][..., at]) > 1e-6))
+            blocks = {r: rng.uniform(-1, 1, (3, V, views.resource_size(r, own))) for r in views.RESOURCES}
+            for core in cores:
+                core.step(views.physical_actions(core, blocks))
+        assert (differ > 0) is (preset == "dynamic")

@@ -303,3 +303,15 @@ def test_the_move_centre_cannot_act_without_churn_and_a_run_before_it_flew_its_o
     del data["actions"]["move_centre"]
     assert run_config_from_dict(data).params.actions.move_centre == "own"
     assert load_params("dynamic").actions.move_centre == "demand"
+
+
+
+def test_the_observed_centre_cannot_act_where_the_frames_centre_is_the_own_centroid():
+    """``observation.centre`` is made inert by :func:`effective` without churn or under ``move_centre=own``."""
+    from thz_uav.params import effective
+
+    for preset, extra in (("paper", []), ("dynamic", ["actions.move_centre=own"])):
+        own, frame = (load_params(preset, [*extra, f"observation.centre={c}"]) for c in ("own", "frame"))
+        assert effective(own) == effective(frame)
+    own, frame = (load_params("dynamic", [f"observation.centre={c}"]) for c in ("own", "frame"))
+    assert effective(own) != effective(frame)

@@ -224,6 +224,12 @@ class ObservationParams:
     With the per-MU α credit it is worth 1.1 % in the dynamic network (3 seeds; under the per-UAV credit it was
     worth nothing)."""
 
+    centre: str = "own"
+    """The centre in the ``uav`` features under ``motion``: ``own``, the centroid of the UAV's present MUs; or
+    ``frame`` (ours), the centre the move frame flies around (:func:`thz_uav.views.frame_offset_m`), which differs
+    from the own centroid only under ``actions.move_centre=demand`` while MUs churn, when an MU is blocked or the
+    UAV has none. Elsewhere the two are the same observation."""
+
 
 @dataclass(frozen=True)
 class ActionParams:
@@ -312,10 +318,13 @@ def with_legacy(data: Mapping[str, Any], legacy: Mapping[str, Mapping[str, Any]]
 
 def effective(params: "Params") -> "Params":
     """``params`` with the keys that cannot act at their defaults (the ``network`` section of a static network,
-    ``actions.move_centre`` where no MU arrives, leaves or hands over): two parameter sets that simulate the same
-    thing compare equal (checkpoints, cached grid jobs)."""
+    ``actions.move_centre`` where no MU arrives, leaves or hands over, ``observation.centre`` where the frame's
+    centre is the own centroid): two parameter sets that simulate the same thing compare equal (checkpoints,
+    cached grid jobs)."""
     if not churns(params):  # the move frame's centre is the own centroid whatever actions.move_centre says
         params = replace(params, actions=replace(params.actions, move_centre=ActionParams().move_centre))
+    if not churns(params) or params.actions.move_centre == "own":  # the frame's centre is the own centroid
+        params = replace(params, observation=replace(params.observation, centre=ObservationParams().centre))
     if is_dynamic(params):
         return params
     return replace(params, network=NetworkParams())

@@ -131,6 +131,7 @@ def _check_choices(params: Params) -> None:
         "actions.allocation": (params.actions.allocation, ("agents", "optimal")),
         "actions.move_frame": (params.actions.move_frame, ("world", "centroid", "orbit", "flight", "cruise")),
         "actions.move_centre": (params.actions.move_centre, ("own", "demand")),
+        "observation.centre": (params.observation.centre, ("own", "frame")),
         "network.unserved_cost": (params.network.unserved_cost, ("local", "none")),
     }
     for key, (value, allowed) in choices.items():

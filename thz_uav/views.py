@@ -28,8 +28,9 @@ Observation of every agent for UAV v (``gymnasium.spaces.Dict``, float32):
 key         shape             content
 ==========  ================  ==============================================================
 ``uav``     (2 + 2(V−1) + 1    own position 2·l_v/area − 1; others' (l_w − l_v)/area; n / N; with
-            [+ 4] [+ 1],)     ``observation.motion`` (default) also its MUs' centroid (c_v − l_v)/area and
-                              its last velocity v/V_max; with ``observation.mu_count`` its MUs' number / M
+            [+ 4] [+ 1],)     ``observation.motion`` (default) also its MUs' centroid (c_v − l_v)/area (the
+                              move frame's centre under ``observation.centre=frame``) and its last
+                              velocity v/V_max; with ``observation.mu_count`` its MUs' number / M
 ``mus``     (M, 5)            per MU: (l_u − l_v)/area (2), d/area, D_pre/D_max, C_min/C_u^max
 ``mu_mask`` (M,)              1 for a present MU, 0 for a padded slot (its ``mus`` row is 0)
 ==========  ================  ==============================================================
@@ -222,8 +223,11 @@ def observe(core: SimCore) -> dict[str, np.ndarray]:
     rel_mu = (mu_xy - uav_xy[:, :, None, :]) / area
     parts = [own, rel_uav, slot]
     if p.observation.motion:
-        count = np.maximum(mask.sum(axis=-1), 1)[..., None]
-        parts.append(np.where(mask[..., None], rel_mu, 0.0).sum(axis=2) / count)  # centroid of its MUs, relative
+        if p.observation.centre == "frame" and p.actions.move_centre == "demand" and churns(p):
+            parts.append(frame_offset_m(core) / area)  # the move frame's centre, relative
+        else:
+            count = np.maximum(mask.sum(axis=-1), 1)[..., None]
+            parts.append(np.where(mask[..., None], rel_mu, 0.0).sum(axis=2) / count)  # centroid of its MUs, relative
         parts.append(core.uav_velocity_mps / p.uav.speed_max_mps)
     if p.observation.mu_count:
         parts.append(mask.sum(axis=-1, keepdims=True) / M)
@@ -362,7 +366,7 @@ def frame_offset_m(core: SimCore) -> np.ndarray:
     demand its neighbours cannot serve: where the next arrivals will be, and where their MUs can hand over to it. A
     UAV left with neither MUs nor such demand flies towards the centroid of every MU in the network (served or
     blocked) instead of idling where it is. Where nobody is blocked and every UAV has MUs, ``demand`` is ``own``.
-    The observation's centroid (``observation.motion``) stays the own one."""
+    The observation carries it under ``observation.centre=frame``; by default its centroid stays the own one."""
     if core.params.actions.move_centre == "own" or not churns(core.params):
         return centroid_offset_m(core)
     mask = core.mu_mask

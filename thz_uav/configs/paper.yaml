@@ -89,6 +89,7 @@ actions:
 observation:
   motion: true                # + MUs' centroid relative to the UAV and its last velocity   ours
   mu_count: true              # + the number of its MUs / M (the set encoder's mean cannot count them)   ours
+  centre: own                 # the centroid in motion: own (its MUs') | frame (the move frame's centre: differs under churn with actions.move_centre=demand)   ours
 
 network:                      # the dynamic network, off here (preset dynamic turns it on)   ours, SPEC
   arrival_rate_per_slot: 0.0  # λ, Poisson MU arrivals per slot network-wide; 0: none

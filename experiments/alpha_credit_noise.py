@@ -65,6 +65,19 @@ def load_models(run: Path):
     return cfg, out, normalizer
 
 
+def on_suite_episodes(scenario: str, run: Path, episodes: int):
+    """(params, [(resources, model or None, predict, learned)], normalizer, a core reset on the first ``episodes`` of
+    the suite scenario's evaluation episodes, the agents' encodings) for a run acting on them."""
+    cfg, agents, normalizer = load_models(run)
+    params = cfg.params
+    if params != scenario_params(scenario):
+        print(f"warning: {run} was not trained on the suite's {scenario}")
+    core = SimCore(params, num_scenarios=episodes)
+    core.reset(seed=SUITE["eval_seed"])
+    encoding_of = {r: views.encoding(r, params, learned) for resources, _, _, learned in agents for r in resources}
+    return params, agents, normalizer, core, encoding_of
+
+
 def sampled_action(model, tensors) -> np.ndarray:
     with torch.no_grad():
         actions = model.policy.get_distribution(tensors).sample().cpu().numpy()
@@ -88,17 +101,11 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     for run in args.runs:
-        cfg, agents, normalizer = load_models(run)
-        params = cfg.params
-        if params != scenario_params(args.scenario):
-            print(f"warning: {run} was not trained on the suite's {args.scenario}")
+        params, agents, normalizer, core, encoding_of = on_suite_episodes(args.scenario, run, args.episodes)
         torch.manual_seed(0)
         ref = OptimizationReference(params)
         rewards = RewardModel(params, {})
-        core = SimCore(params, num_scenarios=args.episodes)
-        core.reset(seed=SUITE["eval_seed"])
         K, V = core.num_scenarios, params.scenario.num_uavs
-        encoding_of = {r: views.encoding(r, params, learned) for resources, _, _, learned in agents for r in resources}
         tallies = {k: 0.0 for k in ("mus", "wrong_mean", "wrong_draws", "signs_differ", "ref_disagree",
                                     "ref_disagree_wrong_mean", "ref_disagree_wrong_draws", "saving", "mu_cost",
                                     "sure_wrong_mean", "joint_saving", "best_single", "best_single_stepped", "polish_stepped",

@@ -25,10 +25,8 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from agents.reproduce.suite import SUITE, scenario_params  # noqa: E402
-from experiments.alpha_credit_noise import load_models  # noqa: E402
+from experiments.alpha_credit_noise import on_suite_episodes  # noqa: E402
 from thz_uav import views  # noqa: E402
-from thz_uav.core import SimCore  # noqa: E402
 from thz_uav.reference import OptimizationReference  # noqa: E402
 from thz_uav.rewards import RewardModel  # noqa: E402
 
@@ -43,16 +41,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     for run in args.runs:
-        cfg, agents, _ = load_models(run)
-        params = cfg.params
-        if params != scenario_params(args.scenario):
-            print(f"warning: {run} was not trained on the suite's {args.scenario}")
+        params, agents, _, core, encoding_of = on_suite_episodes(args.scenario, run, args.episodes)
         ref = OptimizationReference(params)
         rewards = RewardModel(params, {})
-        core = SimCore(params, num_scenarios=args.episodes)
-        core.reset(seed=SUITE["eval_seed"])
         K, V = core.num_scenarios, params.scenario.num_uavs
-        encoding_of = {r: views.encoding(r, params, learned) for resources, _, _, learned in agents for r in resources}
         t = {"mus": 0, "disagree": 0}
         for c in CREDITS:
             t.update({f"{c}_push": 0, f"{c}_toward": 0, f"{c}_away": 0, f"{c}_ref_push": 0})

@@ -103,6 +103,12 @@ class TrainParams:
     better choice (``target``) ignores that the others' choices change with it. ``polish_mean``, the same toward
     the α policy's mode polished with the other agents at their mean actions (the conditions of evaluation), at the
     slot's positions and tasks: one more deterministic forward of the agents per tick."""
+    move_decay: float = 0.0
+    """Decay of the move agent's mean action after each of its PPO updates (ours, an experiment; 0: off): its
+    output layer's weights and bias are multiplied by 1 − ``move_decay``, so its mean residual shrinks by that
+    factor in every state, and only where the PPO update keeps pushing it back does it stay. On the flat minimum of
+    the flight power around v* the update's own noise walks the residual's mean away from the frame, and the walk
+    grows with the number of updates (notebook, 2026-12-21); the decay bounds it."""
     kernels: str = "fast"
     """How the networks compute (the function, parameters and initialisation are the same): ``fast`` (attention
     from one QKV projection and two batched products, the per-MU head's UAV part computed once per row, fused
@@ -226,6 +232,7 @@ def validate_run(cfg: RunConfig) -> RunConfig:
     require(t.embed_dim % t.num_heads == 0, "train.embed_dim",
             f"{t.embed_dim} is not divisible by train.num_heads = {t.num_heads}; e.g. set train.embed_dim={t.num_heads * max(1, round(t.embed_dim / t.num_heads))}")
     require(0.0 <= t.fixed_alpha <= 1.0, "train.fixed_alpha", f"α = {t.fixed_alpha} must lie in [0, 1]")
+    require(0.0 <= t.move_decay < 1.0, "train.move_decay", f"{t.move_decay} must lie in [0, 1)")
     for key in ("learning_rate", "clip_range", "vf_coef", "max_grad_norm"):
         value = getattr(t, key)
         require(math.isfinite(value) and value > 0, f"train.{key}", f"must be positive, got {value}")

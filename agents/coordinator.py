@@ -111,6 +111,9 @@ class Coordinator:
             stackable = {name: model for name, model in self.models.items() if name not in self._mu_credit}
             self.groups = [(names, StackedGroup([self.models[n] for n in names])) for names in stackable_groups(stackable)]
         self._stacked = {name for names, _ in self.groups for name in names}
+        # train.move_decay: the agents that move a UAV and control nothing else
+        self._move_decay = {s.name for s in self.specs if s.learnable and tuple(s.resources) == ("move",)
+                            and cfg.train.move_decay > 0}
         self._rng_state = _global_rng_state()  # swapped in while learning, so two coordinators never share it
         self._learning = False
 
@@ -279,6 +282,8 @@ class Coordinator:
         else:
             for task in tasks:
                 task()
+        for name in self._move_decay:
+            sb3.decay_mean_action(self.models[name], self.cfg.train.move_decay)
         for name, model in self.models.items():
             if name in self.loggers:
                 for key in ("ep_rew_mean", "ep_penalty_mean"):

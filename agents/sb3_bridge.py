@@ -257,6 +257,14 @@ def record_update(model: PPO, losses: dict[str, float], approx_kl: float, clip_f
     record("train/clip_range", clip_range)
 
 
+def decay_mean_action(model: PPO, decay: float) -> None:
+    """Multiply the output layer of the model's Gaussian mean (``action_net``) by 1 − ``decay``: its mean action
+    shrinks by that factor in every state (``train.move_decay``)."""
+    with torch.no_grad():
+        for parameter in model.policy.action_net.parameters():
+            parameter.mul_(1.0 - decay)
+
+
 def finish_update(model: PPO) -> None:
     model.rollout_buffer.reset()
     model.policy.set_training_mode(False)

@@ -312,3 +312,29 @@ def test_an_untested_sb3_release_is_named():
     assert _check_sb3_version(f"{SB3_TESTED}.7") is None
     message = _check_sb3_version("2.3.1")
     assert "2.3.1" in message and f"~={SB3_TESTED}" in message
+
+
+def test_move_decay_shrinks_the_move_agents_mean_action_after_each_update_and_nothing_else():
+    """``train.move_decay=d``: after one update the move agent's output layer is (1 − d) times what the same run
+    without it learned (the rollout and the update are the same), every other parameter equal; and the mean action
+    itself shrinks by that factor."""
+    from agents import sb3_bridge as sb3
+    from thz_uav.params import ConfigError
+
+    steps = "train.total_steps=12"  # one rollout, one update
+    plain, decayed = (Coordinator(tiny(steps, f"train.move_decay={d}")) for d in (0.0, 0.25))
+    for c in (plain, decayed):
+        c.learn()
+    a, b = parameters(plain), parameters(decayed)
+    for key in a:
+        want = a[key] * 0.75 if key.startswith("move.action_net.") else a[key]
+        torch.testing.assert_close(b[key], want, rtol=1e-6, atol=0, msg=key)
+    assert any(key.startswith("move.action_net.") for key in a)
+    policy = plain.models["move"].policy
+    obs = obs_as_tensor(plain.normalizer(plain._raw_obs), "cpu")
+    with torch.no_grad():
+        before = policy.get_distribution(obs).distribution.mean
+        sb3.decay_mean_action(plain.models["move"], 0.5)
+        torch.testing.assert_close(policy.get_distribution(obs).distribution.mean, 0.5 * before, rtol=1e-6, atol=1e-7)
+    with pytest.raises(ConfigError, match="train.move_decay"):
+        tiny("train.move_decay=1.0")

@@ -108,7 +108,8 @@ class TrainParams:
     output layer's weights and bias are multiplied by 1 − ``move_decay``, so its mean residual shrinks by that
     factor in every state, and only where the PPO update keeps pushing it back does it stay. On the flat minimum of
     the flight power around v* the update's own noise walks the residual's mean away from the frame, and the walk
-    grows with the number of updates (notebook, 2026-12-21); the decay bounds it."""
+    grows with the number of updates (notebook, 2026-12-21); the decay bounds it. It acts on a learned agent that
+    moves a UAV and controls nothing else (RMAPPO's move agent), and on no other."""
     kernels: str = "fast"
     """How the networks compute (the function, parameters and initialisation are the same): ``fast`` (attention
     from one QKV projection and two batched products, the per-MU head's UAV part computed once per row, fused

@@ -45,9 +45,9 @@ def main(argv=None) -> int:
         ref = OptimizationReference(params)
         rewards = RewardModel(params, {})
         K, V = core.num_scenarios, params.scenario.num_uavs
-        t = {"mus": 0, "disagree": 0}
+        t = {"mus": 0, "disagree": 0, "exact_ref_push": 0}
         for c in CREDITS:
-            t.update({f"{c}_push": 0, f"{c}_toward": 0, f"{c}_away": 0, f"{c}_ref_push": 0})
+            t.update({f"{c}_push": 0, f"{c}_toward": 0, f"{c}_away": 0})
         while not core.truncated:
             obs = views.rows(views.observe(core))
             blocks = {}
@@ -63,12 +63,14 @@ def main(argv=None) -> int:
             t["disagree"] += disagree.sum()
             at_ref = dataclasses.replace(result, alpha=ref_off.astype(np.float64))
             for c in CREDITS:
-                push = m & (rewards.alpha_flip_gain(result, blocks, encoding_of, exact_shares=c == "exact") < 0)  # Q(α_u) < Q(1 − α_u)
+                gain = rewards.alpha_flip_gain(result, blocks, encoding_of, exact_shares=c == "exact")
+                push = m & (gain < 0)  # Q(α_u) < Q(1 − α_u)
                 t[f"{c}_push"] += push.sum()
                 t[f"{c}_toward"] += (push & disagree).sum()
                 t[f"{c}_away"] += (push & ~disagree).sum()
-                if c == "exact":  # at the reference's α the agents' blocks are not the reference's: exact only
-                    t[f"{c}_ref_push"] += (m & (rewards.alpha_flip_gain(at_ref, blocks, encoding_of, exact_shares=True) < 0)).sum()
+            # at the reference's α the agents' blocks are not the reference's: judged with exact shares only
+            at_ref_gain = rewards.alpha_flip_gain(at_ref, blocks, encoding_of, exact_shares=True)
+            t["exact_ref_push"] += (m & (at_ref_gain < 0)).sum()
         n = t["mus"]
         print(f"{run}: {args.episodes} episodes, {n} MU slots; the policy disagrees with the reference on "
               f"{100 * t['disagree'] / n:.2f} %")

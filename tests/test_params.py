@@ -305,7 +305,6 @@ def test_the_move_centre_cannot_act_without_churn_and_a_run_before_it_flew_its_o
     assert load_params("dynamic").actions.move_centre == "demand"
 
 
-
 def test_the_observed_centre_cannot_act_where_the_frames_centre_is_the_own_centroid():
     """``observation.centre`` is made inert by :func:`effective` without churn or under ``move_centre=own``."""
     from thz_uav.params import effective

@@ -104,7 +104,7 @@ def test_alpha_flip_gain_with_exact_shares_equals_both_choices_resimulated_with_
 
         def cost_solved(alpha_block):
             twin = copy.deepcopy(before)
-            twin.params = solved
+            twin.params = solved  # the same state, stepped with the core solving the shares (SimCore.step reads it)
             return twin.step(views.physical_actions(twin, dict(blocks, alpha=alpha_block))).cost
 
         base = cost_solved(blocks["alpha"])

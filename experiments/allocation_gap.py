@@ -13,9 +13,10 @@ run's own UAV positions and tasks, the MU part of the cost (flight left out) is 
 - ``reference``: the reference's BCD optimum (:meth:`OptimizationReference.solve_slot`).
 
 So ``learned − learned α, exact resources`` is what the share and power agents lose, and ``learned α, exact
-resources − reference`` what α loses. Prints each as a cost per slot and in % of the reference's MU cost, with a
-95 % CI over episodes, the α agreement, and how sure the α policy was (its Bernoulli probability of offloading)
-where it agrees with the reference and where it does not. Writes nothing.
+resources − reference`` what α loses. ``reference`` plus the run's flight, against `optimization`'s cost on the same
+episodes (the suite's cache), is what the flight leaves if α were exact. Prints each as a cost per slot and in % of
+the reference's MU cost, with a 95 % CI over episodes, the α agreement, and how sure the α policy was (its Bernoulli
+probability of offloading) where it agrees with the reference and where it does not. Writes nothing.
 """
 from __future__ import annotations
 
@@ -114,6 +115,7 @@ def slot_costs(ref: OptimizationReference, r) -> dict[str, np.ndarray]:
     out["learned offloads, reference not"] = (m & learned_off & ~ref_off).sum(axis=(1, 2)).astype(float)
     out["reference offloads, learned not"] = (m & ~learned_off & ref_off).sum(axis=(1, 2)).astype(float)
     out["MUs"] = m.sum(axis=(1, 2)).astype(float)
+    out["flight"] = ref.params.objective.eta * np.asarray(r.e_fly_j, dtype=np.float64).sum(axis=-1)
     return out
 
 
@@ -149,6 +151,7 @@ def main(argv=None) -> int:
                 slots[-1].pop("_same")
         per_episode = {k: np.mean([s[k] for s in slots], axis=0) for k in slots[0]}  # [episodes], per slot
         _report(run, per_episode, len(slots))
+        _against_optimization(args.scenario, per_episode)
         wrong = np.array([s["learned offloads, reference not"] + s["reference offloads, learned not"] for s in slots])
         cut = min(20, len(slots))
         print(f"  disagreements per slot and episode: slots 0–{cut - 1} {wrong[:cut].mean():.2f}, "
@@ -161,6 +164,22 @@ def main(argv=None) -> int:
                       f"({p_off.size} MU slots): |p − 0.5| median {np.median(margin):.3f}, below 0.1 for "
                       f"{100 * np.mean(margin < 0.1):.0f} %, above 0.4 for {100 * np.mean(margin > 0.4):.0f} %")
     return 0
+
+
+def _against_optimization(scenario: str, e: dict[str, np.ndarray]) -> None:
+    """The cost per slot with the exact allocation at the run's own flight (the reference's MU cost at its positions
+    plus its flight) against `optimization`'s own on the same episodes, as the suite cached it: what the flight alone
+    leaves between the run and `optimization` if α were exact."""
+    import json
+
+    cache = Path(__file__).resolve().parent.parent / "results" / "suite" / "scenarios" / f"{scenario}.json"
+    if not cache.exists():
+        return
+    opt = np.asarray(json.loads(cache.read_text())["methods"]["optimization"]["cost"][:len(e["reference"])])
+    exact = e["reference"] + e["flight"]
+    mean, half, _ = ci95((exact - opt) / opt.mean())
+    print(f"  the run's flight with the exact allocation {exact.mean():.4f} per slot (flight {e['flight'].mean():.4f}), "
+          f"`optimization` {opt.mean():.4f} on the same episodes: {100 * mean:+.3f} % ± {100 * half:.3f}")
 
 
 def _report(run: Path, e: dict[str, np.ndarray], slots: int) -> None:

@@ -103,13 +103,14 @@ class TrainParams:
     better choice (``target``) ignores that the others' choices change with it. ``polish_mean``, the same toward
     the α policy's mode polished with the other agents at their mean actions (the conditions of evaluation), at the
     slot's positions and tasks: one more deterministic forward of the agents per tick."""
-    move_decay: float = 0.0
-    """Decay of the move agent's mean action after each of its PPO updates (ours, an experiment; 0: off): its
-    output layer's weights and bias are multiplied by 1 − ``move_decay``, so its mean residual shrinks by that
-    factor in every state, and only where the PPO update keeps pushing it back does it stay. On the flat minimum of
-    the flight power around v* the update's own noise walks the residual's mean away from the frame, and the walk
-    grows with the number of updates (notebook, 2026-12-21); the decay bounds it. It acts on a learned agent that
-    moves a UAV and controls nothing else (RMAPPO's move agent), and on no other."""
+    move_decay: float = 0.05
+    """Decay of the move agent's mean action after each of its PPO updates (ours; 0: off, as run folders from
+    before the key read): its output layer's weights and bias are multiplied by 1 − ``move_decay``, so its mean
+    residual shrinks by that factor in every state, and only where the PPO update keeps pushing it back does it
+    stay. On the flat minimum of the flight power around v* the update's own noise walks the residual's mean away
+    from the frame, and the walk grows with the number of updates (notebook, 2026-12-21); the decay bounds it. It
+    acts on a learned agent that moves a UAV and controls nothing else (RMAPPO's move agent), and on no other.
+    0.05, the default, is level with 0 or better on every suite scenario measured (notebook, 2026-12-22)."""
     kernels: str = "fast"
     """How the networks compute (the function, parameters and initialisation are the same): ``fast`` (attention
     from one QKV projection and two batched products, the per-MU head's UAV part computed once per row, fused
@@ -277,7 +278,7 @@ LEGACY_DEFAULTS = {
                 **LEGACY_PARAMS["actions"]},
     "reward": {"credit": "shared", "move_credit": "basis", "alpha_credit": "slot"},
     "observation": {"motion": False, "mu_count": False},
-    "train": {"head": "mlp", "kernels": "reference"},
+    "train": {"head": "mlp", "kernels": "reference", "move_decay": 0.0},
 }
 """What a run folder written before a key existed ran with (the paper's maps, rewards and heads), so that
 its models are evaluated and resumed as they were trained, not under today's defaults."""

@@ -338,3 +338,15 @@ def test_move_decay_shrinks_the_move_agents_mean_action_after_each_update_and_no
         torch.testing.assert_close(policy.get_distribution(obs).distribution.mean, 0.5 * before, rtol=1e-6, atol=1e-7)
     with pytest.raises(ConfigError, match="train.move_decay"):
         tiny("train.move_decay=1.0")
+
+
+def test_move_decay_is_on_by_default_and_a_run_folder_from_before_the_key_reads_it_off():
+    """The default decays the move (0.05); a ``config.yaml`` or checkpoint written before the key existed is read as
+    0, what it trained with, so it resumes and is judged (the suite's stale rows) as it ran."""
+    from agents.config import load_run_config, run_config_from_dict
+
+    assert load_run_config("paper").train.move_decay == 0.05
+    assert load_run_config("dynamic").train.move_decay == 0.05
+    data = load_run_config("paper").to_dict()
+    del data["train"]["move_decay"]
+    assert run_config_from_dict(data).train.move_decay == 0.0

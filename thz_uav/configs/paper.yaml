@@ -131,7 +131,7 @@ train:
   head: per_mu                # per-MU agents' actor: mlp (paper) | per_mu (one MLP shared by the MU slots)   ours
   per_mu_hidden: 64           # width of the per_mu head's two layers   ours
   alpha_loss: ppo             # the α agent's loss under the per-MU credit: ppo (clipped surrogate) | target (cross-entropy toward the better choice)   ours
-  move_decay: 0.0             # the move agent's mean action × (1 − this) after each update (0: off)   ours
+  move_decay: 0.05            # the move agent's mean action × (1 − this) after each update (0: off)   ours
   kernels: fast               # fast | stacked (the per-MU agents as one network with a model axis) | reference (nn.MultiheadAttention, single-tensor Adam): same function, float32 rounding apart   ours
   normalize_obs: true         # authors' trainer (normalize: true)
   normalize_reward: true      # ours: per-agent return scaling (penalties and costs differ by 1000x)

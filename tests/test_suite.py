@@ -136,6 +136,31 @@ def test_runs_trained_under_an_earlier_default_are_marked_stale(tmp_path):
     assert suite.stale_runs("u20", "smoke", [str(current)]) == ["u20__s0"]
 
 
+def test_a_row_without_the_polish_is_judged_stale_too(tmp_path):
+    """A row cached before the decision-time polish existed (no ``rmappo_polish``) whose runs were trained under an
+    earlier default is marked † in the report, as a polished one is."""
+    import yaml
+
+    from agents.train_args import config_from_args, parse_args
+
+    job = next(j for j in suite.make_suite_jobs("smoke", 1, tmp_path, tmp_path, ["u20"]))
+    cfg = config_from_args(parse_args(job.args)).to_dict()
+    old = {**cfg, "reward": {**cfg["reward"], "alpha_credit": "slot"}}
+    gone = str(tmp_path / "clone" / "u20__s0")  # not at hand: judged by the configuration recorded with the row
+    episodes = 4
+    cost = lambda base: {"cost": [base + 0.01 * i for i in range(episodes)]}  # noqa: E731
+    result = {"scenario": "u20", "about": "20 MUs", "budget": "smoke", "bound": [9.0] * episodes,
+              "methods": {"optimization": cost(10.0)}, "constant_speeds_mps": {}, "seconds": {"optimization": 1.0},
+              "runs": [gone], "rmappo": {**cost(10.02), "seeds_cost": [10.02]},
+              "run_configs": {gone: yaml.safe_load(yaml.safe_dump(old))}}
+    row = suite.scenario_summary(result)
+    assert row["rmappo_stale_runs"] == ["u20__s0"]
+    suite.write_suite_results(tmp_path, [row], "smoke", "c", 1.0, [])
+    assert "| yes † | — |" in (tmp_path / "RESULTS.md").read_text()
+    result["run_configs"] = {gone: cfg}
+    assert suite.scenario_summary(result)["rmappo_stale_runs"] == []
+
+
 def test_a_run_retrained_in_its_folder_is_evaluated_again(tmp_path, monkeypatch):
     """The cache keys a scenario's RMAPPO row on its runs' folders and their content: the same folder retrained
     (a changed default retrains every job in place) is evaluated again; unchanged, it is not."""

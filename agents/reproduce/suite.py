@@ -247,11 +247,11 @@ def scenario_summary(result: dict) -> dict:
         out["rmappo_vs_best"] = paired_percent(m["rmappo"]["cost"], m[best]["cost"])
         out["rmappo_vs_optimization"] = paired_percent(m["rmappo"]["cost"], m["optimization"]["cost"])
         out["rmappo_seed_costs"] = m["rmappo"]["seeds_cost"]
+        out["rmappo_stale_runs"] = stale_runs(result["scenario"], result.get("budget", "paper"), out["runs"],
+                                              result.get("run_digests"), result.get("run_configs"))
     if "rmappo_polish" in m:
         out["rmappo_polish_vs_best"] = paired_percent(m["rmappo_polish"]["cost"], m[best]["cost"])
         out["rmappo_polish_vs_rmappo"] = paired_percent(m["rmappo_polish"]["cost"], m["rmappo"]["cost"])
-        out["rmappo_stale_runs"] = stale_runs(result["scenario"], result.get("budget", "paper"), out["runs"],
-                                              result.get("run_digests"), result.get("run_configs"))
     return out
 
 

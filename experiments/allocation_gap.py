@@ -119,12 +119,23 @@ def slot_costs(ref: OptimizationReference, r) -> dict[str, np.ndarray]:
     return out
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def suite_runs_parser(doc: str) -> argparse.ArgumentParser:
+    """The command line of a script that acts with trained runs on a suite scenario's first evaluation episodes."""
+    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("scenario", help="the scenario of agents/reproduce/suite.yaml the runs were trained on (checked)")
     parser.add_argument("runs", type=Path, nargs="+")
     parser.add_argument("--episodes", type=int, default=3)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def check_scenario(cfg, run: Path, scenario: str) -> None:
+    """Warn where ``run`` (its config ``cfg``) was not trained on the suite's ``scenario``."""
+    if cfg.params != scenario_params(scenario):
+        print(f"warning: {run} was not trained on the suite's {scenario} (its simulator settings differ)")
+
+
+def main(argv=None) -> int:
+    args = suite_runs_parser(__doc__).parse_args(argv)
     torch.set_num_threads(1)
     probs = AlphaProbabilities()
     import agents.evaluation as evaluation
@@ -135,8 +146,7 @@ def main(argv=None) -> int:
             cfg, agents = load_run(run)
         finally:
             evaluation.model_predict = original
-        if cfg.params != scenario_params(args.scenario):
-            print(f"warning: {run} was not trained on the suite's {args.scenario} (its simulator settings differ)")
+        check_scenario(cfg, run, args.scenario)
         ref = OptimizationReference(cfg.params)
         slots, sure = [], {"agree": [], "disagree": []}
         for r in episode_slots(cfg.params, agents, args.episodes, SUITE["eval_seed"]):

@@ -22,7 +22,6 @@ nothing.
 """
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -32,7 +31,8 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agents.evaluation import episode_slots, load_run  # noqa: E402
-from agents.reproduce.suite import SUITE, scenario_params  # noqa: E402
+from agents.reproduce.suite import SUITE  # noqa: E402
+from experiments.allocation_gap import check_scenario, suite_runs_parser  # noqa: E402
 from thz_uav import channel  # noqa: E402
 from thz_uav.core import SimCore  # noqa: E402
 from thz_uav.metrics import ci95  # noqa: E402
@@ -55,16 +55,11 @@ def stale_cost(ref: OptimizationReference, post_m, pre_m, bits, mask) -> tuple[n
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("scenario", help="the scenario of agents/reproduce/suite.yaml the runs were trained on (checked)")
-    parser.add_argument("runs", type=Path, nargs="+")
-    parser.add_argument("--episodes", type=int, default=3)
-    args = parser.parse_args(argv)
+    args = suite_runs_parser(__doc__).parse_args(argv)
     torch.set_num_threads(1)
     for run in args.runs:
         cfg, agents = load_run(run)
-        if cfg.params != scenario_params(args.scenario):
-            print(f"warning: {run} was not trained on the suite's {args.scenario} (its simulator settings differ)")
+        check_scenario(cfg, run, args.scenario)
         p = cfg.params
         ref = OptimizationReference(p)
         core = SimCore(p, num_scenarios=args.episodes)

@@ -65,7 +65,7 @@ class AlphaProbabilities:
         return original
 
 
-def _state(ref: OptimizationReference, g, r) -> dict:
+def allocation_state(ref: OptimizationReference, g, r) -> dict:
     """The run's allocation of slot ``r`` as the reference's internal state (frequencies by P1.1)."""
     alpha = np.where(g["mask"], np.asarray(r.alpha, dtype=np.float64).reshape(g["mask"].shape), 0.0)
     shape = g["mask"].shape
@@ -95,7 +95,7 @@ def slot_costs(ref: OptimizationReference, r) -> dict[str, np.ndarray]:
     """Each episode's network MU cost ``[K]`` of one slot under each of :data:`VARIANTS`, and the α agreement."""
     K, V, M = r.mu_mask.shape
     g = ref._geometry(np.reshape(r.distance_m, (-1, M)), np.reshape(r.task_bits, (-1, M)), np.reshape(r.mu_mask, (-1, M)))
-    st = _state(ref, g, r)
+    st = allocation_state(ref, g, r)
 
     def network(cost):
         return np.reshape(cost, (K, V)).sum(axis=-1)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import torch
@@ -32,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agents.evaluation import episode_slots, load_run  # noqa: E402
 from agents.reproduce.suite import SUITE  # noqa: E402
-from experiments.allocation_gap import check_scenario, suite_runs_parser  # noqa: E402
+from experiments.allocation_gap import allocation_state, check_scenario, suite_runs_parser  # noqa: E402
 from thz_uav import channel  # noqa: E402
 from thz_uav.core import SimCore  # noqa: E402
 from thz_uav.metrics import ci95  # noqa: E402
@@ -47,10 +48,7 @@ def stale_cost(ref: OptimizationReference, post_m, pre_m, bits, mask) -> tuple[n
     g = ref._geometry(post_m, bits, mask)
     exact = ref.solve_slot(post_m, bits, mask)
     stale = ref.solve_slot(pre_m, bits, mask)
-    alpha = np.where(mask, stale["alpha"], 0.0)
-    c_in, c_mec = ref._p11(g, alpha)
-    st = {"alpha": alpha, "w_ul": stale["w_ul"], "w_dl": stale["w_dl"], "p": stale["p_dl_w"], "c_in": c_in,
-          "c_mec": c_mec}
+    st = allocation_state(ref, g, SimpleNamespace(**{k: stale[k] for k in ("alpha", "w_ul", "w_dl", "p_dl_w")}))
     return exact["cost"], ref._cost(g, st), np.stack([exact["alpha"], stale["alpha"]])
 
 
@@ -85,7 +83,8 @@ def main(argv=None) -> int:
         print(f"  reference at the slot's distances          {exact.mean() / n:9.4f} per slot")
         print(f"  reference on the pre-move distances        {stale.mean() / n:9.4f} per slot, "
               f"{100 * mean:+.3f} % ± {100 * half:.3f} of the MU cost")
-        print(f"  learned α agrees with the first {agree_exact.mean() / n:.4f}, with the second {agree_stale.mean() / n:.4f}")
+        print(f"  learned α agrees with the exact reference's {agree_exact.mean() / n:.4f}, "
+              f"with the stale one's {agree_stale.mean() / n:.4f}")
     return 0
 
 

@@ -409,12 +409,14 @@ class FlightPlanner:
         self.planned_at = -1
         self.tracker = MoveTracker()
         self.last_cost: np.ndarray | None = None
+        self.cost_map: MuCostMap | None = None
 
     def plan(self, slot: int, xy_m, prev_move_m, mu_xy_m, mask) -> None:
         p, s = self.params, self.params.scenario
         count = mask.sum(axis=-1)
         centroid = centroid_m(mu_xy_m, mask, xy_m)
         cost_map = MuCostMap(self.solve_cost, mu_xy_m, mask, self.planning_tasks(slot, mask.shape), centroid, p)
+        self.cost_map = cost_map  # the last plan's surrogate, for diagnostics
         best = np.where(count[:, None] > 0, cost_map.best_point_m(), xy_m)
         centres = np.stack([centroid, np.clip(best, 0.0, s.area_side_m)], axis=1)
         self.flight, self.last_cost = plan_flights(xy_m, prev_move_m, s.num_slots - slot, cost_map, centres, p)

@@ -32,19 +32,14 @@ from thz_uav import views  # noqa: E402
 from thz_uav.metrics import ci95  # noqa: E402
 from thz_uav.params import load_params  # noqa: E402
 from thz_uav.reference import OptimizationReference  # noqa: E402
-from thz_uav.trajectory import FlightPlanner, flight_cost, fly_m, rollout  # noqa: E402
+from thz_uav.trajectory import FlightPlanner, bilinear_blend, flight_cost, fly_m, rollout  # noqa: E402
 
 
 def _bilinear_t(grid, origin, step, n, xy):
     """Torch twin of :meth:`MuCostMap._bilinear`: grid [B, n, n], origin [B, 2], xy [n_slots, B, 2] -> [n_slots, B]."""
     idx = torch.clamp((xy - origin) / step, 0.0, n - 1.0)
     i0 = torch.clamp(torch.floor(idx.detach()).long(), max=n - 2)
-    t = idx - i0
-    rows = torch.arange(grid.shape[0])
-    ix, iy, tx, ty = i0[..., 0], i0[..., 1], t[..., 0], t[..., 1]
-    v00, v10 = grid[rows, ix, iy], grid[rows, ix + 1, iy]
-    v01, v11 = grid[rows, ix, iy + 1], grid[rows, ix + 1, iy + 1]
-    return (1 - tx) * (1 - ty) * v00 + tx * (1 - ty) * v10 + (1 - tx) * ty * v01 + tx * ty * v11
+    return bilinear_blend(grid, i0, idx - i0)
 
 
 def _power_t(v, u):

@@ -13,7 +13,7 @@ from thz_uav.core import PhysicalActions, SimCore
 from thz_uav.mobility import orbit_geometry
 from thz_uav.params import load_params
 from thz_uav.reference import OptimizationReference
-from thz_uav.trajectory import (FixedFlight, MuCostMap, cruise_step_m, economical_flight, economical_step_m,
+from thz_uav.trajectory import (FixedFlight, MuCostMap, bilinear_blend, cruise_step_m, economical_flight, economical_step_m,
                                 family_step_m, flight_cost, fly_m, min_radius_m, plan_flights, rollout)
 
 
@@ -106,6 +106,24 @@ def test_cost_map_is_exact_at_its_nodes_and_interpolates_between():
     far = np.array([[5.0, 490.0], [490.0, 5.0]])  # outside the fine grid: the coarse one
     truth = np.sqrt(p.scenario.altitude_m**2 + ((far[:, None] - mu) ** 2).sum(-1)).sum(-1)
     np.testing.assert_allclose(cmap(far), truth, rtol=0.01)
+
+
+def test_bilinear_blend_is_exact_on_planes_and_the_same_in_torch():
+    torch = pytest.importorskip("torch")
+    B, n = 3, 5
+    rng = np.random.default_rng(1)
+    a, b, c = rng.normal(size=(3, B))
+    ii, jj = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    grid = a[:, None, None] * ii + b[:, None, None] * jj + c[:, None, None]  # a plane per row: bilinear is exact
+    xy = rng.uniform(0.0, n - 1.0, size=(7, B, 2))
+    i0 = np.minimum(np.floor(xy).astype(np.int64), n - 2)
+    got = bilinear_blend(grid, i0, xy - i0)
+    np.testing.assert_allclose(got, a * xy[..., 0] + b * xy[..., 1] + c, rtol=1e-12, atol=1e-12)
+    t = torch.tensor(xy - i0, requires_grad=True)
+    got_t = bilinear_blend(torch.tensor(grid), torch.tensor(i0), t)
+    np.testing.assert_allclose(got_t.detach().numpy(), got, rtol=1e-12)
+    got_t.sum().backward()  # differentiable in the fractions: d/dt of a plane is its slope
+    np.testing.assert_allclose(t.grad.numpy()[..., 0], np.broadcast_to(a, (7, B)), rtol=1e-12)
 
 
 @pytest.mark.parametrize("overrides", [(), ("uav.flight_model=paper",), ("uav.accel_max_mps2=5",)])

@@ -192,6 +192,17 @@ def rollout(start_xy_m, start_move_m, centre_m, approach_mps, circle_mps, radius
 # The MU cost map
 # ---------------------------------------------------------------------------------------------
 
+def bilinear_blend(grid, i0, t):
+    """Bilinear interpolation of ``grid`` [B, n, n] in the cells whose lower corners are ``i0`` [..., B, 2] (integer),
+    at fractions ``t`` [..., B, 2] of a cell -> [..., B]. Arithmetic and indexing only, so numpy arrays and torch
+    tensors both work (``experiments/free_path.py`` differentiates through it)."""
+    rows = np.arange(grid.shape[0])
+    ix, iy, tx, ty = i0[..., 0], i0[..., 1], t[..., 0], t[..., 1]
+    v00, v10 = grid[rows, ix, iy], grid[rows, ix + 1, iy]
+    v01, v11 = grid[rows, ix, iy + 1], grid[rows, ix + 1, iy + 1]
+    return (1 - tx) * (1 - ty) * v00 + tx * (1 - ty) * v10 + (1 - tx) * ty * v01 + tx * ty * v11
+
+
 class MuCostMap:
     """f(x) per UAV row on two grids, interpolated bilinearly: a fine one around the MUs' centroid and a coarse
     one over the whole area (used outside the fine one).
@@ -250,12 +261,7 @@ class MuCostMap:
         """grid [B, n, n]; origin [B, 2] or [2]; xy [..., B, 2] -> [..., B] (clamped to the grid)."""
         idx = np.clip((xy - origin) / step, 0.0, n - 1.0)
         i0 = np.minimum(np.floor(idx).astype(np.int64), n - 2)
-        t = idx - i0
-        rows = np.arange(grid.shape[0])
-        ix, iy, tx, ty = i0[..., 0], i0[..., 1], t[..., 0], t[..., 1]
-        v00, v10 = grid[rows, ix, iy], grid[rows, ix + 1, iy]
-        v01, v11 = grid[rows, ix, iy + 1], grid[rows, ix + 1, iy + 1]
-        return (1 - tx) * (1 - ty) * v00 + tx * (1 - ty) * v10 + (1 - tx) * ty * v01 + tx * ty * v11
+        return bilinear_blend(grid, i0, idx - i0)
 
     def __call__(self, xy_m) -> np.ndarray:
         """f at positions ``[..., B, 2]`` -> ``[..., B]``."""

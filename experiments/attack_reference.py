@@ -94,34 +94,46 @@ def flights(params, learners=(), episodes=10, seed=30000):
     return out
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def scenario_parser(doc: str) -> argparse.ArgumentParser:
+    """The arguments every flight attack takes: the scenario, the episodes and seed, and where the table goes."""
+    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--config", default="paper")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--seed", type=int, default=30000, help="evaluation seed (default 30000, unused elsewhere)")
-    parser.add_argument("--learner", action="append", default=[], metavar="RUN_DIR")
     parser.add_argument("--out", default=None, help="write the table as JSON here")
-    parser.add_argument("--only", nargs="+", metavar="PREFIX", help="only the flights whose names start so")
-    args = parser.parse_args(argv)
-    torch.set_num_threads(1)
-    params = load_params(args.config, args.set)
+    return parser
+
+
+def fly_all(params, refs: dict, episodes: int, seed: int) -> list[dict]:
+    """Each reference in ``refs`` (``"optimization"`` among them) on the same episodes: one row per flight with its
+    mean cost and flight energy per slot, its paired difference from ``optimization`` (fraction of its mean cost,
+    95 % CI half-width) and its wall seconds, in the order of ``refs``."""
     per_episode = {}
-    for name, ref in flights(params, args.learner, args.episodes, args.seed).items():
-        if args.only and name != "optimization" and not name.startswith(tuple(args.only)):
-            continue
+    for name, ref in refs.items():
         t0 = time.perf_counter()
-        out = run_episodes(params, [(views.RESOURCES, fixed_predict(ref))], args.episodes, args.seed)
+        out = run_episodes(params, [(views.RESOURCES, fixed_predict(ref))], episodes, seed)
         per_episode[name] = {"cost": out["cost"].mean(axis=1), "e_fly_j": out["e_fly_j"].mean(axis=1),
                              "seconds": time.perf_counter() - t0}
     base = per_episode["optimization"]["cost"]
     rows = []
     for name, m in per_episode.items():
-        diff = (m["cost"] - base) / base.mean()
-        mean, half, _ = ci95(diff)
+        mean, half, _ = ci95((m["cost"] - base) / base.mean())
         rows.append({"flight": name, "cost": float(m["cost"].mean()), "e_fly_j": float(m["e_fly_j"].mean()),
                      "vs_optimization": float(mean), "ci95": float(half), "seconds": m["seconds"]})
-    rows.sort(key=lambda r: r["cost"])
+    return rows
+
+
+def main(argv=None):
+    parser = scenario_parser(__doc__)
+    parser.add_argument("--learner", action="append", default=[], metavar="RUN_DIR")
+    parser.add_argument("--only", nargs="+", metavar="PREFIX", help="only the flights whose names start so")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    params = load_params(args.config, args.set)
+    refs = {name: ref for name, ref in flights(params, args.learner, args.episodes, args.seed).items()
+            if not args.only or name == "optimization" or name.startswith(tuple(args.only))}
+    rows = sorted(fly_all(params, refs, args.episodes, args.seed), key=lambda r: r["cost"])
     print(f"{args.config} {' '.join(args.set)}: {args.episodes} episodes, seed {args.seed}")
     print(f"{'flight':28s} {'cost/slot':>10s} {'E_fly [J]':>10s} {'vs optimization':>18s} {'s':>6s}")
     for r in rows:

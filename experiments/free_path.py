@@ -16,10 +16,8 @@ Prints both flights' mean cost per slot and flight energy, and the free path's p
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -27,9 +25,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.evaluation import fixed_predict, run_episodes  # noqa: E402
-from thz_uav import views  # noqa: E402
-from thz_uav.metrics import ci95  # noqa: E402
+from experiments.attack_reference import fly_all, scenario_parser  # noqa: E402
 from thz_uav.params import load_params  # noqa: E402
 from thz_uav.reference import OptimizationReference  # noqa: E402
 from thz_uav.trajectory import FlightPlanner, bilinear_blend, flight_cost, fly_m, rollout  # noqa: E402
@@ -149,36 +145,21 @@ class FreePathPlanner(FlightPlanner):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--config", default="paper")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    parser.add_argument("--episodes", type=int, default=10)
-    parser.add_argument("--seed", type=int, default=30000, help="evaluation seed (default 30000, unused elsewhere)")
+    parser = scenario_parser(__doc__)
     parser.add_argument("--iterations", type=int, default=200, help="L-BFGS iterations per penalty weight")
-    parser.add_argument("--out", default=None, help="write the table as JSON here")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     params = load_params(args.config, args.set)
     mapper = OptimizationReference(params, tol=1e-4, max_iter=10, trajectory="orbit")
     planner = FreePathPlanner(params, lambda d, b, m: mapper.solve_slot(d, b, m)["cost"], args.iterations)
     refs = {"optimization": OptimizationReference(params), "free_path": OptimizationReference(params, planner=planner)}
-    per = {}
-    for name, ref in refs.items():
-        t0 = time.perf_counter()
-        out = run_episodes(params, [(views.RESOURCES, fixed_predict(ref))], args.episodes, args.seed)
-        per[name] = {"cost": out["cost"].mean(axis=1), "e_fly_j": out["e_fly_j"].mean(axis=1),
-                     "seconds": time.perf_counter() - t0}
-    base = per["optimization"]["cost"]
+    rows = fly_all(params, refs, args.episodes, args.seed)
     gains = np.concatenate(planner.gains) if planner.gains else np.zeros(1)
     print(f"{args.config} {' '.join(args.set)}: {args.episodes} episodes, seed {args.seed}; surrogate gain of the "
           f"free path per slot: mean {gains.mean():.4f}, max {gains.max():.4f} over {gains.size} plans")
-    rows = []
-    for name, m in per.items():
-        mean, half, _ = ci95((m["cost"] - base) / base.mean())
-        rows.append({"flight": name, "cost": float(m["cost"].mean()), "e_fly_j": float(m["e_fly_j"].mean()),
-                     "vs_optimization": float(mean), "ci95": float(half), "seconds": m["seconds"]})
-        print(f"{name:14s} {rows[-1]['cost']:10.4f} {rows[-1]['e_fly_j']:9.2f} J {100 * mean:+8.3f} % ± {100 * half:.3f}"
-              f" {m['seconds']:7.1f} s")
+    for r in rows:
+        print(f"{r['flight']:14s} {r['cost']:10.4f} {r['e_fly_j']:9.2f} J {100 * r['vs_optimization']:+8.3f} % ± "
+              f"{100 * r['ci95']:.3f} {r['seconds']:7.1f} s")
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(json.dumps({"config": args.config, "set": args.set, "episodes": args.episodes,

@@ -124,6 +124,14 @@ def fly_all(params, refs: dict, episodes: int, seed: int) -> list[dict]:
     return rows
 
 
+def write_rows(args, rows: list[dict], **extra) -> None:
+    """The table as JSON into ``args.out`` (nothing without it), with the scenario and episodes it was flown on."""
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps({"config": args.config, "set": args.set, "episodes": args.episodes,
+                                              "seed": args.seed, **extra, "rows": rows}, indent=2))
+
+
 def main(argv=None):
     parser = scenario_parser(__doc__)
     parser.add_argument("--learner", action="append", default=[], metavar="RUN_DIR")
@@ -139,10 +147,7 @@ def main(argv=None):
     for r in rows:
         print(f"{r['flight']:28s} {r['cost']:10.3f} {r['e_fly_j']:10.1f} {100 * r['vs_optimization']:+8.2f} % ± "
               f"{100 * r['ci95']:.2f} {r['seconds']:6.1f}")
-    if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps({"config": args.config, "set": args.set, "episodes": args.episodes,
-                                              "seed": args.seed, "rows": rows}, indent=2))
+    write_rows(args, rows)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,6 @@ Prints both flights' mean cost per slot and flight energy, and the free path's p
 """
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -25,7 +24,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from experiments.attack_reference import fly_all, scenario_parser  # noqa: E402
+from experiments.attack_reference import fly_all, scenario_parser, write_rows  # noqa: E402
 from thz_uav.params import load_params  # noqa: E402
 from thz_uav.reference import OptimizationReference  # noqa: E402
 from thz_uav.trajectory import FlightPlanner, bilinear_blend, flight_cost, fly_m, rollout  # noqa: E402
@@ -160,11 +159,7 @@ def main(argv=None):
     for r in rows:
         print(f"{r['flight']:14s} {r['cost']:10.4f} {r['e_fly_j']:9.2f} J {100 * r['vs_optimization']:+8.3f} % ± "
               f"{100 * r['ci95']:.3f} {r['seconds']:7.1f} s")
-    if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps({"config": args.config, "set": args.set, "episodes": args.episodes,
-                                              "seed": args.seed, "surrogate_gain_per_slot": gains.tolist(),
-                                              "rows": rows}, indent=2))
+    write_rows(args, rows, surrogate_gain_per_slot=gains.tolist())
 
 
 if __name__ == "__main__":

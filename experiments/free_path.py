@@ -64,7 +64,7 @@ def free_path_m(path_m, start_xy_m, start_move_m, cost_map, params, iterations: 
     step_max, acc_max = u.speed_max_mps * tau, u.accel_max_mps2 * tau**2
     eps = 1e-6
 
-    def surrogate(weight):
+    def surrogate():
         full = torch.cat([x0, x], dim=1)
         delta = full[:, 1:] - full[:, :-1]  # [B, n, 2]
         dist = torch.sqrt((delta**2).sum(-1) + eps)
@@ -89,7 +89,7 @@ def free_path_m(path_m, start_xy_m, start_move_m, cost_map, params, iterations: 
 
         def closure():
             opt.zero_grad()
-            cost, pen = surrogate(weight)
+            cost, pen = surrogate()
             total = (cost + weight * pen).sum()
             total.backward()
             return total
@@ -132,15 +132,8 @@ class FreePathPlanner(FlightPlanner):
         self.path = np.where(keep[:, None, None], free_xy, fam_xy)
         self.gains.append((fam_cost - np.minimum(free_cost, fam_cost)) / n)
 
-    def move_m(self, slot, xy_m, mu_xy_m, mask):
-        xy_m = np.asarray(xy_m, dtype=np.float64)
-        prev = self.tracker.prev_move_m(slot, xy_m)
-        due = (self.flight is None or slot == 0 or self.planned_at < 0 or self.path.shape[0] != xy_m.shape[0]
-               or (self.replan_slots > 0 and slot - self.planned_at >= self.replan_slots) or slot < self.planned_at)
-        if due:
-            self.plan(slot, xy_m, prev, mu_xy_m, mask)
-        new_xy, _, _ = fly_m(xy_m, self.path[:, slot - self.planned_at] - xy_m, prev, self.params)
-        return new_xy - xy_m, new_xy
+    def request_m(self, slot, xy_m):
+        return self.path[:, slot - self.planned_at] - xy_m
 
 
 def main(argv=None):

@@ -13,8 +13,8 @@ from thz_uav.core import PhysicalActions, SimCore
 from thz_uav.mobility import orbit_geometry
 from thz_uav.params import load_params
 from thz_uav.reference import OptimizationReference
-from thz_uav.trajectory import (FixedFlight, MuCostMap, bilinear_blend, cruise_step_m, economical_flight, economical_step_m,
-                                family_step_m, flight_cost, fly_m, min_radius_m, plan_flights, rollout)
+from thz_uav.trajectory import (FixedFlight, MuCostMap, bilinear_blend, cruise_step_m, economical_flight,
+                                economical_step_m, family_step_m, flight_cost, fly_m, min_radius_m, plan_flights, rollout)
 
 
 @functools.lru_cache(maxsize=None)

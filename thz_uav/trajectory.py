@@ -447,10 +447,14 @@ class FlightPlanner:
                or (self.replan_slots > 0 and slot - self.planned_at >= self.replan_slots) or slot < self.planned_at)
         if due:
             self.plan(slot, xy_m, prev, mu_xy_m, mask)
-        f = self.flight
-        request = family_step_m(f.centre_m - xy_m, f.approach_mps, f.circle_mps, f.radius_m, f.direction, self.params)
-        new_xy, _, _ = fly_m(xy_m, request, prev, self.params)
+        new_xy, _, _ = fly_m(xy_m, self.request_m(slot, xy_m), prev, self.params)
         return new_xy - xy_m, new_xy
+
+    def request_m(self, slot: int, xy_m) -> np.ndarray:
+        """The move ``[B, 2]`` the current plan asks for in slot ``slot`` from ``xy_m`` (before the core's limits):
+        the planned family member's step. A planner that plans other paths overrides this and :meth:`plan`."""
+        f = self.flight
+        return family_step_m(f.centre_m - xy_m, f.approach_mps, f.circle_mps, f.radius_m, f.direction, self.params)
 
 
 class FixedFlight:

@@ -123,6 +123,27 @@ def test_repeated_grid_runs_no_evaluation_again(smoke, capsys):
 
 
 @SMOKE
+def test_studies_run_ahead_of_the_grid_make_the_grids_requests(smoke, capsys, tmp_path):
+    """experiments/grid_ahead.py runs the grid's own studies: over a finished grid every evaluation is already held;
+    over a grid with nothing finished, the studies that wait for trained methods do not run."""
+    sys.path.insert(0, str(ROOT / "experiments"))
+    import grid_ahead
+
+    _, out, runs = smoke
+    before = {p: p.read_text() for p in out.rglob("summary.json")}
+    capsys.readouterr()
+    assert grid_ahead.main(["--budget", "smoke", "--runs-root", str(runs), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "not yet" not in printed and re.search(r"studies: 0 evaluation\(s\) run, \d+ already held", printed)
+    assert {p: p.read_text() for p in out.rglob("summary.json")} == before
+    assert grid_ahead.main(["--budget", "smoke", "--runs-root", str(tmp_path / "runs"), "--out", str(tmp_path / "out"),
+                            "--studies", "main", "churn"]) == 0
+    printed = capsys.readouterr().out
+    assert "main: not yet; waiting for rmappo" in printed and "churn: not yet" in printed
+    assert "studies: 0 evaluation(s) run, 0 already held" in printed and not (tmp_path / "out").exists()
+
+
+@SMOKE
 def test_a_changed_default_reruns_only_the_jobs_it_acts_on(smoke, tmp_path):
     """A run folder whose config differs from what its arguments give today is not finished, unless the key cannot
     act on it (the network section of a static-network run)."""

@@ -138,18 +138,7 @@ def _grid(args, budget: dict, seeds: int, out: Path, jobs: list[Job], command: s
     if failed:
         print(f"{len(failed)} job(s) did not finish: " + ", ".join(f"{j.name} ({j.status})" for j in failed),
               file=sys.stderr)
-    sim_overrides = [o for o in budget["overrides"] if not o.startswith(("train.", "eval."))]
-    paper_methods = [label for label, preset in PRESETS.items()
-                     if preset == "paper" and label not in POOLED and label not in RETRAINED]
-    main_runs = [j.run_dir for j in done if j.name.rsplit("__", 1)[0] in paper_methods]
-    episodes = budget["eval_episodes"]
-    studies = [lambda ev: ev.submit(main_runs, out / "eval", episodes, []).result(),
-               lambda ev: generalisation(jobs, out / "generalisation", episodes, budget["num_mus"], sim_overrides, ev),
-               lambda ev: tradeoff(out / "tradeoff", episodes, budget["etas"], sim_overrides, ev)]
-    if any(j.name.rsplit("__", 1)[0] in POOLED + CHURN_TRAINED for j in done):  # the dynamic network's learners
-        studies.append(lambda ev: churn(jobs, out / "churn", episodes, budget["arrival_rates"],
-                                        budget["mu_speeds_mps"], sim_overrides, ev))
-    run_studies(studies, args.jobs, args.re_evaluate)
+    run_studies(list(grid_studies(jobs, budget, out).values()), args.jobs, args.re_evaluate)
     from plots import all as all_plots
 
     with writing(out / "figures"):
@@ -161,6 +150,29 @@ def _grid(args, budget: dict, seeds: int, out: Path, jobs: list[Job], command: s
                              [Path(f) for f in figures], command, (time.perf_counter() - start) / 60)
     print(f"wrote {path}")
     return 0 if not failed and path.exists() else 1
+
+
+PAPER_METHODS = [label for label, preset in PRESETS.items()
+                 if preset == "paper" and label not in POOLED and label not in RETRAINED]
+"""The methods of the paper's comparison (the main evaluation): trained on the paper preset, concat encoder."""
+
+
+def grid_studies(jobs: list[Job], budget: dict, out: Path) -> dict:
+    """The grid's studies over its finished jobs, by name (``main``, ``generalisation``, ``tradeoff`` and, once a
+    learner of the dynamic network has finished, ``churn``): each a function of an
+    :class:`~agents.reproduce.studies.Evaluations` that writes its folder under ``out``."""
+    done = [j for j in jobs if j.finished]
+    sim_overrides = [o for o in budget["overrides"] if not o.startswith(("train.", "eval."))]
+    main_runs = [j.run_dir for j in done if j.name.rsplit("__", 1)[0] in PAPER_METHODS]
+    episodes = budget["eval_episodes"]
+    studies = {"main": lambda ev: ev.submit(main_runs, out / "eval", episodes, []).result(),
+               "generalisation": lambda ev: generalisation(jobs, out / "generalisation", episodes, budget["num_mus"],
+                                                           sim_overrides, ev),
+               "tradeoff": lambda ev: tradeoff(out / "tradeoff", episodes, budget["etas"], sim_overrides, ev)}
+    if any(j.name.rsplit("__", 1)[0] in POOLED + CHURN_TRAINED for j in done):  # the dynamic network's learners
+        studies["churn"] = lambda ev: churn(jobs, out / "churn", episodes, budget["arrival_rates"],
+                                            budget["mu_speeds_mps"], sim_overrides, ev)
+    return studies
 
 
 def run_studies(studies, workers: int, again: bool = False) -> None:

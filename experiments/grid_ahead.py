@@ -54,8 +54,8 @@ def main(argv=None) -> int:
     run = []
     for name in args.studies:
         missing = [label for label in NEEDS[name] if label not in labels]
-        if missing or name not in studies:
-            print(f"{name}: not yet; waiting for {', '.join(missing) or 'a learner of the dynamic network'}")
+        if missing:  # (with every learner of the dynamic network finished, grid_studies has churn too)
+            print(f"{name}: not yet; waiting for {', '.join(missing)}")
         else:
             run.append(studies[name])
             print(f"{name}: ahead of the grid")
